@@ -1,0 +1,42 @@
+//! Odometric error-band constants (thesis 4.4.2).
+
+use serde::{Deserialize, Serialize};
+
+use super::{Issues, Validate};
+
+/// Which band-expansion rule to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BandRule {
+    /// The thesis' heuristic of 4.4.2, exactly.
+    #[default]
+    Thesis,
+    /// A band update for which the claim of 4.4.3 provably holds.
+    Sound,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct BandConfig {
+    /// α ≥ 1: upper factor on measured wheel travel (4.4.2: 1.01).
+    pub alpha: f64,
+    /// β ≤ 1: lower factor on measured wheel travel (4.4.2: 0.99).
+    pub beta: f64,
+    pub rule: BandRule,
+    /// Band half-width at which the vehicle is lost (4.4.2: ±0.5 m).
+    pub lost_half_width_m: f64,
+}
+
+impl Default for BandConfig {
+    fn default() -> Self {
+        Self { alpha: 1.01, beta: 0.99, rule: BandRule::Thesis, lost_half_width_m: 0.5 }
+    }
+}
+
+impl Validate for BandConfig {
+    fn validate(&self, i: &mut Issues) {
+        i.in_range("alpha", self.alpha, 1.0, 2.0);
+        i.in_range("beta", self.beta, 0.0, 1.0);
+        i.positive("lost_half_width_m", self.lost_half_width_m);
+    }
+}

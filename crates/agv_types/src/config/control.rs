@@ -1,0 +1,93 @@
+//! Steering controller settings (thesis 6.14, 6.15, 7.1–7.6).
+
+use serde::{Deserialize, Serialize};
+
+use super::{Issues, Validate};
+
+/// How the gains k_p and k_pd are chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "mode", rename_all = "snake_case", deny_unknown_fields)]
+pub enum GainSchedule {
+    /// Fixed gains (7.3, 7.4 experiments).
+    Fixed { k_p: f64, k_pd: f64 },
+    /// Velocity dependent (7.5, 7.37–7.38): k_p = c / V, k_pd = k_p / 4,
+    /// held at their values at `min_speed_m_s` below it.
+    VelocityDependent { k_p_times_speed: f64, k_pd_ratio: f64, min_speed_m_s: f64 },
+}
+
+/// Curvature-rate limiting mode (6.15, 7.6).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "mode", rename_all = "snake_case", deny_unknown_fields)]
+pub enum CurvatureLimiter {
+    None,
+    /// Non-linear: the wheel speed difference changes by at most
+    /// `max_delta_steps_per_s` per interval.
+    MaxDeltaWheelSpeed {
+        max_delta_steps_per_s: f64,
+    },
+    /// Non-linear: curvature changes by at most `max_delta_per_m` per interval.
+    MaxDeltaCurvature {
+        max_delta_per_m: f64,
+    },
+    /// Linear: κ_i = κ_{i−1} + k_l (κ_dem − κ_{i−1}).
+    Linear {
+        k_l: f64,
+    },
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControlConfig {
+    pub gains: GainSchedule,
+    pub limiter: CurvatureLimiter,
+    /// Feed the segment curvature κ_seg forward (7.4).
+    pub use_segment_curvature: bool,
+    /// Abort when |y| exceeds this (6.14: 1 m).
+    pub abort_y_m: f64,
+    /// Abort when |θ'| exceeds this (6.14: 45°).
+    pub abort_heading_rad: f64,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        Self {
+            gains: GainSchedule::VelocityDependent {
+                k_p_times_speed: 0.8,
+                k_pd_ratio: 0.25,
+                min_speed_m_s: 0.1,
+            },
+            limiter: CurvatureLimiter::None,
+            use_segment_curvature: true,
+            abort_y_m: 1.0,
+            abort_heading_rad: 45f64.to_radians(),
+        }
+    }
+}
+
+impl Validate for ControlConfig {
+    fn validate(&self, i: &mut Issues) {
+        i.section("gains", |i| match self.gains {
+            GainSchedule::Fixed { k_p, k_pd } => {
+                i.positive("k_p", k_p);
+                i.positive("k_pd", k_pd);
+            }
+            GainSchedule::VelocityDependent { k_p_times_speed, k_pd_ratio, min_speed_m_s } => {
+                i.positive("k_p_times_speed", k_p_times_speed);
+                i.positive("k_pd_ratio", k_pd_ratio);
+                i.positive("min_speed_m_s", min_speed_m_s);
+            }
+        });
+        i.section("limiter", |i| match self.limiter {
+            CurvatureLimiter::None => {}
+            CurvatureLimiter::MaxDeltaWheelSpeed { max_delta_steps_per_s } => {
+                i.positive("max_delta_steps_per_s", max_delta_steps_per_s)
+            }
+            CurvatureLimiter::MaxDeltaCurvature { max_delta_per_m } => {
+                i.positive("max_delta_per_m", max_delta_per_m)
+            }
+            CurvatureLimiter::Linear { k_l } => i.in_range("k_l", k_l, 1e-6, 1.0),
+        });
+        i.positive("abort_y_m", self.abort_y_m);
+        i.in_range("abort_heading_rad", self.abort_heading_rad, 1e-3, std::f64::consts::PI);
+    }
+}
