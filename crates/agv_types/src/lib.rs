@@ -21,6 +21,7 @@
 
 pub mod angle;
 pub mod board;
+pub mod calibration;
 pub mod command;
 pub mod config;
 pub mod frame;
