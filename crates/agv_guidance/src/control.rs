@@ -1,1 +1,203 @@
-//! (to be written)
+//! The steering controller (thesis 6.14, 6.15, 7.1–7.6).
+//!
+//! Per control interval, from the local position `(y, θ')`:
+//!
+//! ```text
+//! θ'_r  = −k_pd·(y − y_lw)                     (7.1)
+//! κ_lp  =  k_p·(θ'_r − θ')                     (7.2, 7.33)
+//! κ_dem =  κ_lp + κ_seg                        (7.40; κ_seg only if enabled)
+//! κ     =  limit(κ_dem, κ_{i−1})               (6.15, 7.39 or none)
+//! ```
+//!
+//! * **Sign of κ_seg.** 7.32 prints `κ = κ_lp − κ_seg`, but with
+//!   `θ̇' = Vκ − Vκ_seg` (7.23) the segment curvature must be *added* to
+//!   the applied curvature to cancel; 7.32's κ is the state `κ − κ_seg` of
+//!   7.34. We follow 7.40: `κ_dem = κ_lp + κ_seg`.
+//! * **Gains.** Fixed, or velocity dependent: `k_p = c/V`, `k_pd = ρ·k_p`,
+//!   with `V` held at `min_speed_m_s` below it (7.37, 7.38, 7.5). 7.37 is
+//!   printed `k_p = 5/4V`, but the text (k_p = 4 at 0.2 m/s, 8 at 0.1 m/s)
+//!   fixes it as `4/(5V) = 0.8/V`, the default.
+//! * **Reverse.** With `V < 0` the characteristic equation 7.13 is stable
+//!   only if both gains are negated; the thesis multiplies them by `d_n`
+//!   (7.2). The gains reported are these signed gains.
+//! * **Abort** (6.14) when `|y − y_lw| > abort_y_m` or `|θ'| >
+//!   abort_heading_rad` (1 m, 45°): the distance *error* is checked, as the
+//!   wall-follow `y` is the distance to the board.
+//!
+//! Invariant: the state (`κ_{i−1}`, the base speed of the previous
+//! interval) is finite; a non-finite input returns an error and leaves it
+//! unchanged.
+
+use agv_types::Direction;
+use agv_types::config::{ControlConfig, CurvatureLimiter, GainSchedule};
+use agv_types::state::Curvatures;
+
+/// One interval's controller input.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlInput {
+    /// Local perpendicular distance `y` (m, + right).
+    pub y_m: f64,
+    /// Local heading θ' (rad).
+    pub heading_rad: f64,
+    /// Demand offset `y_lw` of the followed line from the local frame's
+    /// x axis (7.1; the 20 cm step of 7.3.1, the board separation in WF).
+    pub y_offset_m: f64,
+    /// κ_seg of the current segment.
+    pub segment_curvature_per_m: f64,
+    /// Base speed magnitude `|V|` after ramping (6.13), ≥ 0.
+    pub speed_m_s: f64,
+    pub direction: Direction,
+}
+
+/// Why the run must stop (6.14).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AbortReason {
+    DistanceError { error_m: f64 },
+    HeadingError { heading_rad: f64 },
+}
+
+/// One interval's controller output.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlOutput {
+    pub curvature: Curvatures,
+    /// Signed gains in force (`d_n·k`).
+    pub k_p: f64,
+    pub k_pd: f64,
+    /// Demand local heading θ'_r (7.1).
+    pub demand_heading_rad: f64,
+    /// Set when the abort rule fires; the curvatures are still computed.
+    pub abort: Option<AbortReason>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ControlError {
+    #[error("controller input is not finite or speed is negative")]
+    InvalidInput,
+}
+
+/// Wheel-speed units for the `MaxDeltaWheelSpeed` limiter (6.15, 6.10).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SteeringScale {
+    /// W_b (m).
+    pub wheelbase_m: f64,
+    /// Motor steps per metre of wheel travel (see `wheels::steps_per_metre`).
+    pub steps_per_metre: f64,
+}
+
+/// Gains `(k_p, k_pd)` of the schedule at base speed `|V|` (unsigned).
+pub fn scheduled_gains(schedule: &GainSchedule, speed_m_s: f64) -> (f64, f64) {
+    match *schedule {
+        GainSchedule::Fixed { k_p, k_pd } => (k_p, k_pd),
+        GainSchedule::VelocityDependent { k_p_times_speed, k_pd_ratio, min_speed_m_s } => {
+            // 7.37, 7.38; held below min_speed (7.5).
+            let k_p = k_p_times_speed / speed_m_s.max(min_speed_m_s);
+            (k_p, k_pd_ratio * k_p)
+        }
+    }
+}
+
+/// The controller with its memory of the previously applied curvature.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Controller {
+    config: ControlConfig,
+    scale: SteeringScale,
+    previous_applied_per_m: f64,
+}
+
+impl Controller {
+    pub fn new(config: ControlConfig, scale: SteeringScale) -> Self {
+        Self { config, scale, previous_applied_per_m: 0.0 }
+    }
+
+    pub fn config(&self) -> &ControlConfig {
+        &self.config
+    }
+
+    /// κ applied in the previous interval (κ_{i−1} of 7.39).
+    pub fn previous_applied_per_m(&self) -> f64 {
+        self.previous_applied_per_m
+    }
+
+    /// Set κ_{i−1}, e.g. 0 after a stop.
+    pub fn reset(&mut self, applied_per_m: f64) {
+        if applied_per_m.is_finite() {
+            self.previous_applied_per_m = applied_per_m;
+        }
+    }
+
+    /// One control interval.
+    pub fn step(&mut self, input: &ControlInput) -> Result<ControlOutput, ControlError> {
+        let ok = [
+            input.y_m,
+            input.heading_rad,
+            input.y_offset_m,
+            input.segment_curvature_per_m,
+            input.speed_m_s,
+        ]
+        .iter()
+        .all(|v| v.is_finite())
+            && input.speed_m_s >= 0.0;
+        if !ok {
+            return Err(ControlError::InvalidInput);
+        }
+        let d_n = input.direction.sign();
+        let (k_p, k_pd) = scheduled_gains(&self.config.gains, input.speed_m_s);
+        let (k_p, k_pd) = (d_n * k_p, d_n * k_pd);
+        let error_m = input.y_m - input.y_offset_m;
+        let demand_heading_rad = -k_pd * error_m; // 7.1
+        let local_position_per_m = k_p * (demand_heading_rad - input.heading_rad); // 7.2
+        let segment_per_m =
+            if self.config.use_segment_curvature { input.segment_curvature_per_m } else { 0.0 };
+        let demand_per_m = local_position_per_m + segment_per_m; // 7.40
+        let applied_per_m = self.limit(demand_per_m, input.speed_m_s);
+        if !applied_per_m.is_finite() {
+            return Err(ControlError::InvalidInput);
+        }
+        self.previous_applied_per_m = applied_per_m;
+
+        let abort = if error_m.abs() > self.config.abort_y_m {
+            Some(AbortReason::DistanceError { error_m })
+        } else if input.heading_rad.abs() > self.config.abort_heading_rad {
+            Some(AbortReason::HeadingError { heading_rad: input.heading_rad })
+        } else {
+            None
+        };
+        Ok(ControlOutput {
+            curvature: Curvatures {
+                segment_per_m: input.segment_curvature_per_m,
+                local_position_per_m,
+                demand_per_m,
+                applied_per_m,
+            },
+            k_p,
+            k_pd,
+            demand_heading_rad,
+            abort,
+        })
+    }
+
+    /// Curvature-rate limiting (6.15, 7.6).
+    fn limit(&self, demand_per_m: f64, speed_m_s: f64) -> f64 {
+        let prev = self.previous_applied_per_m;
+        match self.config.limiter {
+            CurvatureLimiter::None => demand_per_m,
+            CurvatureLimiter::MaxDeltaCurvature { max_delta_per_m } => {
+                prev + (demand_per_m - prev).clamp(-max_delta_per_m, max_delta_per_m)
+            }
+            CurvatureLimiter::MaxDeltaWheelSpeed { max_delta_steps_per_s } => {
+                // V_rel = V·W_b·κ/2 (6.10) in steps/s, both terms at the
+                // current base speed: Δκ ≤ 2·ΔV_rel,max / (V·W_b·steps/m).
+                let per_curvature =
+                    speed_m_s * self.scale.wheelbase_m * self.scale.steps_per_metre / 2.0;
+                if per_curvature > 0.0 {
+                    let max_delta_per_m = max_delta_steps_per_s / per_curvature;
+                    prev + (demand_per_m - prev).clamp(-max_delta_per_m, max_delta_per_m)
+                } else {
+                    // At standstill the wheels do not differ: no limit.
+                    demand_per_m
+                }
+            }
+            CurvatureLimiter::Linear { k_l } => prev + k_l * (demand_per_m - prev), // 7.39
+        }
+    }
+}

@@ -1,1 +1,93 @@
-//! (to be written)
+//! Speed of sound and time-of-flight ranging (thesis 4.4 equation 4.4,
+//! 4.6.2, 4.6.4, 3.4.1).
+//!
+//! * `V_s = 320.469 √(1.05569 + 0.00313 T_a)` (4.4), T_a in °C: 336.99 m/s
+//!   at 16 °C (the thesis' "337 m/s (16 °C)") and 338.89 m/s at the rig's
+//!   default of 20 °C (4.6.2).
+//! * Range is half the round trip: `range = V_s · ticks / f_timer / 2`
+//!   (4.5.1 "the half-time of the round trip"; check: two 0.8 MHz ticks
+//!   are 0.42 mm at 337 m/s, 4.6.2, and a 1 ms pulse is 16.85 cm, 4.6.4).
+//!   The thesis applies no transmitter–receiver spacing or fixed pulse
+//!   delay in the conversion: the detection delay within the echo
+//!   envelope is a range- and angle-dependent offset removed later from
+//!   the characterisation tables (4.6.4, 8.8), so none is applied here.
+
+/// Why a range or speed could not be computed.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum SoundError {
+    #[error("temperature {0} °C is not finite or below the formula's domain")]
+    InvalidTemperature(f64),
+    #[error("timer frequency or speed of sound is not finite and positive")]
+    InvalidParameter,
+}
+
+/// Equation 4.4: speed of sound in air (m/s) at `temperature_c` (°C).
+pub fn speed_of_sound_m_s(temperature_c: f64) -> Result<f64, SoundError> {
+    let arg = 1.05569 + 0.00313 * temperature_c;
+    if !temperature_c.is_finite() || arg <= 0.0 {
+        return Err(SoundError::InvalidTemperature(temperature_c));
+    }
+    Ok(320.469 * arg.sqrt())
+}
+
+/// Range (m) of a round-trip time of flight of `tof_ticks` timer ticks at
+/// `timer_hz` with speed of sound `speed_of_sound_m_s`.
+pub fn tof_ticks_to_range_m(
+    tof_ticks: u32,
+    timer_hz: f64,
+    speed_of_sound_m_s: f64,
+) -> Result<f64, SoundError> {
+    if !(timer_hz.is_finite() && timer_hz > 0.0)
+        || !(speed_of_sound_m_s.is_finite() && speed_of_sound_m_s > 0.0)
+    {
+        return Err(SoundError::InvalidParameter);
+    }
+    Ok(speed_of_sound_m_s * f64::from(tof_ticks) / timer_hz / 2.0)
+}
+
+/// Inverse of [`tof_ticks_to_range_m`], rounded to the nearest tick (for
+/// simulators); `None` if out of the `u32` range or invalid.
+pub fn range_m_to_tof_ticks(range_m: f64, timer_hz: f64, speed_of_sound_m_s: f64) -> Option<u32> {
+    let ticks = (2.0 * range_m * timer_hz / speed_of_sound_m_s).round();
+    (ticks.is_finite() && ticks >= 0.0 && ticks <= f64::from(u32::MAX)).then_some(ticks as u32)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn thesis_values() {
+        let v16 = speed_of_sound_m_s(16.0).unwrap();
+        assert!((v16 - 337.0).abs() < 0.05, "{v16}");
+        let v20 = speed_of_sound_m_s(20.0).unwrap();
+        assert!((v20 - 338.89).abs() < 0.01, "{v20}");
+        // 4.6.2: two ticks of quantisation = 0.42 mm.
+        let two = tof_ticks_to_range_m(2, 800_000.0, 337.0).unwrap();
+        assert!((two - 0.000_421_25).abs() < 1e-9);
+        // 4.6.4: a 1 ms pulse (800 ticks) = 16.85 cm.
+        let pulse = tof_ticks_to_range_m(800, 800_000.0, 337.0).unwrap();
+        assert!((pulse - 0.1685).abs() < 1e-12);
+        // 6.2: a 10 ms transmit interval gives 1.685 m unambiguous range.
+        let max = tof_ticks_to_range_m(8000, 800_000.0, 337.0).unwrap();
+        assert!((max - 1.685).abs() < 1e-12);
+    }
+
+    #[test]
+    fn invalid_inputs() {
+        assert!(speed_of_sound_m_s(f64::NAN).is_err());
+        assert!(speed_of_sound_m_s(-400.0).is_err());
+        assert!(tof_ticks_to_range_m(10, 0.0, 337.0).is_err());
+        assert!(tof_ticks_to_range_m(10, 8e5, f64::NAN).is_err());
+        assert_eq!(tof_ticks_to_range_m(0, 8e5, 337.0).unwrap(), 0.0);
+    }
+
+    #[test]
+    fn ticks_round_trip() {
+        for ticks in [0u32, 1, 47, 800, 4748, 8000] {
+            let r = tof_ticks_to_range_m(ticks, 8e5, 337.0).unwrap();
+            assert_eq!(range_m_to_tof_ticks(r, 8e5, 337.0), Some(ticks));
+        }
+        assert_eq!(range_m_to_tof_ticks(-1.0, 8e5, 337.0), None);
+    }
+}
