@@ -9,6 +9,15 @@
 //! κ     =  limit(κ_dem, κ_{i−1})               (6.15, 7.39 or none)
 //! ```
 //!
+//! * **Linear limiter, two forms.** `Linear` is 7.39 as printed, on the
+//!   whole κ_dem. The thesis' analysis of it (7.43, 7.54) and so tables 7.1
+//!   and 7.2 put the block in series with the open loop 7.36, outside the
+//!   θ' loop; that is `LinearDemandHeading`, the same recursive filter
+//!   (7.41) on θ'_r before 7.2. With k_p = 4, k_pd = 0.823, k_l = 0.2 at
+//!   0.2 m/s the first gives t_r ≈ 15.2 s, the second 14.0 s (table 7.1:
+//!   13.99, figure 7.15a: "approximately 14 s"); see
+//!   `tests/chapter7_control.rs`.
+//!
 //! * **Sign of κ_seg.** 7.32 prints `κ = κ_lp − κ_seg`, but with
 //!   `θ̇' = Vκ − Vκ_seg` (7.23) the segment curvature must be *added* to
 //!   the applied curvature to cancel; 7.32's κ is the state `κ − κ_seg` of
@@ -63,7 +72,8 @@ pub struct ControlOutput {
     /// Signed gains in force (`d_n·k`).
     pub k_p: f64,
     pub k_pd: f64,
-    /// Demand local heading θ'_r (7.1).
+    /// Demand local heading θ'_r (7.1; after the filter of
+    /// `LinearDemandHeading`).
     pub demand_heading_rad: f64,
     /// Set when the abort rule fires; the curvatures are still computed.
     pub abort: Option<AbortReason>,
@@ -101,12 +111,15 @@ pub fn scheduled_gains(schedule: &GainSchedule, speed_m_s: f64) -> (f64, f64) {
 pub struct Controller {
     config: ControlConfig,
     scale: SteeringScale,
+    /// κ_{i−1} of 7.39.
     previous_applied_per_m: f64,
+    /// Filtered θ'_r of the previous interval (`LinearDemandHeading`).
+    previous_demand_heading_rad: f64,
 }
 
 impl Controller {
     pub fn new(config: ControlConfig, scale: SteeringScale) -> Self {
-        Self { config, scale, previous_applied_per_m: 0.0 }
+        Self { config, scale, previous_applied_per_m: 0.0, previous_demand_heading_rad: 0.0 }
     }
 
     pub fn config(&self) -> &ControlConfig {
@@ -118,11 +131,11 @@ impl Controller {
         self.previous_applied_per_m
     }
 
-    /// Set κ_{i−1}, e.g. 0 after a stop.
-    pub fn reset(&mut self, applied_per_m: f64) {
-        if applied_per_m.is_finite() {
-            self.previous_applied_per_m = applied_per_m;
-        }
+    /// Forget the limiter memory (κ_{i−1} = 0, filtered θ'_r = 0), e.g.
+    /// after a stop.
+    pub fn reset(&mut self) {
+        self.previous_applied_per_m = 0.0;
+        self.previous_demand_heading_rad = 0.0;
     }
 
     /// One control interval.
@@ -144,7 +157,11 @@ impl Controller {
         let (k_p, k_pd) = scheduled_gains(&self.config.gains, input.speed_m_s);
         let (k_p, k_pd) = (d_n * k_p, d_n * k_pd);
         let error_m = input.y_m - input.y_offset_m;
-        let demand_heading_rad = -k_pd * error_m; // 7.1
+        let mut demand_heading_rad = -k_pd * error_m; // 7.1
+        if let CurvatureLimiter::LinearDemandHeading { k_l } = self.config.limiter {
+            let prev = self.previous_demand_heading_rad;
+            demand_heading_rad = prev + k_l * (demand_heading_rad - prev); // 7.41 on θ'_r
+        }
         let local_position_per_m = k_p * (demand_heading_rad - input.heading_rad); // 7.2
         let segment_per_m =
             if self.config.use_segment_curvature { input.segment_curvature_per_m } else { 0.0 };
@@ -154,6 +171,7 @@ impl Controller {
             return Err(ControlError::InvalidInput);
         }
         self.previous_applied_per_m = applied_per_m;
+        self.previous_demand_heading_rad = demand_heading_rad;
 
         let abort = if error_m.abs() > self.config.abort_y_m {
             Some(AbortReason::DistanceError { error_m })
@@ -180,7 +198,7 @@ impl Controller {
     fn limit(&self, demand_per_m: f64, speed_m_s: f64) -> f64 {
         let prev = self.previous_applied_per_m;
         match self.config.limiter {
-            CurvatureLimiter::None => demand_per_m,
+            CurvatureLimiter::None | CurvatureLimiter::LinearDemandHeading { .. } => demand_per_m,
             CurvatureLimiter::MaxDeltaCurvature { max_delta_per_m } => {
                 prev + (demand_per_m - prev).clamp(-max_delta_per_m, max_delta_per_m)
             }

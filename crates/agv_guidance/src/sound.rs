@@ -37,9 +37,8 @@ pub fn tof_ticks_to_range_m(
     timer_hz: f64,
     speed_of_sound_m_s: f64,
 ) -> Result<f64, SoundError> {
-    if !(timer_hz.is_finite() && timer_hz > 0.0)
-        || !(speed_of_sound_m_s.is_finite() && speed_of_sound_m_s > 0.0)
-    {
+    let valid = |v: f64| v.is_finite() && v > 0.0;
+    if !valid(timer_hz) || !valid(speed_of_sound_m_s) {
         return Err(SoundError::InvalidParameter);
     }
     Ok(speed_of_sound_m_s * f64::from(tof_ticks) / timer_hz / 2.0)
