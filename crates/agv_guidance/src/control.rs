@@ -219,3 +219,130 @@ impl Controller {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SCALE: SteeringScale = SteeringScale { wheelbase_m: 0.7236, steps_per_metre: 1630.0 };
+
+    fn input(y: f64, th: f64) -> ControlInput {
+        ControlInput {
+            y_m: y,
+            heading_rad: th,
+            y_offset_m: 0.0,
+            segment_curvature_per_m: 0.0,
+            speed_m_s: 0.2,
+            direction: Direction::Forward,
+        }
+    }
+
+    fn controller(gains: GainSchedule, limiter: CurvatureLimiter, use_seg: bool) -> Controller {
+        let config = ControlConfig {
+            gains,
+            limiter,
+            use_segment_curvature: use_seg,
+            ..ControlConfig::default()
+        };
+        Controller::new(config, SCALE)
+    }
+
+    #[test]
+    fn default_schedule_is_0_8_over_v_held_below_0_1() {
+        let s = ControlConfig::default().gains;
+        for (v, k_p) in [(0.2, 4.0), (0.1, 8.0), (0.4, 2.0), (0.05, 8.0), (0.0, 8.0)] {
+            let (kp, kpd) = scheduled_gains(&s, v);
+            assert!((kp - k_p).abs() < 1e-12 && (kpd - k_p / 4.0).abs() < 1e-12, "{v}");
+        }
+    }
+
+    #[test]
+    fn control_law_7_1_7_2_and_7_3() {
+        let mut c =
+            controller(GainSchedule::Fixed { k_p: 4.0, k_pd: 1.0 }, CurvatureLimiter::None, true);
+        let o = c.step(&input(0.1, 0.05)).unwrap();
+        assert!((o.demand_heading_rad + 0.1).abs() < 1e-12);
+        // 7.3: κ = −k_p k_pd y − k_p θ'.
+        assert!((o.curvature.applied_per_m - (-0.4 - 0.2)).abs() < 1e-12);
+        // Left of the path and parallel: turn right (positive κ).
+        assert!(c.step(&input(-0.1, 0.0)).unwrap().curvature.applied_per_m > 0.0);
+    }
+
+    #[test]
+    fn segment_curvature_is_added_when_enabled() {
+        let gains = GainSchedule::Fixed { k_p: 4.0, k_pd: 1.0 };
+        let on_track = ControlInput { segment_curvature_per_m: 1.0 / 0.9, ..input(0.0, 0.0) };
+        let mut on = controller(gains, CurvatureLimiter::None, true);
+        let o = on.step(&on_track).unwrap();
+        assert!((o.curvature.applied_per_m - 1.0 / 0.9).abs() < 1e-12);
+        let mut off = controller(gains, CurvatureLimiter::None, false);
+        let o = off.step(&on_track).unwrap();
+        assert_eq!(o.curvature.applied_per_m, 0.0);
+        assert!((o.curvature.segment_per_m - 1.0 / 0.9).abs() < 1e-12);
+    }
+
+    #[test]
+    fn limiters_bound_the_change() {
+        let gains = GainSchedule::Fixed { k_p: 4.0, k_pd: 1.0 };
+        // Demand κ = 0.8 from rest.
+        let step = input(-0.2, 0.0);
+        let mut c = controller(gains, CurvatureLimiter::Linear { k_l: 0.2 }, true);
+        let k1 = c.step(&step).unwrap().curvature.applied_per_m;
+        let k2 = c.step(&step).unwrap().curvature.applied_per_m;
+        assert!((k1 - 0.16).abs() < 1e-12 && (k2 - (0.16 + 0.2 * (0.8 - 0.16))).abs() < 1e-12);
+        let mut c =
+            controller(gains, CurvatureLimiter::MaxDeltaCurvature { max_delta_per_m: 0.05 }, true);
+        assert!((c.step(&step).unwrap().curvature.applied_per_m - 0.05).abs() < 1e-12);
+        assert!((c.step(&step).unwrap().curvature.applied_per_m - 0.10).abs() < 1e-12);
+        let mut c = controller(
+            gains,
+            CurvatureLimiter::MaxDeltaWheelSpeed { max_delta_steps_per_s: 10.0 },
+            true,
+        );
+        let k = c.step(&step).unwrap().curvature.applied_per_m;
+        // ΔV_rel = V·W_b·Δκ/2 in steps/s is exactly the limit.
+        assert!((0.2 * SCALE.wheelbase_m * k / 2.0 * SCALE.steps_per_metre - 10.0).abs() < 1e-9);
+        // At standstill there is nothing to limit.
+        let mut c = controller(
+            gains,
+            CurvatureLimiter::MaxDeltaWheelSpeed { max_delta_steps_per_s: 10.0 },
+            true,
+        );
+        let o = c.step(&ControlInput { speed_m_s: 0.0, ..step }).unwrap();
+        assert!((o.curvature.applied_per_m - 0.8).abs() < 1e-12);
+    }
+
+    #[test]
+    fn reset_forgets_the_limiter_memory() {
+        let gains = GainSchedule::Fixed { k_p: 4.0, k_pd: 1.0 };
+        let mut c = controller(gains, CurvatureLimiter::Linear { k_l: 0.5 }, true);
+        c.step(&input(-0.2, 0.0)).unwrap();
+        assert!(c.previous_applied_per_m() > 0.0);
+        c.reset();
+        assert_eq!(c.previous_applied_per_m(), 0.0);
+        let o = c.step(&input(0.0, 0.0)).unwrap();
+        assert_eq!(o.curvature.applied_per_m, 0.0);
+    }
+
+    #[test]
+    fn reverse_negates_the_gains() {
+        let mut c = controller(ControlConfig::default().gains, CurvatureLimiter::None, true);
+        let o = c.step(&ControlInput { direction: Direction::Reverse, ..input(0.1, 0.0) }).unwrap();
+        assert!((o.k_p + 4.0).abs() < 1e-12 && (o.k_pd + 1.0).abs() < 1e-12);
+        // Right of the path while backing: point the nose right (θ'_r > 0).
+        assert!(o.demand_heading_rad > 0.0);
+    }
+
+    #[test]
+    fn non_finite_input_is_an_error() {
+        let mut c = controller(ControlConfig::default().gains, CurvatureLimiter::None, true);
+        for bad in [
+            input(f64::NAN, 0.0),
+            input(0.0, f64::INFINITY),
+            ControlInput { segment_curvature_per_m: f64::NAN, ..input(0.0, 0.0) },
+            ControlInput { speed_m_s: f64::NAN, ..input(0.0, 0.0) },
+        ] {
+            assert_eq!(c.step(&bad), Err(ControlError::InvalidInput));
+        }
+    }
+}

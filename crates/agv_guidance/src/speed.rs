@@ -255,6 +255,26 @@ mod tests {
     }
 
     #[test]
+    fn ramps_down_to_a_slower_next_segment() {
+        // 0.3 → 0.1 m/s: x_r = (0.09 − 0.01)/0.2 = 0.4 m; at the end of the
+        // segment the base speed is the new demand.
+        let cfg = SpeedConfig::default();
+        let mut s = SpeedState::new(0.3);
+        let mut remaining = 2.0;
+        let mut first_ramp = None;
+        while remaining > 0.0 {
+            let st = s.step(&input(0.3, 0.1, remaining), &cfg, TS).unwrap();
+            if st.phase == SpeedPhase::EndRampDown && first_ramp.is_none() {
+                first_ramp = Some(remaining);
+            }
+            remaining -= st.base_m_s * TS;
+        }
+        let first = first_ramp.unwrap();
+        assert!(first <= 0.4 && first > 0.4 - 0.3 * TS, "{first}");
+        assert!((s.base_m_s() - 0.1).abs() < 0.011, "{}", s.base_m_s());
+    }
+
+    #[test]
     fn higher_next_demand_waits_for_next_segment() {
         let cfg = SpeedConfig::default();
         let mut s = SpeedState::new(0.1);

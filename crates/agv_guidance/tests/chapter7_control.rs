@@ -204,6 +204,10 @@ fn underdamped_step_7_3_1() {
 }
 
 fn curve_sim(k_p: f64, k_pd: f64, use_seg: bool, start_y: f64) -> Sim {
+    curve_sim_dir(k_p, k_pd, use_seg, start_y, Direction::Forward)
+}
+
+fn curve_sim_dir(k_p: f64, k_pd: f64, use_seg: bool, start_y: f64, direction: Direction) -> Sim {
     // 7.4: CF,F,0.08,0.9,360.0 entered from a line on heading 0.
     Sim {
         segment: PathSegment::Curve(CurvePath {
@@ -212,11 +216,11 @@ fn curve_sim(k_p: f64, k_pd: f64, use_seg: bool, start_y: f64) -> Sim {
             start_heading_rad: 0.0,
             radius_m: 0.9,
             angle_rad: std::f64::consts::TAU,
-            direction: Direction::Forward,
+            direction,
         }),
         start: LocalPose { x_m: 0.0, y_m: start_y, heading_rad: 0.0 },
         speed_m_s: 0.08,
-        direction: Direction::Forward,
+        direction,
         y_offset_m: 0.0,
         config: fixed(k_p, k_pd, CurvatureLimiter::None, use_seg),
         quantise_wheels: false,
@@ -267,6 +271,25 @@ fn curve_with_segment_curvature_7_4() {
     );
     assert!(last.abs() < 0.005);
     assert!(overshoot < 0.01);
+}
+
+#[test]
+fn reverse_curve_follows_with_segment_curvature() {
+    // Backing round the circle: κ_seg = 1/r still cancels the segment's
+    // yaw rate (θ decreases), and offsets decay as forwards.
+    let run = curve_sim_dir(4.0, 1.0, true, 0.0, Direction::Reverse).run(60.0);
+    assert!(run.local.iter().all(|l| l.y_m.abs() < 1e-9));
+    assert!(run.local.last().unwrap().x_m < -4.0);
+    let fwd = curve_sim_dir(4.0, 1.0, true, 0.2, Direction::Forward).run(60.0);
+    let rev = curve_sim_dir(4.0, 1.0, true, 0.2, Direction::Reverse).run(60.0);
+    let (yf, yr) = (fwd.local.last().unwrap().y_m, rev.local.last().unwrap().y_m);
+    println!("reverse curve: y(60 s) from 20 cm = {:.3} mm (forward {:.3} mm)", yr * 1e3, yf * 1e3);
+    assert!(yr.abs() < 0.002 && yf.abs() < 0.002);
+    // Without κ_seg the reverse offset is the mirror of 7.31's: the
+    // vehicle still sits outside the curve.
+    let run = curve_sim_dir(4.0, 1.0, false, 0.0, Direction::Reverse).run(60.0);
+    let y = run.local.last().unwrap().y_m;
+    assert!(within(y, y_ss_7_31(0.9, 4.0, 1.0), 0.05), "{y}");
 }
 
 #[test]

@@ -20,11 +20,10 @@ fn line(x: f64, y: f64, heading_deg: f64, length: f64, direction: Direction) -> 
     }
 }
 
-/// The thesis' projection form: 5.20/5.21 for headings in the first and
-/// third quadrants, 5.23/5.24 in the second and fourth (quadrants of the
-/// thesis' clockwise-heading figure 5.4, i.e. by |cos θ₀| ≥ |sin θ₀| here we
-/// pick the better-conditioned projection as the text recommends), and L
-/// from 5.22.
+/// The thesis' projection form: 5.20/5.21 (project along Y) or 5.23/5.24
+/// (project along X), and L from 5.22. The thesis switches by quadrant of
+/// its figure 5.4 to keep the projection well conditioned; here the switch
+/// is |cos θ₀| ≥ |sin θ₀|, which covers 0° and 90° as the text requires.
 fn thesis_line_y_and_l(p: &LinePath, x: f64, y: f64) -> (f64, f64) {
     let (x1, y1) = (p.start_x_m, p.start_y_m);
     let (x2, y2) = p.end();
