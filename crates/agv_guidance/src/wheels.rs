@@ -141,6 +141,32 @@ pub fn wheel_outputs(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        #[test]
+        fn quantisation_is_the_nearest_divisor(v in -0.5..0.5f64, k in -3.0..3.0f64) {
+            let (g, d) = cfg();
+            let w = wheel_outputs(v, k, &g, &d).unwrap();
+            let spm = steps_per_metre(&g, &d);
+            for (demand, cmd) in [(w.left_demand_m_s, w.left), (w.right_demand_m_s, w.right)] {
+                let steps = demand * spm;
+                match cmd.divisor {
+                    Some(n) => {
+                        let n = f64::from(n);
+                        prop_assert!((d.step_clock_hz / steps.abs() - n).abs() <= 0.5 + 1e-9);
+                        prop_assert!(cmd.steps_per_s * steps > 0.0);
+                        prop_assert!((cmd.speed_m_s * spm - cmd.steps_per_s).abs() < 1e-9);
+                    }
+                    None => prop_assert!(steps.abs() < d.step_clock_hz / f64::from(d.max_divisor)),
+                }
+            }
+            prop_assert!(w.left_demand_m_s.abs() <= d.max_speed_m_s + 1e-12);
+            prop_assert!(w.right_demand_m_s.abs() <= d.max_speed_m_s + 1e-12);
+        }
+    }
 
     fn cfg() -> (Geometry, DriveConfig) {
         (Geometry::default(), DriveConfig::default())

@@ -4,7 +4,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
-use agv_guidance::local_frame::{CurvePath, LinePath, LocalFrameError, PathSegment};
+use agv_guidance::local_frame::{CurvePath, LinePath, LocalFrameError, PathSegment, dmon_reached};
 use agv_types::{Direction, LocalPose, Pose};
 use proptest::prelude::*;
 
@@ -95,6 +95,27 @@ fn remaining_is_signed_and_the_magnitude_is_5_22() {
     assert!((after.remaining_m + 0.1).abs() < EPS);
     // The thesis' magnitude cannot tell the two apart (6.10.2).
     assert!((before.remaining_magnitude_m() - after.remaining_magnitude_m()).abs() < EPS);
+}
+
+#[test]
+fn dmon_catches_the_end_by_the_first_increase() {
+    // 0.15 m/s steps along a 1 m line: L = 0.1, 0.05 (never 0), then 0.2.
+    let p = line(0.0, 0.0, 0.0, 1.0, Direction::Forward);
+    let mut prev = None;
+    let mut stopped_at = None;
+    for i in 0..12 {
+        let x = 0.15 * f64::from(i) + 0.05;
+        let l = p.to_local(Pose::new(x, 0.01, 0.0)).unwrap().remaining_magnitude_m();
+        if dmon_reached(prev, l, 0.0) {
+            stopped_at = Some(x);
+            break;
+        }
+        prev = Some(l);
+    }
+    // 0.95 m → L 0.05; 1.10 m → L 0.10 > 0.05: the end, one interval late.
+    assert!((stopped_at.unwrap() - 1.1).abs() < 1e-9);
+    assert!(dmon_reached(Some(0.5), 0.2, 0.25));
+    assert!(!dmon_reached(Some(0.5), 0.3, 0.25));
 }
 
 #[test]
