@@ -91,7 +91,7 @@ mod tests {
 
     proptest! {
         #[test]
-        fn round_trip(x0 in -50.0..50.0f64, y0 in -50.0..50.0f64, t0 in 0.0..6.283f64,
+        fn round_trip(x0 in -50.0..50.0f64, y0 in -50.0..50.0f64, t0 in 0.0..std::f64::consts::TAU,
                       x in -10.0..10.0f64, y in -10.0..10.0f64, t in -3.1..3.1f64) {
             let f = LocalFrame { origin_x_m: x0, origin_y_m: y0, heading_rad: t0 };
             let l = LocalPose { x_m: x, y_m: y, heading_rad: t };
