@@ -1,1 +1,451 @@
-//! (to be written)
+//! Notch detection and the notch's local x (thesis 8.4, 8.6, 8.7, figures
+//! 8.4–8.9).
+//!
+//! **What a notch looks like.** The "notches" are *protruding* features,
+//! 10 cm long and 4 cm deep, on the board face (4.2: "protruding features,
+//! which have been labelled notches"), so opposite a notch the range
+//! *decreases* by about 4 cm. 8.4 explains the rounded shape with a spike
+//! at each end: where the beam footprint is split between board and notch
+//! the echo amplitude falls and the measured range *increases* (figure
+//! 8.4b, 2 and 6–10); the first readings off the notch face carry an
+//! offset that decays (3–5). The edges are therefore local *maxima* of
+//! range (8.6), which is why the refit splits at the data maximum.
+//! Depth is measured as `range outside − range on the face` (≈ +4 cm).
+//!
+//! **State machine** (8.6, figure 8.6), one step per fitted line, on the
+//! gradient change `Δb = b1_{i−1} − b1_i` between consecutive lines with
+//! the threshold `T(range)` looked up in a [`GradientThresholdTable`]:
+//!
+//! * OUTNOTCH: `|Δb| > T` → front edge at the junction of the two lines
+//!   (the last x of line i−1), INNOTCH. The level outside is recorded from
+//!   line i−1 at its first reading.
+//! * INNOTCH: travel from the front edge to the current junction > 12 cm
+//!   → reject, OUTNOTCH.
+//!   Otherwise, *before* the depth is accepted: a gradient change from
+//!   negative to positive means the sensor is on the notch face (8.6);
+//!   the depth is checked (3–5 cm): accepted, or reject → OUTNOTCH (this
+//!   is what removes front edges caused by oscillation before a notch,
+//!   figure 8.5b, 8.9b). *After* the depth is accepted: `|Δb| > T` is the
+//!   rear edge; length 8–12 cm → notch accepted, else rejected; OUTNOTCH.
+//!
+//! *Choice* (the flowchart, figure 8.6, is not in our copy of the text):
+//! large gradient changes between the front edge and the depth acceptance
+//! (the inside of the front spike) are not rear-edge candidates; the
+//! order front edge → depth → rear edge is the one figure 8.9b shows.
+//!
+//! The level outside is carried to the current x along the board
+//! gradient implied by the heading (`±tan θ'`, see [`SensorMount`]), so
+//! the depth check holds on a slanted course.
+//!
+//! **Local x** (8.7): the vehicle x at the notch centre is the mean of the
+//! vehicle x at the two edges; the notch's own x along the path is that
+//! plus the sensor's offset rotated by θ' at the front edge:
+//! `x_notch = x̄_edges + a cos θ' − b sin θ'` with `a` the sensor's
+//! offset ahead of the reference point and `b` its offset to the right.
+//! (Specular reflection (4.5.2) makes every range the perpendicular from
+//! the sensor to the board, so the reflecting point has the sensor's x.)
+
+pub mod events;
+pub mod track;
+
+use agv_types::Side;
+use agv_types::config::SonarConfig;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::sonar::regression::LineFit;
+use events::{NotchRejection, SonarEvent};
+
+/// The gradient-change threshold vs perpendicular distance (8.6: "an
+/// empirically defined table"). Linear interpolation between rows,
+/// clamped to the end rows outside the table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GradientThresholdTable {
+    /// `(distance_m, threshold)`, distance strictly increasing.
+    rows: Vec<(f64, f64)>,
+}
+
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum ThresholdTableError {
+    #[error("line {line}: expected the header `distance_m,threshold`, got `{got}`")]
+    BadHeader { line: usize, got: String },
+    #[error("line {line}: expected two comma-separated numbers, got `{got}`")]
+    BadRow { line: usize, got: String },
+    #[error("line {line}: {what} must be finite and {rule}, got {value}")]
+    BadValue { line: usize, what: &'static str, rule: &'static str, value: f64 },
+    #[error(
+        "line {line}: distance {distance_m} m does not exceed the previous row's {previous_m} m"
+    )]
+    NotIncreasing { line: usize, distance_m: f64, previous_m: f64 },
+    #[error("the table has no rows")]
+    Empty,
+}
+
+impl GradientThresholdTable {
+    /// Build from rows; the same checks as [`Self::from_csv_str`] (line
+    /// numbers are row indices + 1).
+    pub fn from_rows(rows: &[(f64, f64)]) -> Result<Self, ThresholdTableError> {
+        let mut out: Vec<(f64, f64)> = Vec::with_capacity(rows.len());
+        for (i, &(d, t)) in rows.iter().enumerate() {
+            Self::check_row(&out, i + 1, d, t)?;
+            out.push((d, t));
+        }
+        if out.is_empty() {
+            return Err(ThresholdTableError::Empty);
+        }
+        Ok(Self { rows: out })
+    }
+
+    fn check_row(
+        done: &[(f64, f64)],
+        line: usize,
+        d: f64,
+        t: f64,
+    ) -> Result<(), ThresholdTableError> {
+        if !(d.is_finite() && d >= 0.0) {
+            return Err(ThresholdTableError::BadValue {
+                line,
+                what: "distance_m",
+                rule: "≥ 0",
+                value: d,
+            });
+        }
+        if !(t.is_finite() && t > 0.0) {
+            return Err(ThresholdTableError::BadValue {
+                line,
+                what: "threshold",
+                rule: "> 0",
+                value: t,
+            });
+        }
+        if let Some(&(prev, _)) = done.last()
+            && d <= prev
+        {
+            return Err(ThresholdTableError::NotIncreasing {
+                line,
+                distance_m: d,
+                previous_m: prev,
+            });
+        }
+        Ok(())
+    }
+
+    /// Parse CSV text: the header `distance_m,threshold`, then one row per
+    /// line. Blank lines and lines starting with `#` are skipped.
+    pub fn from_csv_str(text: &str) -> Result<Self, ThresholdTableError> {
+        let mut rows: Vec<(f64, f64)> = Vec::new();
+        let mut header_seen = false;
+        for (i, raw) in text.lines().enumerate() {
+            let line = i + 1;
+            let s = raw.trim();
+            if s.is_empty() || s.starts_with('#') {
+                continue;
+            }
+            let cells: Vec<&str> = s.split(',').map(str::trim).collect();
+            if !header_seen {
+                if cells != ["distance_m", "threshold"] {
+                    return Err(ThresholdTableError::BadHeader { line, got: s.to_string() });
+                }
+                header_seen = true;
+                continue;
+            }
+            let bad = || ThresholdTableError::BadRow { line, got: s.to_string() };
+            let [d, t] = cells.as_slice() else { return Err(bad()) };
+            let d: f64 = d.parse().map_err(|_| bad())?;
+            let t: f64 = t.parse().map_err(|_| bad())?;
+            Self::check_row(&rows, line, d, t)?;
+            rows.push((d, t));
+        }
+        if rows.is_empty() {
+            return Err(ThresholdTableError::Empty);
+        }
+        Ok(Self { rows })
+    }
+
+    pub fn rows(&self) -> &[(f64, f64)] {
+        &self.rows
+    }
+
+    /// Threshold at `distance_m` (linear interpolation, clamped); a
+    /// non-finite distance yields the largest threshold (most cautious).
+    pub fn threshold_at(&self, distance_m: f64) -> f64 {
+        let max_t = self.rows.iter().map(|r| r.1).fold(0.0, f64::max);
+        if !distance_m.is_finite() {
+            return max_t;
+        }
+        let mut below = None;
+        for &(d, t) in &self.rows {
+            if distance_m <= d {
+                return match below {
+                    None => t,
+                    Some((d0, t0)) => t0 + (t - t0) * (distance_m - d0) / (d - d0),
+                };
+            }
+            below = Some((d, t));
+        }
+        below.map_or(max_t, |(_, t)| t)
+    }
+}
+
+/// Where a sensor sits on the vehicle and which side it looks out of.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SensorMount {
+    /// Offset ahead of the reference point along the vehicle axis
+    /// (6.9: s_r = 0.10 m rear, s_f front).
+    pub along_m: f64,
+    /// Offset to the right of the vehicle axis (left sensors negative).
+    pub lateral_m: f64,
+    /// The side the sensor (and its board) is on.
+    pub side: Side,
+}
+
+impl SensorMount {
+    /// The range gradient d(range)/dx of a board parallel to the path
+    /// when the vehicle runs at relative heading θ' (y to the right grows
+    /// by tan θ' per metre): `−tan θ'` for a board on the right, `+tan θ'`
+    /// on the left.
+    pub fn board_gradient(&self, theta_local_rad: f64) -> f64 {
+        let t = theta_local_rad.tan();
+        match self.side {
+            Side::Right => -t,
+            Side::Left => t,
+        }
+    }
+
+    /// The along-path offset of the sensor from the reference point at
+    /// relative heading θ' (8.7): `a cos θ' − b sin θ'`.
+    pub fn x_offset_m(&self, theta_local_rad: f64) -> f64 {
+        self.along_m * theta_local_rad.cos() - self.lateral_m * theta_local_rad.sin()
+    }
+}
+
+/// The notch limits of 8.6 (from [`SonarConfig`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NotchLimits {
+    pub max_travel_m: f64,
+    pub length_min_m: f64,
+    pub length_max_m: f64,
+    pub depth_min_m: f64,
+    pub depth_max_m: f64,
+}
+
+impl NotchLimits {
+    pub fn from_config(cfg: &SonarConfig) -> Self {
+        Self {
+            max_travel_m: cfg.notch_max_travel_m,
+            length_min_m: cfg.notch_length_min_m,
+            length_max_m: cfg.notch_length_max_m,
+            depth_min_m: cfg.notch_depth_min_m,
+            depth_max_m: cfg.notch_depth_max_m,
+        }
+    }
+}
+
+/// An accepted notch (8.7).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NotchObservation {
+    /// Vehicle reference x when the sensor was at the front / rear edge.
+    pub front_edge_x_m: f64,
+    pub rear_edge_x_m: f64,
+    /// |rear − front|.
+    pub length_m: f64,
+    pub depth_m: f64,
+    /// θ' as the sensor entered INNOTCH.
+    pub theta_local_rad: f64,
+    /// Vehicle reference x when the sensor was opposite the notch centre.
+    pub vehicle_x_at_centre_m: f64,
+    /// The notch centre's local x as measured (vehicle x + sensor offset).
+    pub notch_x_m: f64,
+}
+
+/// INNOTCH bookkeeping.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct InNotch {
+    front_x_m: f64,
+    theta_local_rad: f64,
+    outside_level_m: f64,
+    outside_x_m: f64,
+    depth_m: Option<f64>,
+}
+
+/// The per-sensor notch detector.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NotchDetector {
+    limits: NotchLimits,
+    mount: SensorMount,
+    state: Option<InNotch>,
+    prev_line: Option<LineFit>,
+}
+
+impl NotchDetector {
+    pub fn new(limits: NotchLimits, mount: SensorMount) -> Self {
+        Self { limits, mount, state: None, prev_line: None }
+    }
+
+    /// INNOTCH?
+    pub fn in_notch(&self) -> bool {
+        self.state.is_some()
+    }
+
+    /// Forget the previous line (non-contiguous data); the state stays.
+    pub fn break_line_chain(&mut self) {
+        self.prev_line = None;
+    }
+
+    pub fn reset(&mut self) {
+        self.state = None;
+        self.prev_line = None;
+    }
+
+    /// One step with the current interval's line (figure 8.6).
+    pub fn step(
+        &mut self,
+        line: &LineFit,
+        threshold: f64,
+        theta_local_rad: f64,
+        events: &mut Vec<SonarEvent>,
+    ) -> Option<NotchObservation> {
+        let prev = self.prev_line.replace(*line)?;
+        let change = prev.b1 - line.b1;
+        let edge_x_m = prev.x_last_m;
+        let big = change.abs() > threshold;
+        let Some(mut s) = self.state else {
+            if big {
+                self.state = Some(InNotch {
+                    front_x_m: edge_x_m,
+                    theta_local_rad,
+                    outside_level_m: prev.predict_m(prev.x_first_m),
+                    outside_x_m: prev.x_first_m,
+                    depth_m: None,
+                });
+                events.push(SonarEvent::FrontEdge {
+                    x_m: edge_x_m,
+                    gradient_change: change,
+                    threshold,
+                });
+            }
+            return None;
+        };
+        let travel_m = (edge_x_m - s.front_x_m).abs();
+        if travel_m > self.limits.max_travel_m {
+            return self.reject(edge_x_m, NotchRejection::TravelExceeded { travel_m }, events);
+        }
+        match s.depth_m {
+            None => {
+                // Negative → positive along the direction of travel (the
+                // range first falls onto the face, then rises): in reverse
+                // the x-gradients change sign.
+                let dir = if line.x_last_m >= line.x_first_m { 1.0 } else { -1.0 };
+                if dir * prev.b1 < 0.0 && dir * line.b1 > 0.0 {
+                    let outside_here = s.outside_level_m
+                        + self.mount.board_gradient(s.theta_local_rad) * (edge_x_m - s.outside_x_m);
+                    let face_m = 0.5 * (prev.end_y_m() + line.predict_m(edge_x_m));
+                    let depth_m = outside_here - face_m;
+                    if (self.limits.depth_min_m..=self.limits.depth_max_m).contains(&depth_m) {
+                        s.depth_m = Some(depth_m);
+                        self.state = Some(s);
+                        events.push(SonarEvent::DepthAccepted { x_m: edge_x_m, depth_m });
+                    } else {
+                        return self.reject(
+                            edge_x_m,
+                            NotchRejection::DepthOutOfBounds { depth_m },
+                            events,
+                        );
+                    }
+                }
+                None
+            }
+            Some(depth_m) if big => {
+                let length_m = (edge_x_m - s.front_x_m).abs();
+                if !(self.limits.length_min_m..=self.limits.length_max_m).contains(&length_m) {
+                    return self.reject(
+                        edge_x_m,
+                        NotchRejection::LengthOutOfBounds { length_m },
+                        events,
+                    );
+                }
+                self.state = None;
+                let vehicle_x_at_centre_m = 0.5 * (s.front_x_m + edge_x_m);
+                let observation = NotchObservation {
+                    front_edge_x_m: s.front_x_m,
+                    rear_edge_x_m: edge_x_m,
+                    length_m,
+                    depth_m,
+                    theta_local_rad: s.theta_local_rad,
+                    vehicle_x_at_centre_m,
+                    notch_x_m: vehicle_x_at_centre_m + self.mount.x_offset_m(s.theta_local_rad),
+                };
+                events.push(SonarEvent::NotchAccepted { observation });
+                Some(observation)
+            }
+            Some(_) => None,
+        }
+    }
+
+    fn reject(
+        &mut self,
+        x_m: f64,
+        rejection: NotchRejection,
+        events: &mut Vec<SonarEvent>,
+    ) -> Option<NotchObservation> {
+        self.state = None;
+        events.push(SonarEvent::NotchRejected { x_m, rejection });
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn table_parses_interpolates_and_clamps() {
+        let t = GradientThresholdTable::from_csv_str(
+            "# comment\ndistance_m,threshold\n0.2,0.4\n\n0.6,0.8\n1.0, 1.6\n",
+        )
+        .unwrap();
+        assert_eq!(t.rows().len(), 3);
+        assert!((t.threshold_at(0.4) - 0.6).abs() < 1e-12);
+        assert!((t.threshold_at(0.8) - 1.2).abs() < 1e-12);
+        assert_eq!(t.threshold_at(0.1), 0.4);
+        assert_eq!(t.threshold_at(2.0), 1.6);
+        assert_eq!(t.threshold_at(f64::NAN), 1.6);
+        assert_eq!(t.threshold_at(0.6), 0.8);
+    }
+
+    #[test]
+    fn table_errors_name_the_line() {
+        let e = GradientThresholdTable::from_csv_str("distance,thr\n").unwrap_err();
+        assert!(matches!(e, ThresholdTableError::BadHeader { line: 1, .. }));
+        let e = GradientThresholdTable::from_csv_str("distance_m,threshold\n0.5,0.4\n0.5,0.6\n")
+            .unwrap_err();
+        assert!(matches!(e, ThresholdTableError::NotIncreasing { line: 3, .. }), "{e}");
+        let e =
+            GradientThresholdTable::from_csv_str("distance_m,threshold\n0.5,abc\n").unwrap_err();
+        assert!(matches!(e, ThresholdTableError::BadRow { line: 2, .. }));
+        let e = GradientThresholdTable::from_csv_str("distance_m,threshold\n0.5,-1\n").unwrap_err();
+        assert!(matches!(e, ThresholdTableError::BadValue { line: 2, .. }));
+        let e =
+            GradientThresholdTable::from_csv_str("distance_m,threshold\n0.5,nan\n").unwrap_err();
+        assert!(matches!(e, ThresholdTableError::BadValue { line: 2, .. }));
+        let e =
+            GradientThresholdTable::from_csv_str("distance_m,threshold\n0.5,0.4,1\n").unwrap_err();
+        assert!(matches!(e, ThresholdTableError::BadRow { line: 2, .. }));
+        assert_eq!(
+            GradientThresholdTable::from_csv_str("distance_m,threshold\n"),
+            Err(ThresholdTableError::Empty)
+        );
+        assert_eq!(GradientThresholdTable::from_rows(&[]), Err(ThresholdTableError::Empty));
+    }
+
+    #[test]
+    fn mount_geometry() {
+        let m = SensorMount { along_m: 0.8, lateral_m: -0.4, side: Side::Left };
+        assert!((m.x_offset_m(0.0) - 0.8).abs() < 1e-12);
+        let th = 10f64.to_radians();
+        assert!((m.x_offset_m(th) - (0.8 * th.cos() + 0.4 * th.sin())).abs() < 1e-12);
+        assert!((m.board_gradient(th) - th.tan()).abs() < 1e-12);
+        let r = SensorMount { side: Side::Right, ..m };
+        assert!((r.board_gradient(th) + th.tan()).abs() < 1e-12);
+    }
+}

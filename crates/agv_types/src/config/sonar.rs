@@ -1,5 +1,8 @@
 //! Ultrasonic ranging and data processing settings (thesis 3.4.1, 4.4,
-//! 8.1–8.6).
+//! 6.12, 6.17, 8.1–8.7).
+//!
+//! Every value defaults to the thesis' figure; where the thesis prints no
+//! number the default is our documented choice (marked *choice*).
 
 use serde::{Deserialize, Serialize};
 
@@ -10,26 +13,66 @@ use super::{Issues, Validate};
 pub struct SonarConfig {
     /// Ambient temperature for the speed of sound (4.4).
     pub temperature_c: f64,
+    /// Rate of the time-of-flight timer (3.4.1: 0.8 MHz).
+    pub timer_tick_hz: f64,
     /// Recursive filter constant α (8.1, 8.2: 0.2).
     pub filter_alpha: f64,
     /// A reading further than this from the filtered value is suspect
     /// (8.3: 3 cm).
     pub spike_threshold_m: f64,
-    /// Readings below this are ignored (8.3: 10 cm).
+    /// Readings below this are ignored (6.17, 8.3: 10 cm).
     pub min_range_m: f64,
+    /// Readings above this are rejected (4.6.1: the echo falls into the
+    /// noise at about 2 m).
+    pub max_range_m: f64,
+    /// The front sensor flags an obstacle below this range (6.17: 50 cm).
+    pub obstacle_range_m: f64,
     /// A fitted line whose largest residual exceeds this is a bad fit
-    /// (8.5: 1 cm).
+    /// (6.12, 8.6: 1 cm).
     pub max_residual_m: f64,
+    /// A line needs more than this many readings (6.12: 2 < n).
+    pub min_line_points_exclusive: usize,
+    /// A line needs fewer than this many readings (6.12: n < 20).
+    pub max_line_points_exclusive: usize,
+    /// Travel along the board in one interval below which the gradient is
+    /// unreliable and the interval is skipped (6.12 prints no value;
+    /// *choice*: 2 mm, i.e. 0.02 m/s at 100 ms).
+    pub min_interval_travel_m: f64,
+    /// Travel in one interval above which the data are non-contiguous
+    /// (6.12: e.g. the first call after a curve; *choice*: 10 cm, twice the
+    /// 0.5 m/s top speed times 100 ms).
+    pub max_interval_travel_m: f64,
+    /// Largest travel from a notch's front edge while INNOTCH (8.6: 12 cm).
+    pub notch_max_travel_m: f64,
+    /// Accepted distance between the two edges of a notch (8.6: 8–12 cm).
+    pub notch_length_min_m: f64,
+    pub notch_length_max_m: f64,
+    /// Accepted notch depth, range outside minus range on the notch face
+    /// (8.6: 3–5 cm).
+    pub notch_depth_min_m: f64,
+    pub notch_depth_max_m: f64,
 }
 
 impl Default for SonarConfig {
     fn default() -> Self {
         Self {
             temperature_c: 16.0,
+            timer_tick_hz: 800_000.0,
             filter_alpha: 0.2,
             spike_threshold_m: 0.03,
             min_range_m: 0.10,
+            max_range_m: 2.0,
+            obstacle_range_m: 0.50,
             max_residual_m: 0.01,
+            min_line_points_exclusive: 2,
+            max_line_points_exclusive: 20,
+            min_interval_travel_m: 0.002,
+            max_interval_travel_m: 0.10,
+            notch_max_travel_m: 0.12,
+            notch_length_min_m: 0.08,
+            notch_length_max_m: 0.12,
+            notch_depth_min_m: 0.03,
+            notch_depth_max_m: 0.05,
         }
     }
 }
@@ -37,9 +80,37 @@ impl Default for SonarConfig {
 impl Validate for SonarConfig {
     fn validate(&self, i: &mut Issues) {
         i.in_range("temperature_c", self.temperature_c, -40.0, 60.0);
+        i.positive("timer_tick_hz", self.timer_tick_hz);
         i.in_range("filter_alpha", self.filter_alpha, 1e-6, 1.0);
         i.positive("spike_threshold_m", self.spike_threshold_m);
         i.non_negative("min_range_m", self.min_range_m);
+        i.positive("max_range_m", self.max_range_m);
+        if self.max_range_m <= self.min_range_m {
+            i.push("max_range_m", "must exceed min_range_m");
+        }
+        i.positive("obstacle_range_m", self.obstacle_range_m);
         i.positive("max_residual_m", self.max_residual_m);
+        if self.min_line_points_exclusive < 1 {
+            i.push("min_line_points_exclusive", "a line needs at least two points (use ≥ 1)");
+        }
+        if self.max_line_points_exclusive <= self.min_line_points_exclusive + 1 {
+            i.push("max_line_points_exclusive", "leaves no admissible point count");
+        }
+        i.non_negative("min_interval_travel_m", self.min_interval_travel_m);
+        i.positive("max_interval_travel_m", self.max_interval_travel_m);
+        if self.max_interval_travel_m <= self.min_interval_travel_m {
+            i.push("max_interval_travel_m", "must exceed min_interval_travel_m");
+        }
+        i.positive("notch_max_travel_m", self.notch_max_travel_m);
+        i.positive("notch_length_min_m", self.notch_length_min_m);
+        i.positive("notch_length_max_m", self.notch_length_max_m);
+        if self.notch_length_max_m < self.notch_length_min_m {
+            i.push("notch_length_max_m", "must not be below notch_length_min_m");
+        }
+        i.positive("notch_depth_min_m", self.notch_depth_min_m);
+        i.positive("notch_depth_max_m", self.notch_depth_max_m);
+        if self.notch_depth_max_m < self.notch_depth_min_m {
+            i.push("notch_depth_max_m", "must not be below notch_depth_min_m");
+        }
     }
 }
