@@ -261,14 +261,23 @@ mod tests {
     fn wrapped_difference_edges() {
         assert_eq!(counts_delta(&sample(65_530, 3), &sample(4, 65_533), 16).unwrap(), (10, -6));
         assert_eq!(max_unambiguous_counts(16).unwrap(), 32_767);
-        assert_eq!(counts_delta(&sample(0, 0), &sample(32_767, 32_768), 16).unwrap(), (32_767, -32_768));
+        assert_eq!(
+            counts_delta(&sample(0, 0), &sample(32_767, 32_768), 16).unwrap(),
+            (32_767, -32_768)
+        );
         assert_eq!(counts_delta(&sample(5, u32::MAX), &sample(2, 1), 32).unwrap(), (-3, 2));
         assert_eq!(
             counts_delta(&sample(70_000, 0), &sample(0, 0), 16),
             Err(OdometryError::CounterOutOfRange { value: 70_000, bits: 16 })
         );
-        assert_eq!(counts_delta(&sample(0, 0), &sample(0, 0), 0), Err(OdometryError::CounterBits { bits: 0 }));
-        assert_eq!(counts_delta(&sample(0, 0), &sample(0, 0), 33), Err(OdometryError::CounterBits { bits: 33 }));
+        assert_eq!(
+            counts_delta(&sample(0, 0), &sample(0, 0), 0),
+            Err(OdometryError::CounterBits { bits: 0 })
+        );
+        assert_eq!(
+            counts_delta(&sample(0, 0), &sample(0, 0), 33),
+            Err(OdometryError::CounterBits { bits: 33 })
+        );
     }
 
     #[test]

@@ -4,8 +4,8 @@
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 use agv_guidance::odometry::{
-    advance, advance_by_distances, advance_eq_5_19, counts_delta, max_unambiguous_counts,
-    OdometryError,
+    OdometryError, advance, advance_by_distances, advance_eq_5_19, counts_delta,
+    max_unambiguous_counts,
 };
 use agv_types::angle::angle_diff;
 use agv_types::config::Geometry;
@@ -58,7 +58,11 @@ fn four_quadrants_axes_directions_and_turns() {
                 assert_close(clean, t, &format!("h={h} n=({n1},{n2}) dir#{i}"));
             }
             if n1 != n2 {
-                assert_close(clean, circle_end(pose, n1, n2, &g), &format!("circle h={h} n=({n1},{n2})"));
+                assert_close(
+                    clean,
+                    circle_end(pose, n1, n2, &g),
+                    &format!("circle h={h} n=({n1},{n2})"),
+                );
             } else {
                 let d = g.metres_per_count * n1 as f64;
                 // Straight case: exactly d (cos θ, sin θ), heading unchanged.
@@ -74,10 +78,15 @@ fn four_quadrants_axes_directions_and_turns() {
 fn exact_axis_headings_move_along_the_axis() {
     let g = Geometry::default();
     let d = 8.0 * g.metres_per_count;
-    for (h, ex, ey) in [(0.0, 1.0, 0.0), (FRAC_PI_2, 0.0, 1.0), (PI, -1.0, 0.0), (3.0 * FRAC_PI_2, 0.0, -1.0)] {
+    for (h, ex, ey) in
+        [(0.0, 1.0, 0.0), (FRAC_PI_2, 0.0, 1.0), (PI, -1.0, 0.0), (3.0 * FRAC_PI_2, 0.0, -1.0)]
+    {
         for sign in [1, -1] {
             let p = advance(Pose::new(0.0, 0.0, h), 8 * sign, 8 * sign, &g).unwrap();
-            assert!((p.x_m - sign as f64 * d * ex).abs() < 1e-15 && (p.y_m - sign as f64 * d * ey).abs() < 1e-15);
+            assert!(
+                (p.x_m - sign as f64 * d * ex).abs() < 1e-15
+                    && (p.y_m - sign as f64 * d * ey).abs() < 1e-15
+            );
         }
     }
 }
@@ -96,8 +105,13 @@ fn right_turn_raises_heading_and_thesis_curve_example() {
     // CF,F,0.1,0.9,90.0,2.9,0.9 from (2, 0): a right quarter circle of
     // radius 0.9 m ends at (2.9, 0.9) heading 90°.
     let (r, w) = (0.9, g.wheelbase_m);
-    let end = advance_by_distances(Pose::new(2.0, 0.0, 0.0), (r + w / 2.0) * FRAC_PI_2, (r - w / 2.0) * FRAC_PI_2, w)
-        .unwrap();
+    let end = advance_by_distances(
+        Pose::new(2.0, 0.0, 0.0),
+        (r + w / 2.0) * FRAC_PI_2,
+        (r - w / 2.0) * FRAC_PI_2,
+        w,
+    )
+    .unwrap();
     assert_close(end, Pose::new(2.9, 0.9, FRAC_PI_2), "thesis curve example");
 }
 
@@ -126,10 +140,19 @@ fn heading_wraps_into_zero_two_pi() {
 fn bad_input_is_an_error() {
     let g = Geometry::default();
     let p = Pose::new(0.0, 0.0, 0.0);
-    assert!(matches!(advance_by_distances(p, f64::NAN, 0.0, 0.7), Err(OdometryError::NonFinite { .. })));
-    assert!(matches!(advance_by_distances(p, 0.0, f64::INFINITY, 0.7), Err(OdometryError::NonFinite { .. })));
-    assert!(matches!(advance_by_distances(Pose::new(f64::NAN, 0.0, 0.0), 0.1, 0.1, 0.7), Err(_)));
-    assert!(matches!(advance_by_distances(p, 0.1, 0.1, 0.0), Err(OdometryError::BadConstant { .. })));
+    assert!(matches!(
+        advance_by_distances(p, f64::NAN, 0.0, 0.7),
+        Err(OdometryError::NonFinite { .. })
+    ));
+    assert!(matches!(
+        advance_by_distances(p, 0.0, f64::INFINITY, 0.7),
+        Err(OdometryError::NonFinite { .. })
+    ));
+    assert!(advance_by_distances(Pose::new(f64::NAN, 0.0, 0.0), 0.1, 0.1, 0.7).is_err());
+    assert!(matches!(
+        advance_by_distances(p, 0.1, 0.1, 0.0),
+        Err(OdometryError::BadConstant { .. })
+    ));
     let bad = Geometry { metres_per_count: f64::NAN, ..Geometry::default() };
     assert!(advance(p, 1, 1, &bad).is_err());
     assert!(advance_eq_5_19(p, 1, 1, Direction::Forward, &bad).is_err());

@@ -4,14 +4,17 @@ use serde::{Deserialize, Serialize};
 
 use super::{Issues, Validate};
 
-/// Which band-expansion rule to run.
+/// Which band-expansion rule to run (`agv_guidance::bands`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum BandRule {
-    /// The thesis' heuristic of 4.4.2, exactly.
+    /// The thesis' heuristic of 4.4.2 (with documented sign care in
+    /// reverse). The default, so that rig logs replay faithfully. It does
+    /// not always contain the truth (see `agv_guidance::bands`).
     #[default]
     Thesis,
-    /// A band update for which the claim of 4.4.3 provably holds.
+    /// An interval-arithmetic enclosure of every reachable pose, for which
+    /// the claim of 4.4.3 provably holds; somewhat wider than `Thesis`.
     Sound,
 }
 
@@ -23,7 +26,8 @@ pub struct BandConfig {
     /// β ≤ 1: lower factor on measured wheel travel (4.4.2: 0.99).
     pub beta: f64,
     pub rule: BandRule,
-    /// Band half-width at which the vehicle is lost (4.4.2: ±0.5 m).
+    /// Band half-width at which the vehicle is lost (4.4.2: ±0.5 m, half
+    /// the 1 m notch spacing).
     pub lost_half_width_m: f64,
 }
 
