@@ -191,11 +191,29 @@ fn check_bands(b: &PoseBands) -> Result<(), BandError> {
 ///   the thesis says. The heading is the *start-of-interval* band because
 ///   5.19 takes `θᵢ₋₁`.
 ///
-/// Where it breaks (tests `bands_validity.rs`): because the X/Y update
-/// uses the start-of-interval heading band and equal factors on both
-/// wheels, a true path with `(αΔd₁, βΔd₂)` turns during the interval and
-/// leaves the band perpendicular to travel; from zero-width bands the very
-/// first straight interval already lets the truth out.
+/// # Where the 4.4.3 claim fails for this rule (tests `bands_validity.rs`)
+///
+/// The heading band is exact (Δθ is linear in the wheel distances, so the
+/// corners give its extremes). X and Y are not:
+///
+/// 1. *Rotation within the interval.* The bound is fed the
+///    start-of-interval heading; a truth with `(αΔd₁, βΔd₂)` turns during
+///    the interval, its chord lies half a turn further out. From zero-width
+///    bands one straight 8-count interval lets the truth out of Y by
+///    3.5·10⁻⁵ m (the Y band has not grown at all); along a 5 m straight
+///    the escape peaks at ≈ 0.9 mm after 50 intervals; a truth on the
+///    corner of a correction's band leaves at once.
+/// 2. *Curvature error ignored for X, Y.* A measured turn with true
+///    `(αΔd₁, βΔd₂)` turns tighter than the `(α, α)`, `(β, β)` paths.
+/// 3. *α, β on both wheels together.* Turning on the spot the measured mean
+///    distance is 0, so X and Y bands do not grow, yet `(α, β)` moves the
+///    vehicle by `(α−β)|Δd|/2`.
+/// 4. *Start heading ≠ chord heading.* When the heading band contains the
+///    target (e.g. 0 for X high) the truth may start at `−Δθ/2` and travel
+///    its chord exactly along the target, gaining more than the bound.
+///
+/// The escapes are small next to the band widths (the straight run's Y
+/// band is ±0.35 m after 5 m) but they are real.
 pub fn expand_thesis(
     bands: &PoseBands,
     d1_m: f64,
@@ -313,6 +331,32 @@ pub fn half_width_along_m(bands: &PoseBands, direction_rad: f64) -> f64 {
         + bands.width_y_m() * direction_rad.sin().abs())
 }
 
+/// Check reset bands (finite, ordered, containing the pose with its
+/// heading modulo 2π) and unwrap the heading band around the pose's heading
+/// wrapped into `[0, 2π)`.
+fn normalised(pose: Pose, bands: PoseBands) -> Result<(Pose, PoseBands), BandError> {
+    if !pose.is_finite() {
+        return Err(BandError::BadBands);
+    }
+    check_bands(&bands)?;
+    let heading_rad = agv_types::angle::wrap_two_pi(pose.heading_rad);
+    let h = Interval { lo: bands.heading_lo_rad, hi: bands.heading_hi_rad };
+    let inside = (bands.x_lo_m..=bands.x_hi_m).contains(&pose.x_m)
+        && (bands.y_lo_m..=bands.y_hi_m).contains(&pose.y_m)
+        && h.contains_angle(heading_rad);
+    if !inside {
+        return Err(BandError::BadBands);
+    }
+    // Shift the heading band by 2πk so that it contains heading_rad.
+    let shift = TAU * ((h.lo - heading_rad) / TAU).ceil();
+    let bands = PoseBands {
+        heading_lo_rad: bands.heading_lo_rad - shift,
+        heading_hi_rad: bands.heading_hi_rad - shift,
+        ..bands
+    };
+    Ok((Pose { heading_rad, ..pose }, bands))
+}
+
 /// `half ≥ limit`, with NaN on either side counting as reached (lost).
 fn reaches(half_m: f64, limit_m: f64) -> bool {
     !matches!(half_m.partial_cmp(&limit_m), Some(std::cmp::Ordering::Less))
@@ -328,9 +372,13 @@ pub struct ErrorBands {
 impl ErrorBands {
     /// Zero-width bands at a known pose (start of a run).
     pub fn new(pose: Pose) -> Result<Self, BandError> {
-        let mut s = Self { pose, bands: PoseBands::at(pose) };
-        s.reset(pose, PoseBands::at(pose))?;
-        Ok(s)
+        Self::with_bands(pose, PoseBands::at(pose))
+    }
+
+    /// An estimate with initial bands (checked as by [`ErrorBands::reset`]).
+    pub fn with_bands(pose: Pose, bands: PoseBands) -> Result<Self, BandError> {
+        let (pose, bands) = normalised(pose, bands)?;
+        Ok(Self { pose, bands })
     }
 
     /// The odometric estimate.
@@ -393,25 +441,7 @@ impl ErrorBands {
     /// contain the pose (heading modulo 2π; it is re-unwrapped around the
     /// pose). On error nothing changes.
     pub fn reset(&mut self, pose: Pose, bands: PoseBands) -> Result<(), BandError> {
-        if !pose.is_finite() {
-            return Err(BandError::BadBands);
-        }
-        check_bands(&bands)?;
-        let heading_rad = agv_types::angle::wrap_two_pi(pose.heading_rad);
-        let h = Interval { lo: bands.heading_lo_rad, hi: bands.heading_hi_rad };
-        let inside = (bands.x_lo_m..=bands.x_hi_m).contains(&pose.x_m)
-            && (bands.y_lo_m..=bands.y_hi_m).contains(&pose.y_m)
-            && h.contains_angle(heading_rad);
-        if !inside {
-            return Err(BandError::BadBands);
-        }
-        // Shift the heading band by 2πk so that it contains heading_rad.
-        let k = ((h.lo - heading_rad) / TAU).ceil();
-        let mut bands = bands;
-        bands.heading_lo_rad -= k * TAU;
-        bands.heading_hi_rad -= k * TAU;
-        self.pose = Pose { heading_rad, ..pose };
-        self.bands = bands;
+        (self.pose, self.bands) = normalised(pose, bands)?;
         Ok(())
     }
 

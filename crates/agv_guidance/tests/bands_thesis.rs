@@ -62,9 +62,11 @@ fn figure_4_2_y_expands_faster_than_x_after_a_correction() {
         let b = eb.bands();
         let (gx, gy) = (b.width_x_m() - prev.width_x_m(), b.width_y_m() - prev.width_y_m());
         assert!(gx > 0.0 && gy > gx, "interval {interval}: X grew {gx}, Y grew {gy}");
-        assert_eq!(
-            b.width_heading_rad(),
-            prev.width_heading_rad() + 0.02 * 16.0 * g.metres_per_count / g.wheelbase_m
+        assert!(
+            (b.width_heading_rad()
+                - (prev.width_heading_rad() + 0.02 * 16.0 * g.metres_per_count / g.wheelbase_m))
+                .abs()
+                < 1e-15
         );
         assert!(b.x_lo_m < prev.x_lo_m + 8.0 * g.metres_per_count && b.y_lo_m < prev.y_lo_m);
         prev = b;
@@ -175,7 +177,18 @@ fn lost_along_a_board_and_in_general() {
         eb.expand(8, 8, &g, &cfg).unwrap();
         !eb.is_lost(&cfg)
     });
-    assert!(steps.count() < 10_000);
+    let lost_at = steps.count() + 1;
+    // Thesis straight run: Y_hi(n) = αd Σ_{k<n} sin(k c), c = (α−β)d/W_b;
+    // 119 intervals ≈ 6 m at 8 counts per interval.
+    let (a, b) = (cfg.alpha, cfg.beta);
+    let d = 8.0 * g.metres_per_count;
+    let c = (a - b) * d / g.wheelbase_m;
+    let predicted = (1..10_000)
+        .find(|&n| {
+            a * d * (0..n).map(|k| (k as f64 * c).sin()).sum::<f64>() >= cfg.lost_half_width_m
+        })
+        .unwrap();
+    assert_eq!(lost_at, predicted);
 }
 
 #[test]
