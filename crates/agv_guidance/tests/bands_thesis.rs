@@ -179,7 +179,7 @@ fn lost_along_a_board_and_in_general() {
     });
     let lost_at = steps.count() + 1;
     // Thesis straight run: Y_hi(n) = αd Σ_{k<n} sin(k c), c = (α−β)d/W_b;
-    // 119 intervals ≈ 6 m at 8 counts per interval.
+    // 120 intervals ≈ 6.06 m at 8 counts per interval.
     let (a, b) = (cfg.alpha, cfg.beta);
     let d = 8.0 * g.metres_per_count;
     let c = (a - b) * d / g.wheelbase_m;
