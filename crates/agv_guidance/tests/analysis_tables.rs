@@ -1,0 +1,161 @@
+//! Every row of thesis tables 7.1 and 7.2, transcribed exactly, checked to
+//! the printed precision (half a unit of the last printed digit).
+//!
+//! Rows that do not reproduce are `#[ignore]`d with the value we get; the
+//! expected value stays as printed (see the report / module docs).
+
+use agv_guidance::analysis::{DiscreteLoop, LimitedLoop, stall_step_m};
+
+const V: f64 = 0.2;
+const T_S: f64 = 0.1;
+/// Table 7.1 assumes `k_p V = 0.8`.
+const K_P: f64 = 0.8 / V;
+/// Stall curvature change of table 7.1 (0.8 m⁻¹ per control interval).
+const STALL_KAPPA: f64 = 0.8;
+
+/// Table 7.1: *CC* predictions for curvature rate limited system.
+/// Columns: k_l (None = "-", no limiter), k_pd, t_r (s), 0.8/(k_p k_pd k_l) (m).
+const TABLE_7_1: [(Option<f64>, f64, f64, f64); 6] = [
+    (Some(0.1), 0.656, 17.05, 3.047),
+    (Some(0.2), 0.812, 13.99, 1.231),
+    (Some(0.5), 0.922, 12.60, 0.434),
+    (Some(0.8), 0.951, 12.30, 0.263),
+    (Some(1.0), 0.960, 12.22, 0.208),
+    (None, 1.000, 11.90, 0.200),
+];
+
+/// Table 7.2: A comparison of s-plane and w-plane analyses (V = 0.2 m/s).
+/// Columns: k_l (None = "-"), k_p, k_pd s-plane, k_pd w-plane.
+const TABLE_7_2: [(Option<f64>, f64, f64, f64); 4] = [
+    (None, 4.0, 1.000, 0.980),
+    (Some(0.1), 4.0, 0.656, 0.670),
+    (Some(0.2), 4.0, 0.812, 0.823),
+    (Some(0.1), 10.0, 0.962, 0.999),
+];
+
+fn within(got: f64, printed: f64, half_unit: f64, what: &str) {
+    assert!(
+        (got - printed).abs() <= half_unit + 1e-12,
+        "{what}: got {got:.5}, thesis prints {printed}"
+    );
+}
+
+/// s-plane critical `k_pd`: 7.15 without a limiter, the breakaway of 7.43
+/// with one.
+fn s_plane_k_pd(k_p: f64, k_l: Option<f64>) -> f64 {
+    match k_l {
+        None => k_p / 4.0,
+        Some(k_l) => LimitedLoop::new(k_p, 1.0, V, k_l, T_S)
+            .unwrap()
+            .critical()
+            .unwrap()
+            .gain,
+    }
+}
+
+/// Rise time with the row's printed gain. The unlimited row is the
+/// limiter with `k_l = 1` and no delay, i.e. the basic loop.
+fn rise_time(k_p: f64, k_pd: f64, k_l: Option<f64>) -> f64 {
+    match k_l {
+        None => agv_guidance::analysis::BasicLoop::new(k_p, k_pd, V)
+            .unwrap()
+            .rise_time_95_s()
+            .unwrap(),
+        Some(k_l) => LimitedLoop::new(k_p, k_pd, V, k_l, T_S)
+            .unwrap()
+            .step()
+            .unwrap()
+            .rise_time_95_s,
+    }
+}
+
+macro_rules! table_7_1_row {
+    ($row:literal, $gain:ident, $rise:ident, $stall:ident $(, #[$rise_attr:meta])?) => {
+        #[test]
+        fn $gain() {
+            let (k_l, k_pd, _, _) = TABLE_7_1[$row];
+            within(s_plane_k_pd(K_P, k_l), k_pd, 0.0005, "table 7.1 k_pd");
+        }
+        #[test]
+        $(#[$rise_attr])?
+        fn $rise() {
+            let (k_l, k_pd, t_r, _) = TABLE_7_1[$row];
+            within(rise_time(K_P, k_pd, k_l), t_r, 0.005, "table 7.1 t_r");
+        }
+        #[test]
+        fn $stall() {
+            let (k_l, _, _, step) = TABLE_7_1[$row];
+            let k_pd = s_plane_k_pd(K_P, k_l);
+            let got = stall_step_m(STALL_KAPPA, K_P, k_pd, k_l.unwrap_or(1.0)).unwrap();
+            within(got, step, 0.0005, "table 7.1 stall step");
+        }
+    };
+}
+
+table_7_1_row!(
+    0,
+    t71_k_l_0_1_gain,
+    t71_k_l_0_1_rise,
+    t71_k_l_0_1_stall,
+    #[ignore = "we get 17.039 s with k_pd = 0.656 (17.024 s with the unrounded 0.65642); thesis 17.05"]
+);
+table_7_1_row!(1, t71_k_l_0_2_gain, t71_k_l_0_2_rise, t71_k_l_0_2_stall);
+table_7_1_row!(2, t71_k_l_0_5_gain, t71_k_l_0_5_rise, t71_k_l_0_5_stall);
+table_7_1_row!(3, t71_k_l_0_8_gain, t71_k_l_0_8_rise, t71_k_l_0_8_stall);
+table_7_1_row!(4, t71_k_l_1_0_gain, t71_k_l_1_0_rise, t71_k_l_1_0_stall);
+table_7_1_row!(
+    5,
+    t71_unlimited_gain,
+    t71_unlimited_rise,
+    t71_unlimited_stall,
+    #[ignore = "exact root of 7.19 is 11.860 s; the thesis rounds it to 11.9 s and prints 11.90"]
+);
+
+#[test]
+fn text_of_7_6_k_p_10_k_l_0_1() {
+    // 7.6: k_p = 10, k_l = 0.1: k_pd = 0.962, t_r = 11.73 s, 0.832 m
+    // (the latter from the rounded gain 0.962).
+    let k_pd = s_plane_k_pd(10.0, Some(0.1));
+    within(k_pd, 0.962, 0.0005, "k_pd");
+    within(rise_time(10.0, 0.962, Some(0.1)), 11.73, 0.005, "t_r");
+    within(stall_step_m(0.8, 10.0, 0.962, 0.1).unwrap(), 0.832, 0.0005, "step");
+}
+
+#[test]
+fn text_of_7_6_ratio_4_93() {
+    // 7.6: k_l = 0.2 needs k_pd = 0.81, so k_p/k_pd goes from 4 to 4.93.
+    let k_pd = s_plane_k_pd(4.0, Some(0.2));
+    within(k_pd, 0.81, 0.005, "k_pd");
+    within(4.0 / k_pd, 4.93, 0.005, "ratio");
+}
+
+macro_rules! table_7_2_row {
+    ($row:literal, $s:ident, $w:ident $(, #[$w_attr:meta])?) => {
+        #[test]
+        fn $s() {
+            let (k_l, k_p, s_gain, _) = TABLE_7_2[$row];
+            within(s_plane_k_pd(k_p, k_l), s_gain, 0.0005, "table 7.2 s-plane");
+        }
+        #[test]
+        $(#[$w_attr])?
+        fn $w() {
+            let (k_l, k_p, _, w_gain) = TABLE_7_2[$row];
+            let got = DiscreteLoop::new(k_p, V, k_l, T_S)
+                .unwrap()
+                .critical_w()
+                .unwrap()
+                .gain;
+            within(got, w_gain, 0.0005, "table 7.2 w-plane");
+        }
+    };
+}
+
+table_7_2_row!(0, t72_unlimited_s, t72_unlimited_w);
+table_7_2_row!(1, t72_k_l_0_1_s, t72_k_l_0_1_w);
+table_7_2_row!(
+    2,
+    t72_k_l_0_2_s,
+    t72_k_l_0_2_w,
+    #[ignore = "exact ZOH + 7.51 gives 0.8298 (0.8204 with 7.46's rounded coefficients); thesis 0.823"]
+);
+table_7_2_row!(3, t72_k_p_10_s, t72_k_p_10_w);
