@@ -137,26 +137,15 @@ fn the_limited_loop_is_more_sensitive_to_t_s() {
             .overshoot
             .fraction
     };
-    let unlimited = |t_s| {
-        DiscreteLoop::new(4.0, 0.2, None, t_s)
-            .unwrap()
-            .step(1.0)
-            .unwrap()
-            .overshoot
-            .fraction
-    };
+    let unlimited =
+        |t_s| DiscreteLoop::new(4.0, 0.2, None, t_s).unwrap().step(1.0).unwrap().overshoot.fraction;
     assert!(os(0.1) < 0.001);
     assert!(os(0.2) > 0.01);
     assert!(os(0.5) > 0.1, "large overshoot at 0.5 s: {}", os(0.5));
     assert!(unlimited(0.5) < 0.01);
     // Critical gain drops a lot for the limited loop, little without.
-    let w = |k_l, k_p, t_s| {
-        DiscreteLoop::new(k_p, 0.2, k_l, t_s)
-            .unwrap()
-            .critical_w()
-            .unwrap()
-            .gain
-    };
+    let w =
+        |k_l, k_p, t_s| DiscreteLoop::new(k_p, 0.2, k_l, t_s).unwrap().critical_w().unwrap().gain;
     assert!(w(None, 4.0, 0.2) / w(None, 4.0, 0.1) > 0.97);
     assert!(w(Some(0.1), 10.0, 0.2) / w(Some(0.1), 10.0, 0.1) < 0.7);
 }

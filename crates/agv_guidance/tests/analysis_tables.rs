@@ -45,11 +45,7 @@ fn within(got: f64, printed: f64, half_unit: f64, what: &str) {
 fn s_plane_k_pd(k_p: f64, k_l: Option<f64>) -> f64 {
     match k_l {
         None => k_p / 4.0,
-        Some(k_l) => LimitedLoop::new(k_p, 1.0, V, k_l, T_S)
-            .unwrap()
-            .critical()
-            .unwrap()
-            .gain,
+        Some(k_l) => LimitedLoop::new(k_p, 1.0, V, k_l, T_S).unwrap().critical().unwrap().gain,
     }
 }
 
@@ -57,15 +53,12 @@ fn s_plane_k_pd(k_p: f64, k_l: Option<f64>) -> f64 {
 /// limiter with `k_l = 1` and no delay, i.e. the basic loop.
 fn rise_time(k_p: f64, k_pd: f64, k_l: Option<f64>) -> f64 {
     match k_l {
-        None => agv_guidance::analysis::BasicLoop::new(k_p, k_pd, V)
-            .unwrap()
-            .rise_time_95_s()
-            .unwrap(),
-        Some(k_l) => LimitedLoop::new(k_p, k_pd, V, k_l, T_S)
-            .unwrap()
-            .step()
-            .unwrap()
-            .rise_time_95_s,
+        None => {
+            agv_guidance::analysis::BasicLoop::new(k_p, k_pd, V).unwrap().rise_time_95_s().unwrap()
+        }
+        Some(k_l) => {
+            LimitedLoop::new(k_p, k_pd, V, k_l, T_S).unwrap().step().unwrap().rise_time_95_s
+        }
     }
 }
 

@@ -58,10 +58,7 @@ impl BasicLoop {
     /// `A` of eq. 7.11 for the state `(θ', κ)`.
     pub fn state_matrix(&self) -> [[f64; 2]; 2] {
         let v = self.speed_m_s;
-        [
-            [0.0, v],
-            [-self.k_p * self.k_pd * v, -self.k_p * v],
-        ]
+        [[0.0, v], [-self.k_p * self.k_pd * v, -self.k_p * v]]
     }
 
     /// `s² + k_p V s + k_p k_pd V²` (eq. 7.13).

@@ -40,14 +40,14 @@ impl DiscreteLoop {
         k_l: Option<f64>,
         sample_time_s: f64,
     ) -> Result<Self, AnalysisError> {
-        if let Some(k) = k_l {
-            if !(positive("k_l", k)? <= 1.0) {
-                return Err(AnalysisError::OutOfRange {
-                    name: "k_l",
-                    value: k,
-                    why: "must not exceed 1",
-                });
-            }
+        if let Some(k) = k_l
+            && positive("k_l", k)? > 1.0
+        {
+            return Err(AnalysisError::OutOfRange {
+                name: "k_l",
+                value: k,
+                why: "must not exceed 1",
+            });
         }
         Ok(Self {
             k_p: nonzero("k_p", k_p)?,
@@ -97,11 +97,7 @@ impl DiscreteLoop {
     /// Rise time (first sample with ≤ 5 % of the step left) and overshoot
     /// of the sampled response with gain `k_pd`.
     pub fn step(&self, k_pd: f64) -> Result<StepSummary, AnalysisError> {
-        discrete_step(
-            &self.open_loop_z(),
-            nonzero("k_pd", k_pd)?,
-            self.sample_time_s,
-        )
+        discrete_step(&self.open_loop_z(), nonzero("k_pd", k_pd)?, self.sample_time_s)
     }
 
     /// Closed-loop z-plane poles with gain `k_pd`.
@@ -119,17 +115,9 @@ pub fn to_w_plane(g: &Rational, sample_time_s: f64) -> Rational {
     let plus = Poly::new(vec![1.0, half]);
     let minus = Poly::new(vec![1.0, -half]);
     let map = |p: &Poly| -> Poly {
-        p.coeffs()
-            .iter()
-            .enumerate()
-            .fold(Poly::new(Vec::new()), |acc, (k, &c)| {
-                acc.add(
-                    &plus
-                        .pow(k)
-                        .mul(&minus.pow(n.saturating_sub(k)))
-                        .scale(c),
-                )
-            })
+        p.coeffs().iter().enumerate().fold(Poly::new(Vec::new()), |acc, (k, &c)| {
+            acc.add(&plus.pow(k).mul(&minus.pow(n.saturating_sub(k))).scale(c))
+        })
     };
     Rational::new(map(&g.num), map(&g.den))
 }

@@ -50,7 +50,7 @@ pub fn breakaway_between(
 ) -> Result<CriticalPoint, AnalysisError> {
     let gain_at = |s: f64| -open_loop.den.eval(s) / open_loop.num.eval(s);
     let width = hi - lo;
-    if !(width > 0.0) {
+    if width.is_nan() || width <= 0.0 {
         return Err(AnalysisError::NoBreakaway);
     }
     let sigma = |i: usize| lo + width * i as f64 / GRID as f64;
@@ -83,8 +83,5 @@ pub fn breakaway_between(
         }
     }
     let double_pole = 0.5 * (a + b);
-    Ok(CriticalPoint {
-        gain: gain_at(double_pole),
-        double_pole,
-    })
+    Ok(CriticalPoint { gain: gain_at(double_pole), double_pole })
 }

@@ -36,11 +36,7 @@ pub enum AnalysisError {
     #[error("{0} is not a finite number")]
     NonFinite(&'static str),
     #[error("{name} = {value} is out of range: {why}")]
-    OutOfRange {
-        name: &'static str,
-        value: f64,
-        why: &'static str,
-    },
+    OutOfRange { name: &'static str, value: f64, why: &'static str },
     #[error("the closed loop is not stable for these constants")]
     Unstable,
     #[error("the response is not underdamped, so it has no overshoot")]
@@ -55,21 +51,13 @@ pub enum AnalysisError {
 
 /// `Ok(value)` when finite, else [`AnalysisError::NonFinite`].
 fn finite(name: &'static str, value: f64) -> Result<f64, AnalysisError> {
-    if value.is_finite() {
-        Ok(value)
-    } else {
-        Err(AnalysisError::NonFinite(name))
-    }
+    if value.is_finite() { Ok(value) } else { Err(AnalysisError::NonFinite(name)) }
 }
 
 /// `Ok(value)` when finite and non-zero.
 fn nonzero(name: &'static str, value: f64) -> Result<f64, AnalysisError> {
     if finite(name, value)? == 0.0 {
-        Err(AnalysisError::OutOfRange {
-            name,
-            value,
-            why: "must not be zero",
-        })
+        Err(AnalysisError::OutOfRange { name, value, why: "must not be zero" })
     } else {
         Ok(value)
     }
@@ -80,10 +68,6 @@ fn positive(name: &'static str, value: f64) -> Result<f64, AnalysisError> {
     if finite(name, value)? > 0.0 {
         Ok(value)
     } else {
-        Err(AnalysisError::OutOfRange {
-            name,
-            value,
-            why: "must be positive",
-        })
+        Err(AnalysisError::OutOfRange { name, value, why: "must be positive" })
     }
 }

@@ -36,18 +36,12 @@ impl Complex {
     }
 
     fn mul(self, o: Self) -> Self {
-        Self::new(
-            self.re * o.re - self.im * o.im,
-            self.re * o.im + self.im * o.re,
-        )
+        Self::new(self.re * o.re - self.im * o.im, self.re * o.im + self.im * o.re)
     }
 
     fn div(self, o: Self) -> Self {
         let d = o.re * o.re + o.im * o.im;
-        Self::new(
-            (self.re * o.re + self.im * o.im) / d,
-            (self.im * o.re - self.re * o.im) / d,
-        )
+        Self::new((self.re * o.re + self.im * o.im) / d, (self.im * o.re - self.re * o.im) / d)
     }
 }
 
@@ -69,9 +63,7 @@ impl Poly {
 
     /// The monic polynomial `Π (x − r)` with the given real roots.
     pub fn from_real_roots(roots: &[f64]) -> Self {
-        roots
-            .iter()
-            .fold(Self::new(vec![1.0]), |p, &r| p.mul(&Self::new(vec![-r, 1.0])))
+        roots.iter().fold(Self::new(vec![1.0]), |p, &r| p.mul(&Self::new(vec![-r, 1.0])))
     }
 
     /// Ascending coefficients.
@@ -101,14 +93,7 @@ impl Poly {
     }
 
     pub fn derivative(&self) -> Self {
-        Self::new(
-            self.coeffs
-                .iter()
-                .enumerate()
-                .skip(1)
-                .map(|(i, &c)| c * i as f64)
-                .collect(),
-        )
+        Self::new(self.coeffs.iter().enumerate().skip(1).map(|(i, &c)| c * i as f64).collect())
     }
 
     pub fn scale(&self, k: f64) -> Self {
@@ -160,12 +145,7 @@ impl Poly {
 
     fn durand_kerner(&self, n: usize, lead: f64) -> Result<Vec<Complex>, AnalysisError> {
         let monic = self.scale(1.0 / lead);
-        let radius = 1.0
-            + monic
-                .coeffs
-                .iter()
-                .take(n)
-                .fold(0.0_f64, |m, c| m.max(c.abs()));
+        let radius = 1.0 + monic.coeffs.iter().take(n).fold(0.0_f64, |m, c| m.max(c.abs()));
         let seed = Complex::new(0.4, 0.9);
         let mut z: Vec<Complex> = (0..n)
             .map(|k| {
@@ -210,11 +190,7 @@ pub fn quadratic_roots(a: f64, b: f64, c: f64) -> [Complex; 2] {
     if disc >= 0.0 {
         // Numerically stable form (no cancellation).
         let q = -0.5 * (b + b.signum() * disc.sqrt());
-        let (r1, r2) = if q == 0.0 {
-            (0.0, 0.0)
-        } else {
-            (q / a, c / q)
-        };
+        let (r1, r2) = if q == 0.0 { (0.0, 0.0) } else { (q / a, c / q) };
         let (hi, lo) = if r1 >= r2 { (r1, r2) } else { (r2, r1) };
         [Complex::real(hi), Complex::real(lo)]
     } else {

@@ -160,9 +160,8 @@ impl Sensitivity {
         let lead = q_full.coeff(n);
         let q: Vec<f64> = (0..n).map(|i| q_full.coeff(i) / lead).collect();
         let d = den.coeff(n) / lead;
-        let r: Vec<f64> = (0..n)
-            .map(|i| den.coeff(i) / lead - d * q.get(i).copied().unwrap_or(0.0))
-            .collect();
+        let r: Vec<f64> =
+            (0..n).map(|i| den.coeff(i) / lead - d * q.get(i).copied().unwrap_or(0.0)).collect();
         if q.iter().chain(&r).any(|c| !c.is_finite()) {
             return Err(AnalysisError::NonFinite("closed loop coefficient"));
         }
@@ -206,10 +205,7 @@ impl Tracker {
         Self {
             prev: (0.0, initial),
             rise: None,
-            peak: Overshoot {
-                fraction: 0.0,
-                time_s: 0.0,
-            },
+            peak: Overshoot { fraction: 0.0, time_s: 0.0 },
             interpolate: true,
             diverged: false,
         }
@@ -225,10 +221,7 @@ impl Tracker {
             });
         }
         if -y > self.peak.fraction {
-            self.peak = Overshoot {
-                fraction: -y,
-                time_s: t,
-            };
+            self.peak = Overshoot { fraction: -y, time_s: t };
         }
         if !y.is_finite() || y.abs() > 1e6 {
             self.diverged = true;
@@ -240,17 +233,14 @@ impl Tracker {
     /// largest overshoot of these loops) and little is left.
     fn finished(&self) -> bool {
         self.diverged
-            || self
-                .rise
-                .is_some_and(|rise| self.prev.0 >= 5.0 * rise && self.prev.1.abs() < 1e-3)
+            || self.rise.is_some_and(|rise| self.prev.0 >= 5.0 * rise && self.prev.1.abs() < 1e-3)
     }
 
     fn summary(&self) -> Result<StepSummary, AnalysisError> {
         match (self.diverged, self.rise) {
-            (false, Some(rise_time_95_s)) => Ok(StepSummary {
-                rise_time_95_s,
-                overshoot: self.peak,
-            }),
+            (false, Some(rise_time_95_s)) => {
+                Ok(StepSummary { rise_time_95_s, overshoot: self.peak })
+            }
             _ => Err(AnalysisError::Unstable),
         }
     }
