@@ -166,3 +166,23 @@ fn bad_input_is_an_error_not_a_nan() {
     assert!(steady_curve_offset_m(0.0, 4.0, 1.0, 0.0).is_err());
     assert!(steady_curve_offset_m(0.9, 4.0, f64::NAN, 0.0).is_err());
 }
+
+mod property {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        #[test]
+        fn closed_form_rise_time_matches_simulation(
+            k_p in 1.0f64..10.0,
+            k_pd in 0.3f64..3.0,
+            v in 0.05f64..0.5,
+        ) {
+            let l = BasicLoop::new(k_p, k_pd, v).unwrap();
+            let sim = continuous_step(&l.open_loop(), 1.0).unwrap();
+            let t_r = l.rise_time_95_s().unwrap();
+            prop_assert!((sim.rise_time_95_s - t_r).abs() < 1e-5 * (1.0 + t_r));
+        }
+    }
+}

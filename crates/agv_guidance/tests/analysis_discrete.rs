@@ -162,3 +162,12 @@ fn poly_helpers_agree_with_hand_values() {
     assert!(DiscreteLoop::new(4.0, 0.2, None, 0.0).is_err());
     assert!(DiscreteLoop::new(f64::NAN, 0.2, None, 0.1).is_err());
 }
+
+#[test]
+fn absurd_sampling_or_gains_are_errors_not_hangs() {
+    let d = DiscreteLoop::new(4.0, 0.2, None, 1e-9).unwrap();
+    assert!(d.step(1.0).is_err());
+    let fast = BasicLoop::new(1e9, 1e9, 0.2).unwrap();
+    let sim = agv_guidance::analysis::response::continuous_step(&fast.open_loop(), 1.0);
+    assert!(sim.is_err());
+}

@@ -277,3 +277,45 @@ fn bad_requests_are_errors() {
     req.aisle_m = 0.5;
     assert!(plan_corner(&req, &b, &lim).is_err());
 }
+
+#[test]
+fn exit_heading_wraps_into_0_2pi() {
+    let b = body();
+    let lim = NewtonLimits::default();
+    for (heading, turn, exit) in [
+        (3.0 * FRAC_PI_2, Turn::Right, 0.0),
+        (0.0, Turn::Left, 3.0 * FRAC_PI_2),
+        (PI, Turn::Right, 3.0 * FRAC_PI_2),
+        (FRAC_PI_2, Turn::Left, 0.0),
+    ] {
+        let plan = plan_corner(&request(heading, turn, (0.0, 0.0)), &b, &lim).unwrap();
+        let Command::LineFollow { heading_rad, .. } = plan.commands[2] else {
+            panic!("third command is a line")
+        };
+        assert!((0.0..TAU).contains(&heading_rad), "{heading_rad}");
+        assert_abs_diff_eq!(heading_rad, exit, epsilon = 1e-12);
+    }
+}
+
+mod property {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        #[test]
+        fn any_feasible_corner_clears_by_c(
+            aisle in 1.5f64..4.0,
+            clearance in 0.02f64..0.3,
+            heading in 0.0f64..TAU,
+            right in any::<bool>(),
+        ) {
+            let mut req = request(heading, if right { Turn::Right } else { Turn::Left }, (1.0, 2.0));
+            req.aisle_m = aisle;
+            req.clearance_m = clearance;
+            let [inside_wall, near_wall, far_wall] = sweep_clearances(&req);
+            prop_assert!((inside_wall.min(near_wall) - clearance).abs() < 1e-5);
+            prop_assert!((far_wall - clearance).abs() < 1e-5);
+        }
+    }
+}

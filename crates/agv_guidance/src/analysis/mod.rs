@@ -12,9 +12,9 @@
 //!
 //! Invariants: nothing here reads a clock or does I/O; every function
 //! checks its inputs and returns [`AnalysisError`] instead of a NaN or a
-//! panic. Units: speed in m/s, curvature in 1/m, gains as the thesis uses
-//! them (`k_p` in 1/rad·1/m per rad of heading error, `k_pd` in rad/m),
-//! time in seconds.
+//! panic. Units: speed in m/s, curvature in 1/m, `k_p` in m⁻¹ of
+//! curvature per radian of heading error, `k_pd` in radians of demand
+//! heading per metre of distance error, time in seconds.
 
 pub mod continuous;
 pub mod discrete;

@@ -19,6 +19,10 @@ pub const SETTLED_FRACTION: f64 = 0.05;
 const HORIZON_S: f64 = 2000.0;
 /// Finest simulation step.
 const MAX_STEP_S: f64 = 1e-3;
+/// Most steps simulated (continuous).
+const MAX_STEPS: f64 = 1e7;
+/// Most samples simulated (discrete; the response is kept in memory).
+const MAX_SAMPLES: f64 = 1e6;
 
 /// Largest overshoot past the new demand path and when it happens.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,6 +50,13 @@ pub fn continuous_step(open_loop: &Rational, gain: f64) -> Result<StepSummary, A
     // leading 1): x' = A x + B u, y = r·x + d u.
     let norm = sens.q.iter().fold(1.0_f64, |m, c| m.max(c.abs()));
     let h = MAX_STEP_S.min(0.25 / norm);
+    if HORIZON_S / h > MAX_STEPS {
+        return Err(AnalysisError::OutOfRange {
+            name: "closed loop coefficient",
+            value: norm,
+            why: "loop too fast to simulate over the horizon",
+        });
+    }
     // x(t+h) = Φ x(t) + Γ with Φ = Σ (A h)^k/k!, Γ = Σ A^k h^(k+1)/(k+1)! B.
     let series = |v: Vec<f64>, shift: usize| -> Vec<f64> {
         let mut sum = v.clone();
@@ -97,7 +108,7 @@ pub fn discrete_response(
     // y_k + Σ_{i<n} q_i y_{k-n+i} = d + Σ_{i<n} r_i … ; in delay form with
     // a unit step input u_k = 1 (k ≥ 0): Q(z) Y = P(z) U.
     let p: Vec<f64> = (0..=n).map(|i| sens.p_coeff(i)).collect();
-    let mut y: Vec<f64> = Vec::with_capacity(samples);
+    let mut y: Vec<f64> = Vec::with_capacity(samples.min(1 << 16));
     for k in 0..samples {
         let mut acc = 0.0;
         for (i, pi) in p.iter().enumerate() {
@@ -124,8 +135,15 @@ pub fn discrete_step(
     gain: f64,
     sample_time_s: f64,
 ) -> Result<StepSummary, AnalysisError> {
-    let samples = (HORIZON_S / sample_time_s).ceil() as usize;
-    let y = discrete_response(open_loop, gain, samples.max(1))?;
+    let samples = (HORIZON_S / sample_time_s).ceil();
+    if !(1.0..=MAX_SAMPLES).contains(&samples) {
+        return Err(AnalysisError::OutOfRange {
+            name: "sample_time_s",
+            value: sample_time_s,
+            why: "too short (or long) to simulate over the horizon",
+        });
+    }
+    let y = discrete_response(open_loop, gain, samples as usize)?;
     let mut tracker = Tracker::new(1.0);
     tracker.interpolate = false;
     for (k, v) in y.iter().enumerate().skip(1) {
