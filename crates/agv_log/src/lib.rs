@@ -1,0 +1,48 @@
+//! MCAP run logs of agvtool — the only crate that knows MCAP.
+//!
+//! One MCAP file per run (format in `docs/log-format.md`): `json` message
+//! encoding with `jsonschema` schemas so any MCAP tool decodes the messages
+//! without this crate, zstd-compressed chunks, summary with chunk and
+//! message indexes, `log_time` in nanoseconds from the start of the run.
+//!
+//! * [`LogWriter`] writes typed [`LogRecord`]s to a temporary file next to
+//!   the target and renames it into place on [`LogWriter::finish`], so a good
+//!   file is never half-overwritten. Output is a pure function of the
+//!   records written: no wall-clock time goes into the file.
+//! * [`LogReader`] reads a file that may be damaged. Invariants: it never
+//!   panics or aborts on file contents (every length is bounded by the bytes
+//!   actually present before anything is allocated or parsed, chunk CRCs are
+//!   checked, dependency panics are contained); recoverable damage is skipped
+//!   and listed in a [`ReadReport`]; unrecoverable damage is a [`ReadError`]
+//!   naming the file and byte offset. Records come back in log-time order
+//!   (ties broken by channel order, then sequence).
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+
+mod frames;
+mod layout;
+mod reader;
+mod records;
+mod schema;
+mod writer;
+
+pub use frames::{FrameAssembly, assemble_frames};
+pub use reader::{
+    LogContents, LogReader, ReadError, ReadIssue, ReadMode, ReadOptions, ReadPath, ReadReport,
+};
+pub use records::{
+    CommandQueue, LogRecord, StampedWheels, TimedRecord, Topic, TruthSample, VehicleRecord,
+};
+pub use writer::{LogWriter, WriteError, WriteSummary};
+
+/// Version of the log format (channels, schemas, metadata). Readers accept
+/// files up to this version; see `docs/log-format.md` for the policy.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// MCAP header profile of agvtool logs.
+pub const PROFILE: &str = "agvtool";
+
+/// Name of the MCAP metadata record holding the format version.
+pub const METADATA_FORMAT: &str = "agvtool.format";
+
+/// Name of the MCAP metadata record holding the vehicle configuration.
+pub const METADATA_VEHICLE: &str = "agvtool.vehicle";

@@ -1,0 +1,195 @@
+//! The typed records of a log, their channels and their JSON encoding.
+//!
+//! Invariant: a record's JSON is exactly `serde_json` of its payload type,
+//! so a record written and read back compares equal (floats are written
+//! with shortest round-trip formatting).
+
+use agv_types::state::StepState;
+use agv_types::{BoardMap, Command, EncoderSample, Pose, SonarEcho, VehicleConfig, WheelOutput};
+use serde::{Deserialize, Serialize};
+
+/// The channels of a log, in their canonical order. The order breaks ties
+/// between records of equal log time: static descriptions first, then the
+/// encoder tick before the echoes transmitted at the same instant (those
+/// belong to the next frame, see [`crate::assemble_frames`]), then outputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Topic {
+    Vehicle,
+    Commands,
+    Boards,
+    Encoders,
+    Sonar,
+    Wheels,
+    State,
+    Truth,
+}
+
+impl Topic {
+    pub const ALL: [Topic; 8] = [
+        Topic::Vehicle,
+        Topic::Commands,
+        Topic::Boards,
+        Topic::Encoders,
+        Topic::Sonar,
+        Topic::Wheels,
+        Topic::State,
+        Topic::Truth,
+    ];
+
+    /// Channels a complete agvtool log must contain.
+    pub const REQUIRED: [Topic; 4] =
+        [Topic::Vehicle, Topic::Commands, Topic::Boards, Topic::Encoders];
+
+    /// The MCAP topic name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Topic::Vehicle => "/agv/vehicle",
+            Topic::Commands => "/agv/commands",
+            Topic::Boards => "/agv/boards",
+            Topic::Encoders => "/agv/encoders",
+            Topic::Sonar => "/agv/sonar",
+            Topic::Wheels => "/agv/wheels",
+            Topic::State => "/agv/state",
+            Topic::Truth => "/sim/truth",
+        }
+    }
+
+    /// The schema name (a `jsonschema` schema per channel).
+    pub fn schema_name(self) -> &'static str {
+        match self {
+            Topic::Vehicle => "agvtool.VehicleRecord",
+            Topic::Commands => "agvtool.CommandQueue",
+            Topic::Boards => "agvtool.BoardMap",
+            Topic::Encoders => "agvtool.EncoderSample",
+            Topic::Sonar => "agvtool.SonarEcho",
+            Topic::Wheels => "agvtool.StampedWheels",
+            Topic::State => "agvtool.StepState",
+            Topic::Truth => "agvtool.TruthSample",
+        }
+    }
+
+    pub fn from_name(name: &str) -> Option<Topic> {
+        Topic::ALL.into_iter().find(|t| t.name() == name)
+    }
+
+    /// Position in [`Topic::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+/// `/agv/vehicle`: the configuration the run used, with the format version.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VehicleRecord {
+    pub format_version: u32,
+    pub config: VehicleConfig,
+}
+
+/// `/agv/commands`: the command queue, as thesis text lines (6.2, e.g.
+/// `LF,F,0.2,0.0,5.0,0.0`) and in structured form. The two lists describe
+/// the same queue; `lines` may be empty when the queue was built in code.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct CommandQueue {
+    pub lines: Vec<String>,
+    pub commands: Vec<Command>,
+}
+
+/// `/agv/wheels`: wheel speed outputs as commanded, with their time.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct StampedWheels {
+    pub stamp_ns: u64,
+    pub wheels: WheelOutput,
+}
+
+/// `/sim/truth`: the simulator's ground-truth pose, optionally with the
+/// true distances travelled by each wheel since the start of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct TruthSample {
+    pub stamp_ns: u64,
+    pub pose: Pose,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub left_wheel_distance_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub right_wheel_distance_m: Option<f64>,
+}
+
+/// One message of a log, typed by its channel.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LogRecord {
+    Vehicle(VehicleRecord),
+    Commands(CommandQueue),
+    Boards(BoardMap),
+    Encoders(EncoderSample),
+    Sonar(SonarEcho),
+    Wheels(StampedWheels),
+    State(StepState),
+    Truth(TruthSample),
+}
+
+impl LogRecord {
+    /// A vehicle record of the current format version.
+    pub fn vehicle(config: VehicleConfig) -> Self {
+        LogRecord::Vehicle(VehicleRecord { format_version: crate::FORMAT_VERSION, config })
+    }
+
+    pub fn topic(&self) -> Topic {
+        match self {
+            LogRecord::Vehicle(_) => Topic::Vehicle,
+            LogRecord::Commands(_) => Topic::Commands,
+            LogRecord::Boards(_) => Topic::Boards,
+            LogRecord::Encoders(_) => Topic::Encoders,
+            LogRecord::Sonar(_) => Topic::Sonar,
+            LogRecord::Wheels(_) => Topic::Wheels,
+            LogRecord::State(_) => Topic::State,
+            LogRecord::Truth(_) => Topic::Truth,
+        }
+    }
+
+    /// The record's own time stamp; `None` for the static descriptions
+    /// (vehicle, commands, boards), which are logged at an explicit time.
+    pub fn stamp_ns(&self) -> Option<u64> {
+        match self {
+            LogRecord::Vehicle(_) | LogRecord::Commands(_) | LogRecord::Boards(_) => None,
+            LogRecord::Encoders(r) => Some(r.stamp_ns),
+            LogRecord::Sonar(r) => Some(r.stamp_ns),
+            LogRecord::Wheels(r) => Some(r.stamp_ns),
+            LogRecord::State(r) => Some(r.stamp_ns),
+            LogRecord::Truth(r) => Some(r.stamp_ns),
+        }
+    }
+
+    /// The JSON message body.
+    pub(crate) fn to_json(&self) -> serde_json::Result<Vec<u8>> {
+        match self {
+            LogRecord::Vehicle(r) => serde_json::to_vec(r),
+            LogRecord::Commands(r) => serde_json::to_vec(r),
+            LogRecord::Boards(r) => serde_json::to_vec(r),
+            LogRecord::Encoders(r) => serde_json::to_vec(r),
+            LogRecord::Sonar(r) => serde_json::to_vec(r),
+            LogRecord::Wheels(r) => serde_json::to_vec(r),
+            LogRecord::State(r) => serde_json::to_vec(r),
+            LogRecord::Truth(r) => serde_json::to_vec(r),
+        }
+    }
+
+    /// Decode a JSON message body of channel `topic`.
+    pub(crate) fn from_json(topic: Topic, data: &[u8]) -> serde_json::Result<Self> {
+        Ok(match topic {
+            Topic::Vehicle => LogRecord::Vehicle(serde_json::from_slice(data)?),
+            Topic::Commands => LogRecord::Commands(serde_json::from_slice(data)?),
+            Topic::Boards => LogRecord::Boards(serde_json::from_slice(data)?),
+            Topic::Encoders => LogRecord::Encoders(serde_json::from_slice(data)?),
+            Topic::Sonar => LogRecord::Sonar(serde_json::from_slice(data)?),
+            Topic::Wheels => LogRecord::Wheels(serde_json::from_slice(data)?),
+            Topic::State => LogRecord::State(serde_json::from_slice(data)?),
+            Topic::Truth => LogRecord::Truth(serde_json::from_slice(data)?),
+        })
+    }
+}
+
+/// A record with the MCAP log time it was written at.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimedRecord {
+    pub log_time_ns: u64,
+    pub record: LogRecord,
+}

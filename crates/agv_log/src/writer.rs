@@ -1,0 +1,221 @@
+//! [`LogWriter`]: typed records into one MCAP file, atomically.
+//!
+//! Invariants: the file appears at its final path only after a successful
+//! [`LogWriter::finish`] (written to `.<name>.<pid>.partial` in the same
+//! directory, synced, then renamed); the bytes are a pure function of the
+//! records written (no wall-clock time, fixed channel ids and order);
+//! within a channel, log times never decrease.
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{Compression, WriteOptions, Writer};
+
+use crate::records::{LogRecord, Topic};
+use crate::{FORMAT_VERSION, METADATA_FORMAT, METADATA_VEHICLE, PROFILE, schema};
+
+/// Target size of an uncompressed chunk.
+const CHUNK_SIZE_BYTES: u64 = 1 << 20;
+
+/// Errors of [`LogWriter`].
+#[derive(Debug, thiserror::Error)]
+pub enum WriteError {
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: MCAP writer: {source}")]
+    Mcap { path: PathBuf, source: mcap::McapError },
+    /// The record cannot be encoded so that it decodes again (e.g. a NaN,
+    /// which JSON has no number for).
+    #[error("{path}: {topic} record at log time {log_time_ns} ns cannot be encoded: {reason}")]
+    Unencodable { path: PathBuf, topic: &'static str, log_time_ns: u64, reason: String },
+    /// Log time went backwards within a channel.
+    #[error("{path}: {topic}: log time {log_time_ns} ns is before the previous {previous_ns} ns")]
+    OutOfOrder { path: PathBuf, topic: &'static str, log_time_ns: u64, previous_ns: u64 },
+}
+
+/// What a finished log holds.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct WriteSummary {
+    pub path: PathBuf,
+    pub message_count: u64,
+    pub chunk_count: u32,
+}
+
+/// Writes one run's log. Create it, [`write`](Self::write) records, then
+/// [`finish`](Self::finish); dropping it unfinished removes the partial file.
+pub struct LogWriter {
+    path: PathBuf,
+    partial_path: PathBuf,
+    inner: Option<Writer<BufWriter<File>>>,
+    channel_ids: [u16; Topic::ALL.len()],
+    next_sequence: [u32; Topic::ALL.len()],
+    last_time_ns: [Option<u64>; Topic::ALL.len()],
+}
+
+impl std::fmt::Debug for LogWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LogWriter").field("path", &self.path).finish_non_exhaustive()
+    }
+}
+
+fn partial_path_for(path: &Path) -> PathBuf {
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    path.with_file_name(format!(".{name}.{}.partial", std::process::id()))
+}
+
+impl LogWriter {
+    /// Start a log that will appear at `path` on [`finish`](Self::finish).
+    /// Writes the header (profile `agvtool`), the format metadata record
+    /// and the schema and channel records of every topic (fixed ids 1..=8
+    /// in [`Topic::ALL`] order).
+    pub fn create(path: impl AsRef<Path>) -> Result<Self, WriteError> {
+        Self::create_with_chunk_size(path, CHUNK_SIZE_BYTES)
+    }
+
+    /// As [`create`](Self::create), with a target uncompressed chunk size
+    /// (default 1 MiB; small values give many chunks, e.g. for tests).
+    pub fn create_with_chunk_size(
+        path: impl AsRef<Path>,
+        chunk_size_bytes: u64,
+    ) -> Result<Self, WriteError> {
+        let path = path.as_ref().to_path_buf();
+        let partial_path = partial_path_for(&path);
+        let file = File::create(&partial_path)
+            .map_err(|source| WriteError::Io { path: partial_path.clone(), source })?;
+        let mut this = Self {
+            path,
+            partial_path,
+            inner: None,
+            channel_ids: [0; Topic::ALL.len()],
+            next_sequence: [0; Topic::ALL.len()],
+            last_time_ns: [None; Topic::ALL.len()],
+        };
+        let options = WriteOptions::new()
+            .profile(PROFILE)
+            .library(format!("agv_log {} (mcap-rs 0.26)", env!("CARGO_PKG_VERSION")))
+            .compression(Some(Compression::Zstd))
+            .compression_threads(0)
+            .chunk_size(Some(chunk_size_bytes));
+        let mut writer = options.create(BufWriter::new(file)).map_err(|e| this.mcap_err(e))?;
+        let format = Metadata {
+            name: METADATA_FORMAT.to_string(),
+            metadata: BTreeMap::from([
+                ("format_version".to_string(), FORMAT_VERSION.to_string()),
+                ("profile".to_string(), PROFILE.to_string()),
+            ]),
+        };
+        writer.write_metadata(&format).map_err(|e| this.mcap_err(e))?;
+        for topic in Topic::ALL {
+            let schema_id = writer
+                .add_schema(topic.schema_name(), "jsonschema", &schema::schema_bytes(topic))
+                .map_err(|e| this.mcap_err(e))?;
+            let id = writer
+                .add_channel(schema_id, topic.name(), "json", &BTreeMap::new())
+                .map_err(|e| this.mcap_err(e))?;
+            this.channel_ids[topic.index()] = id;
+        }
+        this.inner = Some(writer);
+        Ok(this)
+    }
+
+    fn mcap_err(&self, source: mcap::McapError) -> WriteError {
+        WriteError::Mcap { path: self.partial_path.clone(), source }
+    }
+
+    /// Write a record at its own stamp; static descriptions (vehicle,
+    /// commands, boards) without a stamp are written at log time 0.
+    pub fn write(&mut self, record: &LogRecord) -> Result<(), WriteError> {
+        self.write_at(record.stamp_ns().unwrap_or(0), record)
+    }
+
+    /// Write a record at an explicit log time (ns). A vehicle record is
+    /// also stored as the MCAP metadata record `agvtool.vehicle`.
+    pub fn write_at(&mut self, log_time_ns: u64, record: &LogRecord) -> Result<(), WriteError> {
+        let topic = record.topic();
+        let unencodable = |reason: String| WriteError::Unencodable {
+            path: self.path.clone(),
+            topic: topic.name(),
+            log_time_ns,
+            reason,
+        };
+        if let Some(previous_ns) = self.last_time_ns[topic.index()] {
+            if log_time_ns < previous_ns {
+                return Err(WriteError::OutOfOrder {
+                    path: self.path.clone(),
+                    topic: topic.name(),
+                    log_time_ns,
+                    previous_ns,
+                });
+            }
+        }
+        let data = record.to_json().map_err(|e| unencodable(e.to_string()))?;
+        // JSON has no NaN or infinity (serde_json writes null): refuse a
+        // message that would not decode back rather than log garbage.
+        LogRecord::from_json(topic, &data).map_err(|e| unencodable(e.to_string()))?;
+        let header = MessageHeader {
+            channel_id: self.channel_ids[topic.index()],
+            sequence: self.next_sequence[topic.index()],
+            log_time: log_time_ns,
+            publish_time: log_time_ns,
+        };
+        let metadata = match record {
+            LogRecord::Vehicle(_) => Some(Metadata {
+                name: METADATA_VEHICLE.to_string(),
+                metadata: BTreeMap::from([
+                    ("format_version".to_string(), FORMAT_VERSION.to_string()),
+                    ("vehicle_record".to_string(), String::from_utf8_lossy(&data).into_owned()),
+                ]),
+            }),
+            _ => None,
+        };
+        let partial = self.partial_path.clone();
+        let Some(writer) = self.inner.as_mut() else {
+            return Err(WriteError::Io { path: partial, source: std::io::ErrorKind::Other.into() });
+        };
+        let mcap_err = |source| WriteError::Mcap { path: partial.clone(), source };
+        if let Some(m) = metadata {
+            writer.write_metadata(&m).map_err(mcap_err)?;
+        }
+        writer.write_to_known_channel(&header, &data).map_err(mcap_err)?;
+        self.next_sequence[topic.index()] = header.sequence.wrapping_add(1);
+        self.last_time_ns[topic.index()] = Some(log_time_ns);
+        Ok(())
+    }
+
+    /// Write the summary and footer, sync, and rename the file into place.
+    pub fn finish(mut self) -> Result<WriteSummary, WriteError> {
+        let partial = self.partial_path.clone();
+        let io_err = |source| WriteError::Io { path: partial.clone(), source };
+        let Some(mut writer) = self.inner.take() else {
+            return Err(io_err(std::io::ErrorKind::Other.into()));
+        };
+        let summary =
+            writer.finish().map_err(|source| WriteError::Mcap { path: partial.clone(), source })?;
+        let mut buffered = writer.into_inner();
+        buffered.flush().map_err(io_err)?;
+        let file = buffered.into_inner().map_err(|e| io_err(e.into_error()))?;
+        file.sync_all().map_err(io_err)?;
+        drop(file);
+        std::fs::rename(&self.partial_path, &self.path)
+            .map_err(|source| WriteError::Io { path: self.path.clone(), source })?;
+        let stats = summary.stats.unwrap_or_default();
+        Ok(WriteSummary {
+            path: self.path.clone(),
+            message_count: stats.message_count,
+            chunk_count: stats.chunk_count,
+        })
+    }
+}
+
+impl Drop for LogWriter {
+    fn drop(&mut self) {
+        if let Some(writer) = self.inner.take() {
+            // Unfinished: discard the partial file; the target is untouched.
+            drop(writer);
+            let _ = std::fs::remove_file(&self.partial_path);
+        }
+    }
+}
