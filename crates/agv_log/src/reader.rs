@@ -390,6 +390,17 @@ fn parse(opcode: u8, body: &[u8]) -> Parsed<'_> {
     }
 }
 
+/// The usable parts of a summary section.
+#[derive(Debug, Default)]
+struct SummaryIndex {
+    channels: BTreeMap<u16, ChannelInfo>,
+    chunk_indexes: Vec<ChunkIndex>,
+    metadata_indexes: Vec<MetadataIndex>,
+    expected_messages: Option<u64>,
+    /// Offset where the summary starts (end of the data section).
+    data_end: usize,
+}
+
 struct Scanner<'a> {
     buf: &'a [u8],
     max_chunk_bytes: u64,
@@ -449,11 +460,18 @@ impl Scanner<'_> {
             }
             at = next;
         }
+        // Channel records live in the chunks; if the one holding them is
+        // lost, the summary's copies still name the channels.
+        if let Ok(index) = self.summary() {
+            for (id, info) in index.channels {
+                scan.channels.entry(id).or_insert(info);
+            }
+        }
         scan
     }
 
-    /// Through the footer and summary. `Err` means the summary is unusable.
-    fn indexed(&self) -> Result<Scan, String> {
+    /// Parse the footer and summary section. `Err` means it is unusable.
+    fn summary(&self) -> Result<SummaryIndex, String> {
         let buf = self.buf;
         let magic = mcap::MAGIC.len();
         let footer_len = FRAME_LEN + 20;
@@ -491,9 +509,7 @@ impl Scanner<'_> {
                 ));
             }
         }
-        let mut scan = Scan::default();
-        let mut chunk_indexes: Vec<ChunkIndex> = Vec::new();
-        let mut metadata_indexes: Vec<MetadataIndex> = Vec::new();
+        let mut index = SummaryIndex { data_end: summary_start, ..SummaryIndex::default() };
         let mut at = summary_start;
         while at < footer_at {
             let (rec, next) =
@@ -501,42 +517,54 @@ impl Scanner<'_> {
             if next > footer_at {
                 return Err(format!("summary record at {at} overruns the footer"));
             }
-            match (rec.opcode, parse(rec.opcode, rec.body)) {
-                (op::CHANNEL, _)
-                | (op::SCHEMA, _)
-                | (op::SUMMARY_OFFSET, _)
-                | (op::ATTACHMENT_INDEX, _) => {
-                    if rec.opcode == op::CHANNEL {
-                        top_level(at as u64, rec.opcode, rec.body, &mut scan);
+            if matches!(
+                rec.opcode,
+                op::CHANNEL | op::CHUNK_INDEX | op::METADATA_INDEX | op::STATISTICS
+            ) {
+                match parse(rec.opcode, rec.body) {
+                    Parsed::Ok(Record::Channel(c)) => {
+                        index.channels.insert(
+                            c.id,
+                            ChannelInfo { topic: c.topic, encoding: c.message_encoding },
+                        );
                     }
-                }
-                (_, Parsed::Ok(Record::ChunkIndex(ci))) => chunk_indexes.push(ci),
-                (_, Parsed::Ok(Record::MetadataIndex(mi))) => metadata_indexes.push(mi),
-                (_, Parsed::Ok(Record::Statistics(s))) => {
-                    scan.expected_messages = Some(s.message_count)
-                }
-                (_, Parsed::Ok(_)) => {}
-                (_, Parsed::Bad(reason) | Parsed::Panicked(reason)) => {
-                    return Err(format!("summary record at {at}: {reason}"));
+                    Parsed::Ok(Record::ChunkIndex(ci)) => index.chunk_indexes.push(ci),
+                    Parsed::Ok(Record::MetadataIndex(mi)) => index.metadata_indexes.push(mi),
+                    Parsed::Ok(Record::Statistics(st)) => {
+                        index.expected_messages = Some(st.message_count)
+                    }
+                    Parsed::Ok(_) => {}
+                    Parsed::Bad(reason) | Parsed::Panicked(reason) => {
+                        return Err(format!("summary record at {at}: {reason}"));
+                    }
                 }
             }
             at = next;
         }
-        if chunk_indexes.is_empty() && scan.expected_messages.is_some_and(|n| n > 0) {
+        if index.chunk_indexes.is_empty() && index.expected_messages.is_some_and(|n| n > 0) {
             return Err("summary has no chunk indexes (unchunked file?)".into());
         }
-        if !scan.issues.is_empty() {
-            return Err("summary channel records do not parse".into());
-        }
-        for mi in metadata_indexes {
-            match self.record_at(mi.offset, mi.length, summary_start, op::METADATA) {
+        index.chunk_indexes.sort_by_key(|ci| ci.chunk_start_offset);
+        Ok(index)
+    }
+
+    /// Through the footer, summary and chunk indexes.
+    fn indexed(&self) -> Result<Scan, String> {
+        let index = self.summary()?;
+        let mut scan = Scan {
+            channels: index.channels,
+            expected_messages: index.expected_messages,
+            ..Scan::default()
+        };
+        for mi in &index.metadata_indexes {
+            match self.record_at(mi.offset, mi.length, index.data_end, op::METADATA) {
                 Ok(body) => top_level(mi.offset, op::METADATA, body, &mut scan),
                 Err(reason) => scan.issues.push(ReadIssue::BadRecord { offset: mi.offset, reason }),
             }
         }
-        chunk_indexes.sort_by_key(|ci| ci.chunk_start_offset);
-        for ci in chunk_indexes {
-            match self.record_at(ci.chunk_start_offset, ci.chunk_length, summary_start, op::CHUNK) {
+        for ci in &index.chunk_indexes {
+            match self.record_at(ci.chunk_start_offset, ci.chunk_length, index.data_end, op::CHUNK)
+            {
                 Ok(body) => self.chunk(ci.chunk_start_offset, body, &mut scan),
                 Err(reason) => {
                     scan.issues.push(ReadIssue::BadChunk { offset: ci.chunk_start_offset, reason })

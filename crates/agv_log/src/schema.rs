@@ -332,4 +332,104 @@ pub(crate) mod tests {
         let missing = json!({"stamp_ns": 1, "left_counter": 2});
         assert!(check(&s, &missing, "$").is_err());
     }
+
+    fn conforms(record: &crate::LogRecord) {
+        let value: Value = serde_json::from_slice(&record.to_json().unwrap()).unwrap();
+        let schema = schema_value(record.topic());
+        if let Err(e) = check(&schema, &value, "$") {
+            panic!("{}: {e}", record.topic().name());
+        }
+    }
+
+    #[test]
+    fn every_record_shape_conforms_to_its_schema() {
+        use crate::{CommandQueue, LogRecord, StampedWheels, TruthSample};
+        use agv_types::config::{CurvatureLimiter, GainSchedule};
+        use agv_types::state::{Status, StepState};
+        use agv_types::*;
+
+        let mut config = VehicleConfig::default();
+        conforms(&LogRecord::vehicle(config.clone()));
+        for (gains, limiter) in [
+            (GainSchedule::Fixed { k_p: 4.0, k_pd: 1.0 }, CurvatureLimiter::Linear { k_l: 0.2 }),
+            (
+                GainSchedule::Fixed { k_p: 4.0, k_pd: 1.0 },
+                CurvatureLimiter::MaxDeltaWheelSpeed { max_delta_steps_per_s: 10.0 },
+            ),
+            (
+                GainSchedule::Fixed { k_p: 4.0, k_pd: 1.0 },
+                CurvatureLimiter::MaxDeltaCurvature { max_delta_per_m: 0.1 },
+            ),
+        ] {
+            config.control.gains = gains;
+            config.control.limiter = limiter;
+            conforms(&LogRecord::vehicle(config.clone()));
+        }
+        let d = Direction::Reverse;
+        conforms(&LogRecord::Commands(CommandQueue {
+            lines: vec!["ST,0".into()],
+            commands: vec![
+                Command::WallFollow {
+                    direction: d,
+                    side: Side::Left,
+                    speed_m_s: 0.2,
+                    end_x_m: 2.0,
+                    end_y_m: 0.0,
+                    y_lw_m: 1.0,
+                },
+                Command::LineFollow {
+                    direction: d,
+                    speed_m_s: 0.2,
+                    heading_rad: 1.0,
+                    end_x_m: 3.0,
+                    end_y_m: 3.0,
+                },
+                Command::CurveFollow {
+                    direction: d,
+                    speed_m_s: 0.1,
+                    radius_m: -1.0,
+                    angle_rad: 1.5,
+                    end_x_m: 3.0,
+                    end_y_m: 1.0,
+                },
+                Command::Stop { wait_s: 2.0 },
+            ],
+        }));
+        conforms(&LogRecord::Boards(BoardMap {
+            boards: vec![Board {
+                name: "b".into(),
+                start_x_m: 0.0,
+                start_y_m: 1.0,
+                heading_rad: 0.0,
+                length_m: 3.0,
+                notch_centres_m: vec![1.0, 2.0],
+                notch_length_m: 0.1,
+                notch_depth_m: 0.04,
+            }],
+        }));
+        conforms(&LogRecord::Encoders(EncoderSample {
+            stamp_ns: 5,
+            left_counter: 1,
+            right_counter: 65535,
+        }));
+        for (sensor, tof_ticks) in [(SensorId::Obstacle, None), (SensorId::RearLeft, Some(1234))] {
+            conforms(&LogRecord::Sonar(SonarEcho { stamp_ns: 9, sensor, tof_ticks }));
+        }
+        conforms(&LogRecord::Wheels(StampedWheels::default()));
+        for status in [
+            Status::Running,
+            Status::Stopped,
+            Status::Finished,
+            Status::Aborted { reason: "y".into() },
+            Status::Lost { reason: "x".into() },
+        ] {
+            conforms(&LogRecord::State(StepState { status, ..StepState::default() }));
+        }
+        conforms(&LogRecord::Truth(TruthSample::default()));
+        conforms(&LogRecord::Truth(TruthSample {
+            left_wheel_distance_m: Some(1.0),
+            right_wheel_distance_m: Some(1.1),
+            ..TruthSample::default()
+        }));
+    }
 }

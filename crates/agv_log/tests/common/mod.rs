@@ -128,6 +128,17 @@ pub fn tmp(name: &str) -> PathBuf {
 /// has several chunks; returns the file bytes.
 pub fn write_log(name: &str, records: &[TimedRecord], chunk_bytes: u64) -> Vec<u8> {
     let path = tmp(name);
+    write_log_at(&path, records, chunk_bytes)
+}
+
+/// A unique file name per call (tests run in parallel).
+pub fn unique(name: &str) -> PathBuf {
+    static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    tmp(&format!("{n}_{name}"))
+}
+
+pub fn write_log_at(path: &Path, records: &[TimedRecord], chunk_bytes: u64) -> Vec<u8> {
     let mut w = LogWriter::create_with_chunk_size(&path, chunk_bytes).unwrap();
     for r in records {
         w.write_at(r.log_time_ns, &r.record).unwrap();
