@@ -299,14 +299,14 @@ impl LogReader {
         let format_version = check_versions(name, &scan)?;
         issues.extend(scan.issues.iter().cloned());
         let records = decode(name, &scan, &mut issues)?;
-        if records.is_empty() {
-            if let Some(first) = issues.iter().find(|i| i.is_damage()) {
-                return Err(ReadError::Damaged {
-                    path: name.to_string(),
-                    offset: first.offset().unwrap_or(0),
-                    reason: format!("no message readable; first damage: {first}"),
-                });
-            }
+        if records.is_empty()
+            && let Some(first) = issues.iter().find(|i| i.is_damage())
+        {
+            return Err(ReadError::Damaged {
+                path: name.to_string(),
+                offset: first.offset().unwrap_or(0),
+                reason: format!("no message readable; first damage: {first}"),
+            });
         }
         Ok(LogContents {
             report: ReadReport {
@@ -684,10 +684,10 @@ fn top_level(offset: u64, opcode: u8, body: &[u8], scan: &mut Scan) {
             data: data.into_owned(),
         }),
         Parsed::Ok(Record::Metadata(m)) => {
-            if m.name == METADATA_FORMAT {
-                if let Some(v) = m.metadata.get("format_version") {
-                    scan.versions.push((offset, v.clone()));
-                }
+            if m.name == METADATA_FORMAT
+                && let Some(v) = m.metadata.get("format_version")
+            {
+                scan.versions.push((offset, v.clone()));
             }
         }
         Parsed::Ok(_) => {}
@@ -749,27 +749,27 @@ fn decode(
                 continue;
             }
         };
-        if let Some(previous_ns) = previous[topic.index()] {
-            if m.log_time_ns < previous_ns {
-                issues.push(ReadIssue::OutOfOrder {
-                    topic: topic.name(),
-                    log_time_ns: m.log_time_ns,
-                    previous_ns,
-                });
-            }
+        if let Some(previous_ns) = previous[topic.index()]
+            && m.log_time_ns < previous_ns
+        {
+            issues.push(ReadIssue::OutOfOrder {
+                topic: topic.name(),
+                log_time_ns: m.log_time_ns,
+                previous_ns,
+            });
         }
         previous[topic.index()] = Some(m.log_time_ns);
         match contained(|| LogRecord::from_json(topic, &m.data)) {
             Ok(Ok(record)) => {
-                if let LogRecord::Vehicle(v) = &record {
-                    if v.format_version > FORMAT_VERSION {
-                        return Err(ReadError::UnsupportedVersion {
-                            path: name.to_string(),
-                            offset: m.offset,
-                            found: v.format_version,
-                            supported: FORMAT_VERSION,
-                        });
-                    }
+                if let LogRecord::Vehicle(v) = &record
+                    && v.format_version > FORMAT_VERSION
+                {
+                    return Err(ReadError::UnsupportedVersion {
+                        path: name.to_string(),
+                        offset: m.offset,
+                        found: v.format_version,
+                        supported: FORMAT_VERSION,
+                    });
                 }
                 decoded.push((m.log_time_ns, topic, m.sequence, file_order, record));
             }

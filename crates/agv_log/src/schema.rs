@@ -257,15 +257,15 @@ pub(crate) mod tests {
                 Err(format!("{at}: {matching} oneOf branches match {value}"))
             };
         }
-        if let Some(c) = schema.get("const") {
-            if c != value {
-                return Err(format!("{at}: expected const {c}, got {value}"));
-            }
+        if let Some(c) = schema.get("const")
+            && c != value
+        {
+            return Err(format!("{at}: expected const {c}, got {value}"));
         }
-        if let Some(allowed) = schema.get("enum").and_then(Value::as_array) {
-            if !allowed.contains(value) {
-                return Err(format!("{at}: {value} not in enum"));
-            }
+        if let Some(allowed) = schema.get("enum").and_then(Value::as_array)
+            && !allowed.contains(value)
+        {
+            return Err(format!("{at}: {value} not in enum"));
         }
         if let Some(ty) = schema.get("type") {
             let types: Vec<&str> = match ty {
@@ -296,10 +296,10 @@ pub(crate) mod tests {
                 check(sub, v, &format!("{at}.{k}"))?;
             }
             for r in schema.get("required").and_then(Value::as_array).into_iter().flatten() {
-                if let Some(r) = r.as_str() {
-                    if !obj.contains_key(r) {
-                        return Err(format!("{at}: required key {r} missing"));
-                    }
+                if let Some(r) = r.as_str()
+                    && !obj.contains_key(r)
+                {
+                    return Err(format!("{at}: required key {r} missing"));
                 }
             }
         }

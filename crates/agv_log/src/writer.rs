@@ -141,15 +141,15 @@ impl LogWriter {
             log_time_ns,
             reason,
         };
-        if let Some(previous_ns) = self.last_time_ns[topic.index()] {
-            if log_time_ns < previous_ns {
-                return Err(WriteError::OutOfOrder {
-                    path: self.path.clone(),
-                    topic: topic.name(),
-                    log_time_ns,
-                    previous_ns,
-                });
-            }
+        if let Some(previous_ns) = self.last_time_ns[topic.index()]
+            && log_time_ns < previous_ns
+        {
+            return Err(WriteError::OutOfOrder {
+                path: self.path.clone(),
+                topic: topic.name(),
+                log_time_ns,
+                previous_ns,
+            });
         }
         let data = record.to_json().map_err(|e| unencodable(e.to_string()))?;
         // JSON has no NaN or infinity (serde_json writes null): refuse a

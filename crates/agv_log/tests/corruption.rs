@@ -391,7 +391,7 @@ fn content_issues_are_reported_and_the_rest_decoded() {
         ),
         "{issues:?}"
     );
-    assert!(has(issues, |i| matches!(i, ReadIssue::ForeignProfile { .. })) == false);
+    assert!(!has(issues, |i| matches!(i, ReadIssue::ForeignProfile { .. })));
 }
 
 #[test]

@@ -83,8 +83,7 @@ fn frames_follow_the_frame_definition() {
 fn nan_is_refused_at_write_time() {
     let path = tmp("nan.mcap");
     let mut w = LogWriter::create(&path).unwrap();
-    let mut state = StepState::default();
-    state.remaining_m = f64::NAN;
+    let state = StepState { remaining_m: f64::NAN, ..StepState::default() };
     let err = w.write(&LogRecord::State(state)).unwrap_err();
     assert!(matches!(err, WriteError::Unencodable { topic: "/agv/state", .. }), "{err}");
 }

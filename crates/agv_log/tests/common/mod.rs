@@ -139,12 +139,12 @@ pub fn unique(name: &str) -> PathBuf {
 }
 
 pub fn write_log_at(path: &Path, records: &[TimedRecord], chunk_bytes: u64) -> Vec<u8> {
-    let mut w = LogWriter::create_with_chunk_size(&path, chunk_bytes).unwrap();
+    let mut w = LogWriter::create_with_chunk_size(path, chunk_bytes).unwrap();
     for r in records {
         w.write_at(r.log_time_ns, &r.record).unwrap();
     }
     w.finish().unwrap();
-    std::fs::read(&path).unwrap()
+    std::fs::read(path).unwrap()
 }
 
 /// A top-level record: (offset, opcode, total length incl. 9-byte frame).
