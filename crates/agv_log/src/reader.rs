@@ -91,6 +91,9 @@ pub enum ReadIssue {
     /// Log time decreased within a channel, in file order. The records are
     /// still returned, sorted.
     OutOfOrder { topic: &'static str, log_time_ns: u64, previous_ns: u64 },
+    /// A stamped record whose `stamp_ns` differs from its MCAP log time;
+    /// it is returned at its log time.
+    StampMismatch { topic: &'static str, log_time_ns: u64, stamp_ns: u64 },
     /// The header profile is not `agvtool`; the file was read anyway.
     ForeignProfile { profile: String },
     /// A dependency panicked on the record at `offset`; it was skipped.
@@ -146,6 +149,9 @@ impl std::fmt::Display for ReadIssue {
             ReadIssue::MissingChannel { topic } => write!(f, "required channel {topic} missing"),
             ReadIssue::OutOfOrder { topic, log_time_ns, previous_ns } => {
                 write!(f, "{topic}: log time {log_time_ns} ns after {previous_ns} ns")
+            }
+            ReadIssue::StampMismatch { topic, log_time_ns, stamp_ns } => {
+                write!(f, "{topic}: record stamped {stamp_ns} ns logged at {log_time_ns} ns")
             }
             ReadIssue::ForeignProfile { profile } => write!(f, "header profile is {profile:?}"),
             ReadIssue::ContainedPanic { offset, message } => {
@@ -769,6 +775,15 @@ fn decode(
                         offset: m.offset,
                         found: v.format_version,
                         supported: FORMAT_VERSION,
+                    });
+                }
+                if let Some(stamp_ns) = record.stamp_ns()
+                    && stamp_ns != m.log_time_ns
+                {
+                    issues.push(ReadIssue::StampMismatch {
+                        topic: topic.name(),
+                        log_time_ns: m.log_time_ns,
+                        stamp_ns,
                     });
                 }
                 decoded.push((m.log_time_ns, topic, m.sequence, file_order, record));

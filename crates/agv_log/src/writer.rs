@@ -31,6 +31,9 @@ pub enum WriteError {
     /// which JSON has no number for).
     #[error("{path}: {topic} record at log time {log_time_ns} ns cannot be encoded: {reason}")]
     Unencodable { path: PathBuf, topic: &'static str, log_time_ns: u64, reason: String },
+    /// A stamped record written at a log time other than its stamp.
+    #[error("{path}: {topic} record stamped {stamp_ns} ns written at log time {log_time_ns} ns")]
+    StampMismatch { path: PathBuf, topic: &'static str, log_time_ns: u64, stamp_ns: u64 },
     /// Log time went backwards within a channel.
     #[error("{path}: {topic}: log time {log_time_ns} ns is before the previous {previous_ns} ns")]
     OutOfOrder { path: PathBuf, topic: &'static str, log_time_ns: u64, previous_ns: u64 },
@@ -131,10 +134,21 @@ impl LogWriter {
         self.write_at(record.stamp_ns().unwrap_or(0), record)
     }
 
-    /// Write a record at an explicit log time (ns). A vehicle record is
-    /// also stored as the MCAP metadata record `agvtool.vehicle`.
+    /// Write a record at an explicit log time (ns), which must equal the
+    /// record's stamp if it has one. A vehicle record is also stored as the
+    /// MCAP metadata record `agvtool.vehicle`.
     pub fn write_at(&mut self, log_time_ns: u64, record: &LogRecord) -> Result<(), WriteError> {
         let topic = record.topic();
+        if let Some(stamp_ns) = record.stamp_ns()
+            && stamp_ns != log_time_ns
+        {
+            return Err(WriteError::StampMismatch {
+                path: self.path.clone(),
+                topic: topic.name(),
+                log_time_ns,
+                stamp_ns,
+            });
+        }
         let unencodable = |reason: String| WriteError::Unencodable {
             path: self.path.clone(),
             topic: topic.name(),

@@ -354,6 +354,7 @@ fn content_issues_are_reported_and_the_rest_decoded() {
     put(enc, 1, 300, &e(300));
     put(enc, 2, 200, &e(200)); // backwards
     put(enc, 3, 400, r#"{"stamp_ns":400,"left_counter":"many"}"#);
+    put(enc, 4, 500, &e(499));
     put(odd, 0, 150, "{}");
     put(odd, 1, 160, "{}");
     put(cbor, 0, 170, "\u{a0}");
@@ -361,7 +362,7 @@ fn content_issues_are_reported_and_the_rest_decoded() {
     drop(w);
     let got = read(cursor.get_ref(), ReadMode::Auto).unwrap();
     let times: Vec<u64> = got.records.iter().map(|r| r.log_time_ns).collect();
-    assert_eq!(times, [100, 200, 300], "sorted, bad message dropped");
+    assert_eq!(times, [100, 200, 300, 500], "sorted, bad message dropped");
     let issues = &got.report.issues;
     assert!(
         has(issues, |i| matches!(
@@ -458,4 +459,29 @@ fn lost_channel_chunk_is_recovered_from_the_summary() {
         );
         assert_subsequence(&got.records, &all);
     }
+}
+
+#[test]
+fn foreign_profile_is_reported_and_read() {
+    let mut cursor = std::io::Cursor::new(Vec::new());
+    let mut w = mcap::WriteOptions::new().profile("ros2").create(&mut cursor).unwrap();
+    let schema = w.add_schema("s", "jsonschema", b"{}").unwrap();
+    let ch = w.add_channel(schema, "/agv/encoders", "json", &BTreeMap::new()).unwrap();
+    let header =
+        mcap::records::MessageHeader { channel_id: ch, sequence: 0, log_time: 7, publish_time: 7 };
+    w.write_to_known_channel(&header, br#"{"stamp_ns":7,"left_counter":1,"right_counter":2}"#)
+        .unwrap();
+    w.finish().unwrap();
+    drop(w);
+    let got = read(cursor.get_ref(), ReadMode::Auto).unwrap();
+    assert_eq!(got.records.len(), 1);
+    assert!(
+        matches!(&got.report.issues[0], ReadIssue::ForeignProfile { profile } if profile == "ros2")
+    );
+}
+
+#[test]
+fn missing_file_is_an_io_error_naming_it() {
+    let err = LogReader::default().read_path(tmp("does_not_exist.mcap")).unwrap_err();
+    assert!(matches!(err, ReadError::Io { .. }) && err.to_string().contains("does_not_exist.mcap"));
 }

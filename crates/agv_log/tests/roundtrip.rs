@@ -131,3 +131,16 @@ fn vehicle_config_is_also_a_metadata_record() {
     assert_eq!(json["format_version"], 1);
     assert_eq!(json["config"]["geometry"]["counts_per_rev"], 100);
 }
+
+#[test]
+fn stamp_and_log_time_must_agree() {
+    let mut w = LogWriter::create(tmp("stamp.mcap")).unwrap();
+    let rec =
+        LogRecord::Encoders(EncoderSample { stamp_ns: 100, left_counter: 0, right_counter: 0 });
+    let err = w.write_at(101, &rec).unwrap_err();
+    assert!(
+        matches!(err, WriteError::StampMismatch { log_time_ns: 101, stamp_ns: 100, .. }),
+        "{err}"
+    );
+    w.write_at(100, &rec).unwrap();
+}
