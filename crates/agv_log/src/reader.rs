@@ -413,7 +413,9 @@ struct Scanner<'a> {
 }
 
 impl Scanner<'_> {
-    /// Check the header record right after the magic.
+    /// Check the header record right after the magic. A missing or
+    /// unframeable header means "not MCAP"; a header whose body does not
+    /// parse is reported and the file read on.
     fn header(&self, name: &str) -> Result<Option<ReadIssue>, ReadError> {
         let at = mcap::MAGIC.len();
         let bad = |reason: String| ReadError::NotMcap {
@@ -431,7 +433,10 @@ impl Scanner<'_> {
                 Ok(Some(ReadIssue::ForeignProfile { profile: h.profile }))
             }
             Parsed::Ok(_) => Err(bad("header record did not parse as a header".into())),
-            Parsed::Bad(reason) | Parsed::Panicked(reason) => Err(bad(reason)),
+            Parsed::Bad(reason) | Parsed::Panicked(reason) => Ok(Some(ReadIssue::BadRecord {
+                offset: at as u64,
+                reason: format!("header: {reason}"),
+            })),
         }
     }
 

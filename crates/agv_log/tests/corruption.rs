@@ -485,3 +485,17 @@ fn missing_file_is_an_io_error_naming_it() {
     let err = LogReader::default().read_path(tmp("does_not_exist.mcap")).unwrap_err();
     assert!(matches!(err, ReadError::Io { .. }) && err.to_string().contains("does_not_exist.mcap"));
 }
+
+#[test]
+fn damaged_header_body_is_reported_and_the_file_read() {
+    let (all, mut bytes) = good();
+    // The profile string length of the header record: claims 4 GiB.
+    set_u32(&mut bytes, 8 + 9, u32::MAX);
+    let got = read(&bytes, ReadMode::Auto).unwrap();
+    assert!(
+        matches!(&got.report.issues[..], [ReadIssue::BadRecord { offset: 8, .. }]),
+        "{:?}",
+        got.report.issues
+    );
+    assert_same(&got.records, &all);
+}
