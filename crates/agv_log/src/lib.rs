@@ -22,16 +22,17 @@ mod frames;
 mod layout;
 mod reader;
 mod records;
+mod report;
+mod scan;
 mod schema;
 mod writer;
 
 pub use frames::{FrameAssembly, assemble_frames};
-pub use reader::{
-    LogContents, LogReader, ReadError, ReadIssue, ReadMode, ReadOptions, ReadPath, ReadReport,
-};
+pub use reader::{LogContents, LogReader, ReadMode, ReadOptions};
 pub use records::{
     CommandQueue, LogRecord, StampedWheels, TimedRecord, Topic, TruthSample, VehicleRecord,
 };
+pub use report::{ReadError, ReadIssue, ReadPath, ReadReport};
 pub use writer::{LogWriter, WriteError, WriteSummary};
 
 /// Version of the log format (channels, schemas, metadata). Readers accept
