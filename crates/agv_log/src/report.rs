@@ -28,7 +28,7 @@ pub enum ReadIssue {
     /// Messages on a channel that is not an agvtool channel (unknown topic,
     /// not `json`, or no channel record); they are skipped.
     UnknownChannel { channel_id: u16, topic: Option<String>, messages: usize, reason: String },
-    /// A required channel ([`Topic::REQUIRED`]) has no readable message.
+    /// A required channel ([`crate::Topic::REQUIRED`]) has no readable message.
     MissingChannel { topic: &'static str },
     /// Log time decreased within a channel, in file order. The records are
     /// still returned, sorted.
