@@ -183,6 +183,24 @@ fn arc_end_matches_integrated_motion_all_turns_and_directions() {
 }
 
 #[test]
+fn arc_end_is_equation_5_14_5_15_in_every_quadrant() {
+    // Forward, one "interval" covering the whole curve: ΔX = r[sin Δθ cos θ
+    // − (1 − cos Δθ) sin θ], ΔY = r[sin Δθ sin θ + (1 − cos Δθ) cos θ],
+    // with r and Δθ both negative for a left turn (5.16).
+    for heading_deg in [10.0, 100.0, 190.0, 280.0, 0.0, 90.0, 180.0, 270.0] {
+        for (radius, angle_deg) in [(0.9, 90.0), (-0.9, 90.0), (2.5, 30.0), (-1.2, 200.0)] {
+            let theta = f64::to_radians(heading_deg);
+            let dtheta = f64::signum(radius) * f64::to_radians(angle_deg);
+            let dx = radius * (dtheta.sin() * theta.cos() - (1.0 - dtheta.cos()) * theta.sin());
+            let dy = radius * (dtheta.sin() * theta.sin() + (1.0 - dtheta.cos()) * theta.cos());
+            let start = Pose::new(3.0, 4.0, theta);
+            let (_, end) = arc(start, Direction::Forward, radius, f64::to_radians(angle_deg));
+            assert!((end.x_m - 3.0 - dx).abs() < 1e-12 && (end.y_m - 4.0 - dy).abs() < 1e-12);
+        }
+    }
+}
+
+#[test]
 fn reverse_line_runs_backwards_facing_its_heading() {
     let p = prepare("LF,R,0.2,0.0,-3.0,0.0\nST,0\nLF,F,0.2,0.0,1.0,0.0\n", ORIGIN);
     assert_pose(p.commands[0].end, -3.0, 0.0, 0.0);

@@ -328,6 +328,7 @@ impl Fields<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
 
     /// Every command line the thesis prints (5.2, 7.3.1, 7.4, 8.10.1,
     /// 8.10.3).
@@ -441,6 +442,93 @@ mod tests {
             ["LF,F,1e999,0,1,1", "LF,F,infinity,0,1,1", "LF,F,0x1,0,1,1", "CF,F,0.1,1.0,90.0,3.0"]
         {
             assert!(parse_command(bad).is_err(), "{bad}");
+        }
+    }
+
+    /// A decimal with up to `places` decimals, as a user would type it.
+    fn typed(lo: i64, hi: i64, places: u32) -> impl Strategy<Value = f64> {
+        (lo..hi).prop_map(move |n| n as f64 / 10f64.powi(places as i32))
+    }
+
+    fn any_command() -> impl Strategy<Value = Command> {
+        let dir = prop_oneof![Just(Direction::Forward), Just(Direction::Reverse)];
+        let side = prop_oneof![Just(Side::Left), Just(Side::Right)];
+        prop_oneof![
+            (
+                dir.clone(),
+                side,
+                typed(1, 500, 3),
+                typed(-9999, 9999, 2),
+                typed(-9999, 9999, 2),
+                typed(-150, 150, 0)
+            )
+                .prop_map(|(direction, side, speed_m_s, end_x_m, end_y_m, cm)| {
+                    Command::WallFollow {
+                        direction,
+                        side,
+                        speed_m_s,
+                        end_x_m,
+                        end_y_m,
+                        y_lw_m: cm / 100.0,
+                    }
+                }),
+            (
+                dir.clone(),
+                typed(1, 500, 3),
+                typed(0, 3600, 1),
+                typed(-9999, 9999, 2),
+                typed(-9999, 9999, 2),
+                prop::option::of(typed(-99, 99, 0))
+            )
+                .prop_map(|(direction, speed_m_s, deg, end_x_m, end_y_m, cm)| {
+                    Command::LineFollow {
+                        direction,
+                        speed_m_s,
+                        heading_rad: deg.to_radians(),
+                        end_x_m,
+                        end_y_m,
+                        offset_m: cm.map(|c| c / 100.0),
+                    }
+                }),
+            (
+                dir,
+                typed(1, 500, 3),
+                typed(-5000, 5000, 2),
+                typed(1, 3600, 1),
+                prop::option::of((typed(-9999, 9999, 2), typed(-9999, 9999, 2)))
+            )
+                .prop_map(|(direction, speed_m_s, radius_m, deg, end_xy_m)| {
+                    Command::CurveFollow {
+                        direction,
+                        speed_m_s,
+                        radius_m,
+                        angle_rad: deg.to_radians(),
+                        end_xy_m,
+                    }
+                }),
+            typed(0, 36000, 1).prop_map(|wait_s| Command::Stop { wait_s }),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+
+        /// print → parse → print is stable and parse recovers the values
+        /// (angles to within the degree/radian conversion).
+        #[test]
+        fn print_parse_round_trip(c in any_command()) {
+            let text = format_command(&c);
+            let back = parse_command(&text).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            prop_assert_eq!(format_command(&back), text.clone());
+            let q = parse_queue(&format!("# x\n{text}\n"), "p").map_err(|e| TestCaseError::fail(e.to_string()))?;
+            prop_assert_eq!(q.entries[0].line, Some(2));
+            match (&c, &back) {
+                (Command::LineFollow { heading_rad: a, .. }, Command::LineFollow { heading_rad: b, .. })
+                | (Command::CurveFollow { angle_rad: a, .. }, Command::CurveFollow { angle_rad: b, .. }) => {
+                    prop_assert!((a - b).abs() < 1e-12);
+                }
+                _ => prop_assert_eq!(&c, &back),
+            }
         }
     }
 }
