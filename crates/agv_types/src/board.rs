@@ -46,6 +46,8 @@ pub const DEFAULT_NOTCH_LENGTH_M: f64 = 0.10;
 pub const DEFAULT_NOTCH_DEPTH_M: f64 = 0.04;
 /// Notch spacing (4.2: regular 1 m intervals).
 pub const DEFAULT_NOTCH_SPACING_M: f64 = 1.0;
+/// Most notches generated for one board.
+pub const MAX_NOTCHES: usize = 10_000;
 /// Longest board accepted (the thesis' boards are 2–5 m; longer ones are
 /// allowed, but 100 m is surely a unit mistake).
 pub const MAX_BOARD_LENGTH_M: f64 = 100.0;
@@ -86,30 +88,29 @@ impl Board {
         (self.start_x_m + along_m * c, self.start_y_m + along_m * s)
     }
 
-    /// The default notch centres (see the module docs).
+    /// The default notch centres (see the module docs): every
+    /// `first_notch_m + k·spacing_m`, `k ≥ 0`, whose notch lies wholly on
+    /// a board of `length_m`. Empty for non-finite or non-positive input;
+    /// at most [`MAX_NOTCHES`] centres.
     pub fn regular_notches_m(
         length_m: f64,
         first_notch_m: f64,
         spacing_m: f64,
         notch_length_m: f64,
     ) -> Vec<f64> {
-        let mut centres = Vec::new();
-        if !(spacing_m > 0.0 && length_m.is_finite() && first_notch_m.is_finite()) {
-            return centres;
+        let inputs = [length_m, first_notch_m, spacing_m, notch_length_m];
+        if !(inputs.iter().all(|v| v.is_finite()) && spacing_m > 0.0 && length_m > 0.0) {
+            return Vec::new();
         }
         let half = notch_length_m / 2.0;
-        let mut k = 0.0;
-        loop {
-            let c = first_notch_m + k * spacing_m;
-            if c + half > length_m + 1e-9 || centres.len() > 10_000 {
-                break;
-            }
-            if c - half >= -1e-9 {
-                centres.push(c);
-            }
-            k += 1.0;
+        let eps = 1e-9;
+        let k_lo = ((half - first_notch_m - eps) / spacing_m).ceil().max(0.0);
+        let k_hi = ((length_m - half - first_notch_m + eps) / spacing_m).floor();
+        if k_hi < k_lo {
+            return Vec::new();
         }
-        centres
+        let count = (k_hi - k_lo + 1.0).min(MAX_NOTCHES as f64) as usize;
+        (0..count).map(|i| first_notch_m + (k_lo + i as f64) * spacing_m).collect()
     }
 
     fn check_into(&self, issues: &mut Vec<(String, String)>) {
@@ -432,6 +433,10 @@ notch_depth_m = 0.05
         assert_eq!(Board::regular_notches_m(2.5, 0.5, 1.0, 0.1), vec![0.5, 1.5]);
         assert_eq!(Board::regular_notches_m(2.0, 0.0, 1.0, 0.1), vec![1.0]);
         assert!(Board::regular_notches_m(0.05, 0.5, 1.0, 0.1).is_empty());
+        assert_eq!(Board::regular_notches_m(3.0, -1.5, 1.0, 0.1), vec![0.5, 1.5, 2.5]);
+        assert!(Board::regular_notches_m(3.0, -1e300, 1.0, 0.1).len() <= MAX_NOTCHES);
+        assert!(Board::regular_notches_m(3.0, 0.5, 0.0, 0.1).is_empty());
+        assert!(Board::regular_notches_m(f64::NAN, 0.5, 1.0, 0.1).is_empty());
     }
 
     #[test]
