@@ -1,0 +1,273 @@
+//! The scenario file: everything a simulator run is a pure function of,
+//! with the seed (DESIGN.md: "a simulator run is a pure function of
+//! (scenario, seed)").
+//!
+//! ```toml
+//! seed = 42
+//! duration_s = 30.0
+//! corrections = true                 # overrides correction.enabled
+//! vehicle_file = "vehicle.toml"      # or an inline [vehicle] table; neither = thesis defaults
+//! boards_file = "boards.toml"        # or inline [[boards]]; neither = no boards
+//! queue = ["LF,F,0.2,0.0,5.0,0.0", "ST,0"]   # thesis text lines, parsed by the core
+//! initial_counters = [0, 0]          # encoder counters at power-up (left, right)
+//!
+//! [initial_pose]                     # true pose
+//! x_m = 0.0
+//! y_m = 0.0
+//! heading_rad = 0.0
+//!
+//! [initial_estimate_error]           # estimate = true + error
+//! y_m = 0.05
+//!
+//! [odometry]                         # vehicle::OdometryErrors
+//! left_diameter_scale = 1.002
+//! unevenness = { amplitude = 0.01, cell_m = 0.5 }
+//!
+//! [sonar]                            # sonar::SonarNoise
+//! spurious_low_rate = 0.002
+//!
+//! [[faults.crossings]]               # faults::Faults
+//! from_x_m = 2.0
+//! from_y_m = -1.0
+//! to_x_m = 2.0
+//! to_y_m = 1.0
+//! start_s = 5.0
+//! end_s = 8.0
+//! ```
+//!
+//! Unknown keys are rejected; every value is range-checked, and all
+//! problems are reported at once, each with the file and the dotted key
+//! (`ConfigError`). Paths are kept as strings: the CLI resolves them.
+
+use agv_types::config::{ConfigError, Issues, Validate};
+use agv_types::{Board, BoardMap, Pose, VehicleConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::faults::{Faults, PoseError};
+use crate::sonar::SonarNoise;
+use crate::vehicle::OdometryErrors;
+use crate::world::RigSetup;
+
+/// Deserialize TOML into `ConfigError::Parse` with a 1-based line and
+/// column. (`agv_types::config::validate::parse_toml` does the same but is
+/// not exported; this copy goes once it is.)
+fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, source: &str) -> Result<T, ConfigError> {
+    toml::from_str(text).map_err(|e| {
+        let place = match e.span() {
+            Some(span) => {
+                let before = text.get(..span.start.min(text.len())).unwrap_or(text);
+                let line = before.matches('\n').count() + 1;
+                let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+                format!("line {line}, column {column}")
+            }
+            None => "document".to_string(),
+        };
+        ConfigError::Parse {
+            file: source.to_string(),
+            place,
+            message: e.message().trim().to_string(),
+        }
+    })
+}
+
+/// A pose as written in a scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseSpec {
+    pub x_m: f64,
+    pub y_m: f64,
+    pub heading_rad: f64,
+}
+
+impl From<PoseSpec> for Pose {
+    fn from(p: PoseSpec) -> Self {
+        Pose { x_m: p.x_m, y_m: p.y_m, heading_rad: agv_types::angle::wrap_two_pi(p.heading_rad) }
+    }
+}
+
+fn default_true() -> bool {
+    true
+}
+
+/// One simulator scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub seed: u64,
+    pub duration_s: f64,
+    /// Position corrections on or off (off reproduces 8.10.1's uncorrected runs).
+    #[serde(default = "default_true")]
+    pub corrections: bool,
+    #[serde(default)]
+    pub vehicle: Option<VehicleConfig>,
+    #[serde(default)]
+    pub vehicle_file: Option<String>,
+    #[serde(default)]
+    pub boards: Option<Vec<Board>>,
+    #[serde(default)]
+    pub boards_file: Option<String>,
+    /// Command queue lines in the thesis text format (6.2).
+    pub queue: Vec<String>,
+    pub initial_pose: PoseSpec,
+    #[serde(default)]
+    pub initial_estimate_error: PoseError,
+    #[serde(default)]
+    pub initial_counters: [u32; 2],
+    #[serde(default)]
+    pub odometry: OdometryErrors,
+    #[serde(default)]
+    pub sonar: SonarNoise,
+    #[serde(default)]
+    pub faults: Faults,
+}
+
+/// Where the vehicle configuration comes from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum VehicleSource<'a> {
+    Inline(&'a VehicleConfig),
+    File(&'a str),
+    /// Neither given: the thesis defaults.
+    Default,
+}
+
+/// Where the boards come from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BoardsSource<'a> {
+    Inline(&'a [Board]),
+    File(&'a str),
+    None,
+}
+
+/// Validate one board (4.2, 6.9); shared by inline boards and the CLI's
+/// board files.
+pub fn validate_board(board: &Board, i: &mut Issues) {
+    if board.name.trim().is_empty() {
+        i.push("name", "must not be empty");
+    }
+    i.finite("start_x_m", board.start_x_m);
+    i.finite("start_y_m", board.start_y_m);
+    i.finite("heading_rad", board.heading_rad);
+    i.positive("length_m", board.length_m);
+    i.positive("notch_length_m", board.notch_length_m);
+    i.positive("notch_depth_m", board.notch_depth_m);
+    for (k, &c) in board.notch_centres_m.iter().enumerate() {
+        let key = format!("notch_centres_m[{k}]");
+        if i.finite(&key, c) && board.length_m.is_finite() && !(0.0..=board.length_m).contains(&c) {
+            i.push(
+                &key,
+                format!("notch centre {c} m lies off the board (length {} m)", board.length_m),
+            );
+        }
+    }
+}
+
+impl Validate for Scenario {
+    fn validate(&self, i: &mut Issues) {
+        i.positive("duration_s", self.duration_s);
+        if self.vehicle.is_some() && self.vehicle_file.is_some() {
+            i.push(
+                "vehicle_file",
+                "give either an inline [vehicle] table or vehicle_file, not both",
+            );
+        }
+        if let Some(v) = &self.vehicle {
+            i.section("vehicle", |i| v.validate(i));
+        }
+        if self.boards.is_some() && self.boards_file.is_some() {
+            i.push("boards_file", "give either inline [[boards]] or boards_file, not both");
+        }
+        for (name, path) in
+            [("vehicle_file", &self.vehicle_file), ("boards_file", &self.boards_file)]
+        {
+            if path.as_ref().is_some_and(|p| p.trim().is_empty()) {
+                i.push(name, "must not be empty");
+            }
+        }
+        if let Some(boards) = &self.boards {
+            for (k, b) in boards.iter().enumerate() {
+                i.section(&format!("boards[{k}]"), |i| validate_board(b, i));
+                if boards[..k].iter().any(|o| o.name == b.name) {
+                    i.push(
+                        &format!("boards[{k}].name"),
+                        format!("duplicate board name {:?}", b.name),
+                    );
+                }
+            }
+        }
+        if self.queue.is_empty() {
+            i.push("queue", "must hold at least one command line");
+        }
+        for (k, line) in self.queue.iter().enumerate() {
+            if line.trim().is_empty() {
+                i.push(&format!("queue[{k}]"), "empty command line");
+            }
+        }
+        i.section("initial_pose", |i| {
+            i.finite("x_m", self.initial_pose.x_m);
+            i.finite("y_m", self.initial_pose.y_m);
+            i.finite("heading_rad", self.initial_pose.heading_rad);
+        });
+        i.section("initial_estimate_error", |i| self.initial_estimate_error.validate(i));
+        i.section("odometry", |i| self.odometry.validate(i));
+        i.section("sonar", |i| self.sonar.validate(i));
+        i.section("faults", |i| self.faults.validate(i));
+    }
+}
+
+impl Scenario {
+    /// Parse and validate a scenario; `source` (usually the path) names it
+    /// in errors.
+    pub fn from_toml_str(text: &str, source: &str) -> Result<Self, ConfigError> {
+        let scenario: Scenario = parse_toml(text, source)?;
+        let mut issues = Issues::default();
+        scenario.validate(&mut issues);
+        issues.into_result(source)?;
+        Ok(scenario)
+    }
+
+    pub fn vehicle_source(&self) -> VehicleSource<'_> {
+        match (&self.vehicle, &self.vehicle_file) {
+            (Some(v), _) => VehicleSource::Inline(v),
+            (None, Some(p)) => VehicleSource::File(p),
+            (None, None) => VehicleSource::Default,
+        }
+    }
+
+    pub fn boards_source(&self) -> BoardsSource<'_> {
+        match (&self.boards, &self.boards_file) {
+            (Some(b), _) => BoardsSource::Inline(b),
+            (None, Some(p)) => BoardsSource::File(p),
+            (None, None) => BoardsSource::None,
+        }
+    }
+
+    /// The true initial pose.
+    pub fn initial_pose(&self) -> Pose {
+        self.initial_pose.into()
+    }
+
+    /// The pose the guidance core starts from: true pose + estimate error.
+    pub fn initial_estimate(&self) -> Pose {
+        self.initial_estimate_error.apply(self.initial_pose())
+    }
+
+    /// Number of control intervals in `duration_s`.
+    pub fn max_frames(&self, control_interval_s: f64) -> usize {
+        let n = (self.duration_s / control_interval_s).ceil();
+        if n.is_finite() && n > 0.0 { n as usize } else { 0 }
+    }
+
+    /// The rig setup, given the vehicle and boards the CLI resolved.
+    pub fn rig_setup(&self, vehicle: VehicleConfig, boards: BoardMap) -> RigSetup {
+        RigSetup {
+            vehicle,
+            boards,
+            initial_pose: self.initial_pose(),
+            odometry: self.odometry.clone(),
+            sonar: self.sonar.clone(),
+            faults: self.faults.clone(),
+            seed: self.seed,
+            initial_counters: (self.initial_counters[0], self.initial_counters[1]),
+        }
+    }
+}

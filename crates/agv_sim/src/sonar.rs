@@ -1,0 +1,534 @@
+//! Ultrasonic ranging (thesis 3.4.1, 4.5.2, 4.6, 6.17, 8.3, 8.4).
+//!
+//! Five sensors (3.2): four corner sensors looking sideways — rear ones
+//! `s_r` and front ones `s_f` ahead of the reference point, at ∓w/2
+//! laterally (left at local y = −w/2, y being positive to the right) —
+//! and the obstacle sensor at the front centre looking forward. All fire
+//! together on a common start signal every transmit interval (3.4.1).
+//!
+//! # Echo model
+//!
+//! * **Specular reflection (4.5.2).** The boards are smooth at 40 kHz, so a
+//!   plane face returns the echo from the foot of the perpendicular from
+//!   the sensor: the true range is the perpendicular distance, whatever
+//!   the sensor's orientation. The *incidence angle* is the angle between
+//!   the sensor axis and the face normal. A cylinder (a person, a post; a
+//!   point is a cylinder of radius 0) returns the echo along the line to
+//!   its centre, incidence = the angle off the sensor axis.
+//! * **Visibility, offset and spread** come from a [`Characterisation`]
+//!   (Tables 4.1/4.2): `None` outside its region = no echo (the effective
+//!   beam narrows with range, 4.5.2). Measured range = true range +
+//!   offset + Gaussian noise of σ = `raw_to_filtered_sigma` (4, 4.6.3) ×
+//!   σ_filtered.
+//! * **Notches (4.2, 8.4).** 4.2 calls them "protruding features"; 8.4
+//!   describes the echo from the notch arriving before "the signal portion
+//!   from the back of the board ... because it is further away", so a
+//!   notch is a block standing `notch_depth_m` *proud of* the board face,
+//!   towards the observer: the range *drops* by the depth over the notch.
+//!   `agv_types::Board` has no face side, so notches protrude towards
+//!   whichever side the sensor is on (a board is only ever watched from
+//!   its face).
+//! * **Split echoes (8.4, figure 8.5).** The echo comes from a patch of the
+//!   face around the foot, of half-width `patch_half_width_per_m` × range.
+//!   Where the patch straddles a notch edge (or a board end) each surface
+//!   returns the fraction `a` of the full echo it covers. An echo weaker
+//!   than the detection threshold `a_min(range)` is not detected; a
+//!   detectable but weak one is detected late in its envelope (4.6.4), by
+//!   `spike_height(range) · w²` with `w = (1 − a)/(1 − a_min)`, and
+//!   fluctuates more (σ × (1 + `split_noise_gain`·w)). The first arrival
+//!   is measured (6.17: first echo only). This reproduces the spikes at
+//!   both notch edges and the rounded notch of figure 8.4a, and the
+//!   threshold and spike height growing with range make the notch less
+//!   distinct far away (figure 8.5).
+//! * **Spurious low readings (8.3, 6.17).** With probability
+//!   `spurious_low_rate` per transmit (× `rear_spurious_factor` on the rear
+//!   sensors, whose long leads pick up more noise) the transmit couples
+//!   onto the receiver and a reading uniform in `[spurious_min_m,
+//!   reading)` is returned.
+//! * **Timing (4.4, 4.6.2).** The range becomes a time of flight at the
+//!   *true* air temperature (configured + `temperature_error_c`, eq. 4.4)
+//!   counted by the 0.8 MHz timer with a uniformly random clock phase; an
+//!   echo later than the next transmit is lost (`None`).
+//!
+//! Invariants: each transmit of each sensor draws exactly four numbers
+//! from that sensor's own stream, whatever happens, so the output is a
+//! pure function of (seed, geometry, trajectory) and one sensor's faults
+//! never shift another's noise. The flight time of the pulse (≤ 10 ms,
+//! ≤ 2 mm of travel at 0.2 m/s) is neglected: the echo is computed at the
+//! pose of the transmit.
+
+use std::fmt;
+
+use agv_types::config::{Geometry, Issues, SonarConfig, Timing, Validate};
+use agv_types::{Board, Pose, SensorId};
+use serde::{Deserialize, Serialize};
+
+use crate::rng::{SimRng, stream};
+
+/// The sensing system's characterisation (thesis 4.6.3, Tables 4.1/4.2):
+/// mean offset and spread of *filtered* range measurements as functions of
+/// true perpendicular range and incidence angle (≥ 0).
+pub trait Characterisation: fmt::Debug {
+    /// Mean measured − true range; `None` = no echo (outside the beam).
+    fn offset_m(&self, true_range_m: f64, incidence_rad: f64) -> Option<f64>;
+    /// Standard deviation of the filtered range; `None` = no echo.
+    fn sigma_filtered_m(&self, true_range_m: f64, incidence_rad: f64) -> Option<f64>;
+}
+
+/// Speed of sound in air, eq. 4.4: `V_s = 320.469 √(1.05569 + 0.00313 T)`
+/// (337 m/s at 16 °C). Non-physical temperatures give NaN.
+pub fn speed_of_sound_m_s(temperature_c: f64) -> f64 {
+    320.469 * (1.05569 + 0.00313 * temperature_c).sqrt()
+}
+
+/// Split-echo model parameters (8.4, figure 8.5); see the module docs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SplitEcho {
+    /// Half-width of the reflecting patch per metre of range.
+    pub patch_half_width_per_m: f64,
+    /// Detection threshold as a fraction of the full echo:
+    /// `a_min = threshold_base + threshold_per_m · range`, within [0.05, 0.95].
+    pub threshold_base: f64,
+    pub threshold_per_m: f64,
+    /// Extra range of a just-detectable echo:
+    /// `spike_base_m + spike_per_m · range`, at most one pulse length.
+    pub spike_base_m: f64,
+    pub spike_per_m: f64,
+    /// Extra relative spread of a split echo at the threshold.
+    pub split_noise_gain: f64,
+}
+
+impl Default for SplitEcho {
+    fn default() -> Self {
+        Self {
+            patch_half_width_per_m: 0.06,
+            threshold_base: 0.15,
+            threshold_per_m: 0.35,
+            spike_base_m: 0.01,
+            spike_per_m: 0.05,
+            split_noise_gain: 3.0,
+        }
+    }
+}
+
+impl Validate for SplitEcho {
+    fn validate(&self, i: &mut Issues) {
+        i.in_range("patch_half_width_per_m", self.patch_half_width_per_m, 1e-4, 1.0);
+        i.in_range("threshold_base", self.threshold_base, 0.0, 0.95);
+        i.in_range("threshold_per_m", self.threshold_per_m, 0.0, 1.0);
+        i.non_negative("spike_base_m", self.spike_base_m);
+        i.non_negative("spike_per_m", self.spike_per_m);
+        i.non_negative("split_noise_gain", self.split_noise_gain);
+    }
+}
+
+/// Sonar noise and idiosyncrasy parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SonarNoise {
+    /// Raw σ / filtered σ (4.6.3: about four).
+    pub raw_to_filtered_sigma: f64,
+    /// True air temperature − configured temperature (4.4, 4.6.2).
+    pub temperature_error_c: f64,
+    /// Probability per transmit of a spurious low reading, front sensors.
+    pub spurious_low_rate: f64,
+    /// Multiplier of that rate on the rear sensors (8.3).
+    pub rear_spurious_factor: f64,
+    /// Lowest spurious reading.
+    pub spurious_min_m: f64,
+    /// Transmit pulse length (4.6.1: 1 ms), bounding the late-detection offset.
+    pub pulse_length_s: f64,
+    pub split: SplitEcho,
+    /// Sensors that transmit; the others produce no echoes at all.
+    pub enabled: Vec<SensorId>,
+}
+
+impl Default for SonarNoise {
+    fn default() -> Self {
+        Self {
+            raw_to_filtered_sigma: 4.0,
+            temperature_error_c: 0.0,
+            spurious_low_rate: 0.0,
+            rear_spurious_factor: 4.0,
+            spurious_min_m: 0.02,
+            pulse_length_s: 1e-3,
+            split: SplitEcho::default(),
+            enabled: SensorId::ALL.to_vec(),
+        }
+    }
+}
+
+impl Validate for SonarNoise {
+    fn validate(&self, i: &mut Issues) {
+        i.non_negative("raw_to_filtered_sigma", self.raw_to_filtered_sigma);
+        i.in_range("temperature_error_c", self.temperature_error_c, -30.0, 30.0);
+        i.in_range("spurious_low_rate", self.spurious_low_rate, 0.0, 1.0);
+        i.non_negative("rear_spurious_factor", self.rear_spurious_factor);
+        if self.spurious_low_rate * self.rear_spurious_factor > 1.0 {
+            i.push("rear_spurious_factor", "spurious_low_rate × rear_spurious_factor exceeds 1");
+        }
+        i.in_range("spurious_min_m", self.spurious_min_m, 0.0, 1.0);
+        i.in_range("pulse_length_s", self.pulse_length_s, 1e-5, 1e-2);
+        i.section("split", |i| self.split.validate(i));
+        for (k, a) in self.enabled.iter().enumerate() {
+            if self.enabled[..k].contains(a) {
+                i.push("enabled", format!("sensor {} listed twice", a.name()));
+            }
+        }
+    }
+}
+
+/// Where a sensor sits on the vehicle and where it looks.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorMount {
+    pub id: SensorId,
+    /// Ahead of the reference point.
+    pub forward_m: f64,
+    /// To the right of the reference point (local y).
+    pub lateral_m: f64,
+    /// Axis direction relative to the heading (clockwise, like θ).
+    pub axis_rad: f64,
+}
+
+impl SensorMount {
+    /// The placement of every sensor (figure 3.1a, 4.2, 6.9).
+    pub fn all(geometry: &Geometry) -> [SensorMount; 5] {
+        use std::f64::consts::FRAC_PI_2;
+        let (s_r, s_f, half_w) =
+            (geometry.rear_sensor_offset_m, geometry.front_sensor_offset_m, geometry.width_m / 2.0);
+        SensorId::ALL.map(|id| {
+            let (forward_m, lateral_m, axis_rad) = match id {
+                SensorId::RearLeft => (s_r, -half_w, -FRAC_PI_2),
+                SensorId::FrontLeft => (s_f, -half_w, -FRAC_PI_2),
+                SensorId::RearRight => (s_r, half_w, FRAC_PI_2),
+                SensorId::FrontRight => (s_f, half_w, FRAC_PI_2),
+                SensorId::Obstacle => (s_f, 0.0, 0.0),
+            };
+            SensorMount { id, forward_m, lateral_m, axis_rad }
+        })
+    }
+
+    /// Global position and unit axis of the sensor at vehicle pose `pose`.
+    pub fn place(&self, pose: Pose) -> ((f64, f64), (f64, f64)) {
+        let (s, c) = (libm::sin(pose.heading_rad), libm::cos(pose.heading_rad));
+        let x = pose.x_m + c * self.forward_m - s * self.lateral_m;
+        let y = pose.y_m + s * self.forward_m + c * self.lateral_m;
+        let axis = pose.heading_rad + self.axis_rad;
+        ((x, y), (libm::cos(axis), libm::sin(axis)))
+    }
+}
+
+/// A plane reflecting face (a board or a flat obstacle) with optional
+/// protruding notches.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Face {
+    origin: (f64, f64),
+    along: (f64, f64),
+    length_m: f64,
+    /// Notch spans `[start, end]` along the face, clipped to the face.
+    notches: Vec<(f64, f64)>,
+    notch_depth_m: f64,
+}
+
+impl Face {
+    pub fn from_board(board: &Board) -> Self {
+        let half = board.notch_length_m / 2.0;
+        let notches = board
+            .notch_centres_m
+            .iter()
+            .map(|&c| ((c - half).max(0.0), (c + half).min(board.length_m)))
+            .filter(|(a, b)| b > a)
+            .collect();
+        Self {
+            origin: (board.start_x_m, board.start_y_m),
+            along: (libm::cos(board.heading_rad), libm::sin(board.heading_rad)),
+            length_m: board.length_m,
+            notches,
+            notch_depth_m: board.notch_depth_m,
+        }
+    }
+
+    /// A plain flat face from one end point to the other.
+    pub fn segment(from: (f64, f64), to: (f64, f64)) -> Self {
+        let (dx, dy) = (to.0 - from.0, to.1 - from.1);
+        let length_m = dx.hypot(dy);
+        let along = if length_m > 0.0 { (dx / length_m, dy / length_m) } else { (1.0, 0.0) };
+        Self { origin: from, along, length_m, notches: Vec::new(), notch_depth_m: 0.0 }
+    }
+}
+
+/// Anything that returns an echo.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Reflector {
+    Face(Face),
+    /// A vertical cylinder (a person, a post); radius 0 is a point.
+    Cylinder {
+        centre: (f64, f64),
+        radius_m: f64,
+    },
+}
+
+/// One reflecting surface as a sensor sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EchoSource {
+    pub true_range_m: f64,
+    pub incidence_rad: f64,
+    /// Echo strength relative to a full patch (1 away from edges).
+    pub amplitude: f64,
+    /// Noise-free range the rig would report: true + offset + split delay.
+    pub mean_range_m: f64,
+    /// σ of a raw reading.
+    pub sigma_raw_m: f64,
+}
+
+fn overlap(a: (f64, f64), b: (f64, f64)) -> f64 {
+    (a.1.min(b.1) - a.0.max(b.0)).max(0.0)
+}
+
+/// The echo model, shared by all sensors.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EchoModel {
+    noise: SonarNoise,
+    /// Range equivalent of one transmit pulse at the true temperature.
+    pulse_range_m: f64,
+}
+
+impl EchoModel {
+    pub fn new(noise: &SonarNoise, true_speed_of_sound_m_s: f64) -> Self {
+        Self {
+            noise: noise.clone(),
+            pulse_range_m: 0.5 * true_speed_of_sound_m_s * noise.pulse_length_s,
+        }
+    }
+
+    fn threshold(&self, range_m: f64) -> f64 {
+        let s = &self.noise.split;
+        (s.threshold_base + s.threshold_per_m * range_m).clamp(0.05, 0.95)
+    }
+
+    /// The echo of one surface of true range `range_m` and strength
+    /// `amplitude`, or `None` if invisible.
+    fn source(
+        &self,
+        characterisation: &dyn Characterisation,
+        range_m: f64,
+        incidence_rad: f64,
+        amplitude: f64,
+    ) -> Option<EchoSource> {
+        let a_min = self.threshold(range_m);
+        if !(range_m > 0.0) || amplitude < a_min {
+            return None;
+        }
+        let offset_m = characterisation.offset_m(range_m, incidence_rad)?;
+        let sigma_m = characterisation.sigma_filtered_m(range_m, incidence_rad)?;
+        let s = &self.noise.split;
+        let w = ((1.0 - amplitude) / (1.0 - a_min)).clamp(0.0, 1.0);
+        let spike_m = (s.spike_base_m + s.spike_per_m * range_m).min(self.pulse_range_m);
+        Some(EchoSource {
+            true_range_m: range_m,
+            incidence_rad,
+            amplitude,
+            mean_range_m: range_m + offset_m + spike_m * w * w,
+            sigma_raw_m: self.noise.raw_to_filtered_sigma
+                * sigma_m
+                * (1.0 + s.split_noise_gain * w),
+        })
+    }
+
+    fn face_sources(
+        &self,
+        characterisation: &dyn Characterisation,
+        face: &Face,
+        position: (f64, f64),
+        axis: (f64, f64),
+        out: &mut Vec<EchoSource>,
+    ) {
+        let (dx, dy) = (position.0 - face.origin.0, position.1 - face.origin.1);
+        let (tx, ty) = face.along;
+        let u = dx * tx + dy * ty;
+        // Normal (−t_y, t_x); v > 0 means the sensor is on that side.
+        let v = -dx * ty + dy * tx;
+        let side = if v >= 0.0 { 1.0 } else { -1.0 };
+        let range_m = v.abs();
+        // Unit normal from the face towards the sensor; the axis must point
+        // against it for the sensor to face the board.
+        let (nx, ny) = (-ty * side, tx * side);
+        let facing = -(axis.0 * nx + axis.1 * ny);
+        if !(facing > 0.0) || !(range_m > 0.0) {
+            return;
+        }
+        let incidence_rad = libm::acos(facing.min(1.0));
+        let half_m = (self.noise.split.patch_half_width_per_m * range_m).max(1e-6);
+        let patch = (u - half_m, u + half_m);
+        let on_face = overlap(patch, (0.0, face.length_m));
+        let on_notch: f64 = face.notches.iter().map(|&n| overlap(patch, n)).sum();
+        let width = 2.0 * half_m;
+        if let Some(s) =
+            self.source(characterisation, range_m, incidence_rad, (on_face - on_notch) / width)
+        {
+            out.push(s);
+        }
+        let notch_range_m = range_m - face.notch_depth_m;
+        if on_notch > 0.0 && notch_range_m > 0.0 {
+            if let Some(s) =
+                self.source(characterisation, notch_range_m, incidence_rad, on_notch / width)
+            {
+                out.push(s);
+            }
+        }
+    }
+
+    /// Every surface visible from a sensor at `position` looking along the
+    /// unit vector `axis`.
+    pub fn sources(
+        &self,
+        characterisation: &dyn Characterisation,
+        reflectors: &[Reflector],
+        position: (f64, f64),
+        axis: (f64, f64),
+    ) -> Vec<EchoSource> {
+        let mut out = Vec::new();
+        for r in reflectors {
+            match r {
+                Reflector::Face(face) => {
+                    self.face_sources(characterisation, face, position, axis, &mut out)
+                }
+                Reflector::Cylinder { centre, radius_m } => {
+                    let (dx, dy) = (centre.0 - position.0, centre.1 - position.1);
+                    let d = dx.hypot(dy);
+                    let range_m = d - radius_m;
+                    if range_m > 0.0 {
+                        let cos_off = ((dx * axis.0 + dy * axis.1) / d).clamp(-1.0, 1.0);
+                        if cos_off > 0.0 {
+                            let off_rad = libm::acos(cos_off);
+                            if let Some(s) = self.source(characterisation, range_m, off_rad, 1.0) {
+                                out.push(s);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The first-arriving echo (6.17: only the first pulse is accepted).
+    pub fn first_echo(
+        &self,
+        characterisation: &dyn Characterisation,
+        reflectors: &[Reflector],
+        position: (f64, f64),
+        axis: (f64, f64),
+    ) -> Option<EchoSource> {
+        self.sources(characterisation, reflectors, position, axis)
+            .into_iter()
+            .min_by(|a, b| a.mean_range_m.total_cmp(&b.mean_range_m))
+    }
+}
+
+/// The ranging electronics of all five sensors: noise streams and timer.
+#[derive(Debug, Clone)]
+pub struct SonarArray {
+    mounts: [SensorMount; 5],
+    model: EchoModel,
+    rngs: Vec<SimRng>,
+    true_speed_m_s: f64,
+    timer_hz: f64,
+    listen_s: f64,
+}
+
+impl SonarArray {
+    pub fn new(
+        geometry: &Geometry,
+        timing: &Timing,
+        sonar: &SonarConfig,
+        noise: &SonarNoise,
+        seed: u64,
+    ) -> Self {
+        let true_speed_m_s = speed_of_sound_m_s(sonar.temperature_c + noise.temperature_error_c);
+        Self {
+            mounts: SensorMount::all(geometry),
+            model: EchoModel::new(noise, true_speed_m_s),
+            rngs: (0..SensorId::ALL.len() as u64)
+                .map(|k| SimRng::stream(seed, stream::SONAR_BASE + k))
+                .collect(),
+            true_speed_m_s,
+            timer_hz: timing.sonar_timer_hz,
+            listen_s: timing.sonar_interval_s,
+        }
+    }
+
+    pub fn model(&self) -> &EchoModel {
+        &self.model
+    }
+
+    pub fn mount(&self, sensor: SensorId) -> SensorMount {
+        let k = sensor_index(sensor);
+        self.mounts.get(k).copied().unwrap_or(self.mounts[0])
+    }
+
+    pub fn is_enabled(&self, sensor: SensorId) -> bool {
+        self.model.noise.enabled.contains(&sensor)
+    }
+
+    /// The noise-free echo a sensor would see at vehicle pose `pose`.
+    pub fn expected(
+        &self,
+        sensor: SensorId,
+        pose: Pose,
+        reflectors: &[Reflector],
+        characterisation: &dyn Characterisation,
+    ) -> Option<EchoSource> {
+        let (position, axis) = self.mount(sensor).place(pose);
+        self.model.first_echo(characterisation, reflectors, position, axis)
+    }
+
+    /// One transmit of `sensor` at vehicle pose `pose`: the time of flight
+    /// in timer ticks, or `None` (no echo, or the sensor is in a dropout).
+    pub fn transmit(
+        &mut self,
+        sensor: SensorId,
+        pose: Pose,
+        reflectors: &[Reflector],
+        characterisation: &dyn Characterisation,
+        dropout: bool,
+    ) -> Option<u32> {
+        let echo = self.expected(sensor, pose, reflectors, characterisation);
+        let k = sensor_index(sensor);
+        let Some(rng) = self.rngs.get_mut(k) else { return None };
+        // Always four draws (module invariant).
+        let z = rng.gaussian();
+        let spurious_u = rng.uniform();
+        let spurious_level = rng.uniform();
+        let phase = rng.uniform();
+        if dropout {
+            return None;
+        }
+        let noise = &self.model.noise;
+        let max_range_m = 0.5 * self.true_speed_m_s * self.listen_s;
+        let mut reading_m = echo.map(|e| e.mean_range_m + e.sigma_raw_m * z);
+        let rate = noise.spurious_low_rate
+            * if sensor.is_front_corner() || sensor == SensorId::Obstacle {
+                1.0
+            } else {
+                noise.rear_spurious_factor
+            };
+        if spurious_u < rate {
+            let upper = reading_m.unwrap_or(max_range_m).max(noise.spurious_min_m);
+            reading_m =
+                Some(noise.spurious_min_m + spurious_level * (upper - noise.spurious_min_m));
+        }
+        let tof_s = 2.0 * reading_m?.max(0.0) / self.true_speed_m_s;
+        if !(tof_s < self.listen_s) {
+            return None;
+        }
+        let ticks = (tof_s * self.timer_hz + phase).floor();
+        (ticks >= 0.0 && ticks < f64::from(u32::MAX)).then_some(ticks as u32)
+    }
+}
+
+/// Index of a sensor in `SensorId::ALL`.
+pub fn sensor_index(sensor: SensorId) -> usize {
+    SensorId::ALL.iter().position(|&s| s == sensor).unwrap_or(0)
+}

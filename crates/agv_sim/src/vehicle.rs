@@ -1,0 +1,421 @@
+//! True kinematics of the differential drive (thesis 3.2, 4.4.1, 5.6, 5.8,
+//! 6.16, 7.6).
+//!
+//! The rig's two rear wheels are driven by 200-step stepper motors geared
+//! 7:36 (3.2); the commanded step rates (`WheelOutput`, signed steps/s) are
+//! constant over a control interval. This module turns them into the true
+//! motion of the reference point (midway between the drive wheels, 5.8),
+//! with the odometric error sources of 4.4.1:
+//!
+//! 1. floor unevenness — a seeded, smooth, *repeatable* field over (X, Y)
+//!    that shortens the ground travel of each wheel relative to its
+//!    rotation ("an apparently random but monotonic increase in the
+//!    travelling distance compared with that over a flat surface", 4.4.1);
+//!    the same route gives the same error, as tables 8.1/8.2 show;
+//! 2. wheel slip on tight curvatures — a fraction of the wheel-speed
+//!    difference is lost, growing with |κ|;
+//! 3. true wheel diameters and wheelbase differing from the nominal ones;
+//! 4. quantisation is the encoders' business (`encoders.rs`);
+//! plus an optional per-interval random travel error and stepper stall
+//! (7.6): a wheel whose step rate changes by more than a limit in one
+//! interval loses its steps for that interval.
+//!
+//! Invariants: the wheel *rotation* (what the encoders see) is the
+//! commanded steps actually delivered; the *ground* travel of each wheel is
+//! rotation × true circumference × slip × unevenness; the pose is advanced
+//! by exact constant-curvature arcs over sub-steps of at most 1 ms, so with
+//! a flat floor and no slip the pose equals the analytic arc exactly (up to
+//! rounding). Heading is kept in `[0, 2π)`.
+
+use agv_types::Pose;
+use agv_types::WheelOutput;
+use agv_types::angle::wrap_two_pi;
+use agv_types::config::{DriveConfig, Geometry, Issues, Validate};
+use serde::{Deserialize, Serialize};
+
+use crate::rng::{SimRng, splitmix64, stream};
+
+/// Longest integration sub-step.
+const MAX_SUBSTEP_S: f64 = 1e-3;
+
+/// Seeded smooth floor-unevenness field (4.4.1 item 1, 8.10.1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Unevenness {
+    /// Largest fractional loss of ground travel (0.01 = a wheel covers up
+    /// to 1 % less floor than its rotation suggests).
+    pub amplitude: f64,
+    /// Correlation length of the field (lattice spacing of the value
+    /// noise). 0.5 m matches the laboratory's carpet tiles (8.10.1).
+    pub cell_m: f64,
+}
+
+impl Default for Unevenness {
+    fn default() -> Self {
+        Self { amplitude: 0.0, cell_m: 0.5 }
+    }
+}
+
+impl Validate for Unevenness {
+    fn validate(&self, i: &mut Issues) {
+        i.in_range("amplitude", self.amplitude, 0.0, 0.2);
+        i.in_range("cell_m", self.cell_m, 0.01, 100.0);
+    }
+}
+
+/// Stepper stall (7.6): a wheel whose commanded step rate changes by more
+/// than `max_step_rate_change_steps_per_s` from one interval to the next
+/// delivers only `delivered_fraction` of its steps in that interval.
+///
+/// The thesis states the limit as a curvature change per interval (about
+/// 0.8 m⁻¹ at 0.2 m/s); at constant base speed V the wheel step-rate
+/// change is V·W_b·Δκ/2 × steps per metre, which also covers stalls from
+/// abrupt speed changes. [`StallConfig::from_curvature_limit`] converts.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StallConfig {
+    pub max_step_rate_change_steps_per_s: f64,
+    #[serde(default)]
+    pub delivered_fraction: f64,
+}
+
+impl StallConfig {
+    /// The step-rate limit equivalent to a curvature change of
+    /// `delta_curvature_per_m` per interval at base speed `speed_m_s`.
+    pub fn from_curvature_limit(
+        delta_curvature_per_m: f64,
+        speed_m_s: f64,
+        geometry: &Geometry,
+        drive: &DriveConfig,
+    ) -> Self {
+        let wheel_delta_m_s = speed_m_s * geometry.wheelbase_m * delta_curvature_per_m / 2.0;
+        let steps_per_m =
+            steps_per_wheel_rev(drive) / (std::f64::consts::PI * geometry.wheel_diameter_m());
+        Self {
+            max_step_rate_change_steps_per_s: wheel_delta_m_s * steps_per_m,
+            delivered_fraction: 0.0,
+        }
+    }
+}
+
+impl Validate for StallConfig {
+    fn validate(&self, i: &mut Issues) {
+        i.positive("max_step_rate_change_steps_per_s", self.max_step_rate_change_steps_per_s);
+        i.in_range("delivered_fraction", self.delivered_fraction, 0.0, 1.0);
+    }
+}
+
+/// The true drive's departures from the nominal vehicle configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OdometryErrors {
+    /// True left wheel diameter / nominal (`Geometry::wheel_diameter_m`).
+    pub left_diameter_scale: f64,
+    /// True right wheel diameter / nominal.
+    pub right_diameter_scale: f64,
+    /// True wheelbase − nominal `W_b`.
+    pub wheelbase_error_m: f64,
+    /// Fraction of the wheel-speed difference lost per unit |κ| (m): the
+    /// lost fraction is `min(slip_max_fraction, slip_per_curvature_m·|κ|)`.
+    pub slip_per_curvature_m: f64,
+    pub slip_max_fraction: f64,
+    pub unevenness: Unevenness,
+    /// σ of an independent per-interval fractional error of each wheel's
+    /// ground travel (not repeatable between runs with different seeds).
+    pub random_travel_sigma: f64,
+    pub stall: Option<StallConfig>,
+}
+
+impl Default for OdometryErrors {
+    fn default() -> Self {
+        Self {
+            left_diameter_scale: 1.0,
+            right_diameter_scale: 1.0,
+            wheelbase_error_m: 0.0,
+            slip_per_curvature_m: 0.0,
+            slip_max_fraction: 0.5,
+            unevenness: Unevenness::default(),
+            random_travel_sigma: 0.0,
+            stall: None,
+        }
+    }
+}
+
+impl Validate for OdometryErrors {
+    fn validate(&self, i: &mut Issues) {
+        i.in_range("left_diameter_scale", self.left_diameter_scale, 0.5, 1.5);
+        i.in_range("right_diameter_scale", self.right_diameter_scale, 0.5, 1.5);
+        i.in_range("wheelbase_error_m", self.wheelbase_error_m, -0.2, 0.2);
+        i.non_negative("slip_per_curvature_m", self.slip_per_curvature_m);
+        i.in_range("slip_max_fraction", self.slip_max_fraction, 0.0, 1.0);
+        i.section("unevenness", |i| self.unevenness.validate(i));
+        i.in_range("random_travel_sigma", self.random_travel_sigma, 0.0, 0.1);
+        if let Some(stall) = &self.stall {
+            i.section("stall", |i| stall.validate(i));
+        }
+    }
+}
+
+/// Motor steps per wheel revolution: 200 × 36 / 7 on the rig (3.2).
+pub fn steps_per_wheel_rev(drive: &DriveConfig) -> f64 {
+    f64::from(drive.steps_per_rev) * f64::from(drive.gear_wheel_teeth)
+        / f64::from(drive.gear_motor_teeth)
+}
+
+/// The smooth field `u(X, Y) ∈ [0, 1]`: value noise on a square lattice
+/// of spacing `cell_m` with smoothstep interpolation; lattice values are a
+/// hash of (seed, i, j), so the field needs no storage and is the same
+/// wherever and whenever it is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UnevennessField {
+    key: u64,
+    cell_m: f64,
+}
+
+impl UnevennessField {
+    pub fn new(seed: u64, cell_m: f64) -> Self {
+        Self { key: splitmix64(seed ^ splitmix64(stream::UNEVENNESS)), cell_m }
+    }
+
+    fn lattice(&self, i: i64, j: i64) -> f64 {
+        let h = splitmix64(self.key ^ splitmix64(i as u64 ^ splitmix64(j as u64)));
+        (h >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// Field value at a floor point.
+    pub fn value(&self, x_m: f64, y_m: f64) -> f64 {
+        let gx = x_m / self.cell_m;
+        let gy = y_m / self.cell_m;
+        if !gx.is_finite() || !gy.is_finite() {
+            return 0.0;
+        }
+        let (fx, fy) = (gx.floor(), gy.floor());
+        let (i, j) = (fx as i64, fy as i64);
+        let smooth = |t: f64| t * t * (3.0 - 2.0 * t);
+        let (tx, ty) = (smooth(gx - fx), smooth(gy - fy));
+        let a = self.lattice(i, j) * (1.0 - tx) + self.lattice(i + 1, j) * tx;
+        let b = self.lattice(i, j + 1) * (1.0 - tx) + self.lattice(i + 1, j + 1) * tx;
+        a * (1.0 - ty) + b * ty
+    }
+}
+
+/// Advance `pose` along the exact constant-curvature arc on which the left
+/// and right wheels cover `left_m` and `right_m` of floor (5.4–5.16 in
+/// closed form): Δθ = (d_l − d_r)/W_b (left wheel outside on a right turn,
+/// θ clockwise), chord length d̄·sinc(Δθ/2) along θ + Δθ/2.
+pub fn arc_step(pose: Pose, left_m: f64, right_m: f64, wheelbase_m: f64) -> Pose {
+    let mean_m = 0.5 * (left_m + right_m);
+    let dtheta = (left_m - right_m) / wheelbase_m;
+    let half = 0.5 * dtheta;
+    let sinc = if half.abs() < 1e-4 { 1.0 - half * half / 6.0 } else { libm::sin(half) / half };
+    let chord_m = mean_m * sinc;
+    let mid = pose.heading_rad + half;
+    Pose {
+        x_m: pose.x_m + chord_m * libm::cos(mid),
+        y_m: pose.y_m + chord_m * libm::sin(mid),
+        heading_rad: wrap_two_pi(pose.heading_rad + dtheta),
+    }
+}
+
+/// What happened to the drive in one control interval.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IntervalMotion {
+    /// True pose at each requested sample offset, in order.
+    pub sampled_poses: Vec<Pose>,
+    pub left_stalled: bool,
+    pub right_stalled: bool,
+    /// The command had a non-finite step rate; that wheel got no steps.
+    pub command_rejected: bool,
+}
+
+/// The true drive: pose and cumulative wheel rotation.
+#[derive(Debug, Clone)]
+pub struct Drive {
+    errors: OdometryErrors,
+    steps_per_rev: f64,
+    left_circumference_m: f64,
+    right_circumference_m: f64,
+    wheelbase_m: f64,
+    field: UnevennessField,
+    left_rng: SimRng,
+    right_rng: SimRng,
+    pose: Pose,
+    previous: WheelOutput,
+    left_rev: f64,
+    right_rev: f64,
+    left_ground_m: f64,
+    right_ground_m: f64,
+}
+
+impl Drive {
+    pub fn new(
+        geometry: &Geometry,
+        drive: &DriveConfig,
+        errors: &OdometryErrors,
+        initial: Pose,
+        seed: u64,
+    ) -> Self {
+        let circumference_m = std::f64::consts::PI * geometry.wheel_diameter_m();
+        Self {
+            errors: errors.clone(),
+            steps_per_rev: steps_per_wheel_rev(drive),
+            left_circumference_m: circumference_m * errors.left_diameter_scale,
+            right_circumference_m: circumference_m * errors.right_diameter_scale,
+            wheelbase_m: geometry.wheelbase_m + errors.wheelbase_error_m,
+            field: UnevennessField::new(seed, errors.unevenness.cell_m),
+            left_rng: SimRng::stream(seed, stream::ODOMETRY_LEFT),
+            right_rng: SimRng::stream(seed, stream::ODOMETRY_RIGHT),
+            pose: Pose { heading_rad: wrap_two_pi(initial.heading_rad), ..initial },
+            previous: WheelOutput::default(),
+            left_rev: 0.0,
+            right_rev: 0.0,
+            left_ground_m: 0.0,
+            right_ground_m: 0.0,
+        }
+    }
+
+    pub fn pose(&self) -> Pose {
+        self.pose
+    }
+
+    /// The true (effective) wheelbase.
+    pub fn wheelbase_m(&self) -> f64 {
+        self.wheelbase_m
+    }
+
+    /// Cumulative signed wheel revolutions (what the encoders count).
+    pub fn wheel_revolutions(&self) -> (f64, f64) {
+        (self.left_rev, self.right_rev)
+    }
+
+    /// Cumulative signed rolled distance: revolutions × true circumference.
+    pub fn rolled_m(&self) -> (f64, f64) {
+        (self.left_rev * self.left_circumference_m, self.right_rev * self.right_circumference_m)
+    }
+
+    /// Cumulative signed ground (floor-plane) travel of each wheel.
+    pub fn ground_m(&self) -> (f64, f64) {
+        (self.left_ground_m, self.right_ground_m)
+    }
+
+    /// Fraction of the wheel-speed difference kept after slip.
+    fn slip_keep(&self, left_m_s: f64, right_m_s: f64) -> f64 {
+        let diff = (left_m_s - right_m_s).abs();
+        if diff == 0.0 {
+            return 1.0;
+        }
+        let mean = 0.5 * (left_m_s + right_m_s).abs();
+        let lost = if mean > 0.0 {
+            self.errors.slip_per_curvature_m * diff / (self.wheelbase_m * mean)
+        } else {
+            f64::INFINITY
+        };
+        1.0 - lost.min(self.errors.slip_max_fraction)
+    }
+
+    fn is_stalled(&self, now: f64, before: f64) -> bool {
+        self.errors
+            .stall
+            .as_ref()
+            .is_some_and(|s| (now - before).abs() > s.max_step_rate_change_steps_per_s)
+    }
+
+    /// Advance one control interval of `interval_s` with constant step
+    /// rates, returning the true pose at each of `sample_offsets_s`
+    /// (seconds from the start of the interval, ascending, within
+    /// `(0, interval_s]`; others are clamped into it).
+    pub fn advance(
+        &mut self,
+        wheels: WheelOutput,
+        interval_s: f64,
+        sample_offsets_s: &[f64],
+    ) -> IntervalMotion {
+        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+        let command_rejected =
+            !wheels.left_steps_per_s.is_finite() || !wheels.right_steps_per_s.is_finite();
+        let cmd = WheelOutput {
+            left_steps_per_s: finite(wheels.left_steps_per_s),
+            right_steps_per_s: finite(wheels.right_steps_per_s),
+        };
+        // 7.6: a stalled motor loses (1 − delivered_fraction) of its steps.
+        let left_stalled = self.is_stalled(cmd.left_steps_per_s, self.previous.left_steps_per_s);
+        let right_stalled = self.is_stalled(cmd.right_steps_per_s, self.previous.right_steps_per_s);
+        self.previous = cmd;
+        let delivered = self.errors.stall.as_ref().map_or(1.0, |s| s.delivered_fraction);
+        let left_steps_per_s = cmd.left_steps_per_s * if left_stalled { delivered } else { 1.0 };
+        let right_steps_per_s = cmd.right_steps_per_s * if right_stalled { delivered } else { 1.0 };
+        let left_rev_per_s = left_steps_per_s / self.steps_per_rev;
+        let right_rev_per_s = right_steps_per_s / self.steps_per_rev;
+        let left_roll_m_s = left_rev_per_s * self.left_circumference_m;
+        let right_roll_m_s = right_rev_per_s * self.right_circumference_m;
+
+        // Slip (4.4.1 item 2): part of the speed difference is lost.
+        let keep = self.slip_keep(left_roll_m_s, right_roll_m_s);
+        let mean = 0.5 * (left_roll_m_s + right_roll_m_s);
+        let half_diff = 0.5 * (left_roll_m_s - right_roll_m_s) * keep;
+        // Per-interval random travel error (independent per wheel).
+        let sigma = self.errors.random_travel_sigma;
+        let (left_noise, right_noise) = if sigma > 0.0 {
+            (1.0 + sigma * self.left_rng.gaussian(), 1.0 + sigma * self.right_rng.gaussian())
+        } else {
+            (1.0, 1.0)
+        };
+        let left_ground_m_s = (mean + half_diff) * left_noise;
+        let right_ground_m_s = (mean - half_diff) * right_noise;
+
+        let interval_s = if interval_s.is_finite() && interval_s > 0.0 { interval_s } else { 0.0 };
+        let substeps = (interval_s / MAX_SUBSTEP_S).ceil().max(1.0);
+        let dt_nominal = interval_s / substeps;
+        let mut sampled_poses = Vec::with_capacity(sample_offsets_s.len());
+        let mut samples = sample_offsets_s.iter().map(|t| t.clamp(0.0, interval_s)).peekable();
+        let mut t = 0.0;
+        let mut k = 0.0;
+        while k < substeps {
+            k += 1.0;
+            let t_end = if k >= substeps { interval_s } else { k * dt_nominal };
+            // Split the sub-step at sample instants so that poses are exact.
+            while t < t_end {
+                let t_next = match samples.peek() {
+                    Some(&ts) if ts <= t_end => ts,
+                    _ => t_end,
+                };
+                self.integrate(t_next - t, left_ground_m_s, right_ground_m_s);
+                self.left_rev += left_rev_per_s * (t_next - t);
+                self.right_rev += right_rev_per_s * (t_next - t);
+                t = t_next;
+                while samples.peek().is_some_and(|&ts| ts <= t) {
+                    samples.next();
+                    sampled_poses.push(self.pose);
+                }
+            }
+        }
+        for _ in samples {
+            sampled_poses.push(self.pose);
+        }
+        IntervalMotion { sampled_poses, left_stalled, right_stalled, command_rejected }
+    }
+
+    /// One exact arc over `dt_s`, ground speeds reduced by the unevenness
+    /// under each wheel's contact point at the start of the piece.
+    fn integrate(&mut self, dt_s: f64, left_m_s: f64, right_m_s: f64) {
+        if dt_s <= 0.0 {
+            return;
+        }
+        let amplitude = self.errors.unevenness.amplitude;
+        let (left_factor, right_factor) = if amplitude > 0.0 {
+            let (s, c) = (libm::sin(self.pose.heading_rad), libm::cos(self.pose.heading_rad));
+            let half_wb = 0.5 * self.wheelbase_m;
+            // Left wheel at local y = −W_b/2, right at +W_b/2 (y right).
+            let left = self.field.value(self.pose.x_m + s * half_wb, self.pose.y_m - c * half_wb);
+            let right = self.field.value(self.pose.x_m - s * half_wb, self.pose.y_m + c * half_wb);
+            (1.0 - amplitude * left, 1.0 - amplitude * right)
+        } else {
+            (1.0, 1.0)
+        };
+        let left_m = left_m_s * dt_s * left_factor;
+        let right_m = right_m_s * dt_s * right_factor;
+        self.pose = arc_step(self.pose, left_m, right_m, self.wheelbase_m);
+        self.left_ground_m += left_m;
+        self.right_ground_m += right_m;
+    }
+}
