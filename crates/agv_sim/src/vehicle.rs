@@ -48,11 +48,15 @@ pub struct Unevenness {
     /// Correlation length of the field (lattice spacing of the value
     /// noise). 0.5 m matches the laboratory's carpet tiles (8.10.1).
     pub cell_m: f64,
+    /// Seed of the floor itself, independent of the run seed: the floor
+    /// is a property of the laboratory, so re-runs with other run seeds
+    /// meet the same bumps (tables 8.1/8.2).
+    pub floor_seed: u64,
 }
 
 impl Default for Unevenness {
     fn default() -> Self {
-        Self { amplitude: 0.0, cell_m: 0.5 }
+        Self { amplitude: 0.0, cell_m: 0.5, floor_seed: 0 }
     }
 }
 
@@ -173,8 +177,8 @@ pub struct UnevennessField {
 }
 
 impl UnevennessField {
-    pub fn new(seed: u64, cell_m: f64) -> Self {
-        Self { key: splitmix64(seed ^ splitmix64(stream::UNEVENNESS)), cell_m }
+    pub fn new(floor_seed: u64, cell_m: f64) -> Self {
+        Self { key: splitmix64(floor_seed ^ splitmix64(stream::UNEVENNESS)), cell_m }
     }
 
     fn lattice(&self, i: i64, j: i64) -> f64 {
@@ -262,7 +266,7 @@ impl Drive {
             left_circumference_m: circumference_m * errors.left_diameter_scale,
             right_circumference_m: circumference_m * errors.right_diameter_scale,
             wheelbase_m: geometry.wheelbase_m + errors.wheelbase_error_m,
-            field: UnevennessField::new(seed, errors.unevenness.cell_m),
+            field: UnevennessField::new(errors.unevenness.floor_seed, errors.unevenness.cell_m),
             left_rng: SimRng::stream(seed, stream::ODOMETRY_LEFT),
             right_rng: SimRng::stream(seed, stream::ODOMETRY_RIGHT),
             pose: Pose { heading_rad: wrap_two_pi(initial.heading_rad), ..initial },
@@ -301,7 +305,7 @@ impl Drive {
     /// Fraction of the wheel-speed difference kept after slip.
     fn slip_keep(&self, left_m_s: f64, right_m_s: f64) -> f64 {
         let diff = (left_m_s - right_m_s).abs();
-        if diff == 0.0 {
+        if diff == 0.0 || self.errors.slip_per_curvature_m == 0.0 {
             return 1.0;
         }
         let mean = 0.5 * (left_m_s + right_m_s).abs();
@@ -417,5 +421,275 @@ impl Drive {
         self.pose = arc_step(self.pose, left_m, right_m, self.wheelbase_m);
         self.left_ground_m += left_m;
         self.right_ground_m += right_m;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::{FRAC_PI_2, PI, TAU};
+
+    fn geometry() -> Geometry {
+        Geometry::default()
+    }
+
+    fn drive_with(errors: &OdometryErrors, pose: Pose) -> Drive {
+        Drive::new(&geometry(), &DriveConfig::default(), errors, pose, 1)
+    }
+
+    /// Metres of floor per motor step for the nominal wheel.
+    fn m_per_step() -> f64 {
+        PI * geometry().wheel_diameter_m() / steps_per_wheel_rev(&DriveConfig::default())
+    }
+
+    fn wheels(l: f64, r: f64) -> WheelOutput {
+        WheelOutput { left_steps_per_s: l, right_steps_per_s: r }
+    }
+
+    /// Analytic pose after an arc of signed length `s` and curvature `k`.
+    fn analytic(p: Pose, s: f64, k: f64) -> Pose {
+        if k == 0.0 {
+            return Pose::new(
+                p.x_m + s * p.heading_rad.cos(),
+                p.y_m + s * p.heading_rad.sin(),
+                p.heading_rad,
+            );
+        }
+        let th = p.heading_rad + k * s;
+        Pose::new(
+            p.x_m + (th.sin() - p.heading_rad.sin()) / k,
+            p.y_m - (th.cos() - p.heading_rad.cos()) / k,
+            wrap_two_pi(th),
+        )
+    }
+
+    fn assert_pose(a: Pose, b: Pose, tol: f64) {
+        assert!((a.x_m - b.x_m).abs() < tol, "x {} vs {}", a.x_m, b.x_m);
+        assert!((a.y_m - b.y_m).abs() < tol, "y {} vs {}", a.y_m, b.y_m);
+        let dh = agv_types::angle::angle_diff(a.heading_rad, b.heading_rad);
+        assert!(dh.abs() < tol, "heading {} vs {}", a.heading_rad, b.heading_rad);
+    }
+
+    #[test]
+    fn steps_per_wheel_revolution_is_200_times_36_over_7() {
+        assert!((steps_per_wheel_rev(&DriveConfig::default()) - 1028.571_428_571).abs() < 1e-6);
+    }
+
+    #[test]
+    fn straight_runs_match_analytic_in_every_direction() {
+        for heading in [0.0, FRAC_PI_2, PI, 3.0 * FRAC_PI_2, 200f64.to_radians()] {
+            for rate in [1000.0, -650.0] {
+                let start = Pose::new(1.0, -2.0, heading);
+                let mut d = drive_with(&OdometryErrors::default(), start);
+                for _ in 0..20 {
+                    d.advance(wheels(rate, rate), 0.1, &[]);
+                }
+                let s = rate * 2.0 * m_per_step();
+                assert_pose(d.pose(), analytic(start, s, 0.0), 1e-9);
+                let (l, r) = d.ground_m();
+                assert!((l - s).abs() < 1e-9 && (r - s).abs() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn arcs_match_analytic_for_right_left_and_reverse_turns() {
+        let wb = geometry().wheelbase_m;
+        for (l, r) in [(1200.0, 800.0), (700.0, 1300.0), (-900.0, -500.0), (400.0, -100.0)] {
+            let start = Pose::new(2.0, 0.0, 0.3);
+            let mut d = drive_with(&OdometryErrors::default(), start);
+            let offsets: Vec<f64> = (1..=10).map(|j| j as f64 * 0.01).collect();
+            let mut sampled = Vec::new();
+            for _ in 0..30 {
+                sampled.extend(d.advance(wheels(l, r), 0.1, &offsets).sampled_poses);
+            }
+            let (dl, dr) = (l * m_per_step(), r * m_per_step()); // per second
+            let s_rate = 0.5 * (dl + dr);
+            let k = (dl - dr) / (wb * s_rate);
+            assert_pose(d.pose(), analytic(start, s_rate * 3.0, k), 1e-9);
+            // Every transmit-time sample is on the same arc.
+            for (j, p) in sampled.iter().enumerate() {
+                let t = (j + 1) as f64 * 0.01;
+                assert_pose(*p, analytic(start, s_rate * t, k), 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn the_thesis_example_curve_ends_at_2_9_0_9() {
+        // CF,F,0.1,0.9,90.0,2.9,0.9 from (2, 0): a right turn of radius
+        // 0.9 m through 90° (DESIGN.md conventions).
+        let wb = geometry().wheelbase_m;
+        let r = 0.9;
+        let v_steps = 0.1 / m_per_step();
+        let (l, rr) = (v_steps * (1.0 + wb / (2.0 * r)), v_steps * (1.0 - wb / (2.0 * r)));
+        let t = r * FRAC_PI_2 / 0.1; // seconds for a quarter circle
+        let mut d = drive_with(&OdometryErrors::default(), Pose::new(2.0, 0.0, 0.0));
+        let n = (t / 0.1).floor() as usize;
+        for _ in 0..n {
+            d.advance(wheels(l, rr), 0.1, &[]);
+        }
+        d.advance(wheels(l, rr), t - n as f64 * 0.1, &[]);
+        assert_pose(d.pose(), Pose::new(2.9, 0.9, FRAC_PI_2), 1e-9);
+    }
+
+    #[test]
+    fn spin_in_place_turns_without_moving() {
+        let mut d = drive_with(&OdometryErrors::default(), Pose::new(0.0, 0.0, 0.0));
+        d.advance(wheels(500.0, -500.0), 0.1, &[]);
+        let p = d.pose();
+        assert!(p.x_m.abs() < 1e-12 && p.y_m.abs() < 1e-12);
+        let expect = 2.0 * 50.0 * m_per_step() / geometry().wheelbase_m;
+        assert!((p.heading_rad - expect).abs() < 1e-12);
+        d.advance(wheels(-500.0, 500.0), 0.2, &[]);
+        assert!((d.pose().heading_rad - (TAU - expect)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn diameter_and_wheelbase_errors_act_as_documented() {
+        let errors = OdometryErrors {
+            left_diameter_scale: 1.01,
+            right_diameter_scale: 0.99,
+            wheelbase_error_m: 0.02,
+            ..OdometryErrors::default()
+        };
+        let mut d = drive_with(&errors, Pose::default());
+        d.advance(wheels(1000.0, 1000.0), 1.0, &[]);
+        let (l, r) = d.ground_m();
+        let nominal = 1000.0 * m_per_step();
+        assert!((l - 1.01 * nominal).abs() < 1e-12 && (r - 0.99 * nominal).abs() < 1e-12);
+        let wb = geometry().wheelbase_m + 0.02;
+        assert!((d.pose().heading_rad - (l - r) / wb).abs() < 1e-12);
+        // Rotation (what the encoders see) is unaffected.
+        let (rl, rr) = d.wheel_revolutions();
+        assert!((rl - rr).abs() < 1e-12);
+    }
+
+    #[test]
+    fn slip_loses_part_of_the_speed_difference_only() {
+        let errors = OdometryErrors { slip_per_curvature_m: 0.05, ..OdometryErrors::default() };
+        let mut clean = drive_with(&OdometryErrors::default(), Pose::default());
+        let mut slipping = drive_with(&errors, Pose::default());
+        clean.advance(wheels(1300.0, 700.0), 1.0, &[]);
+        slipping.advance(wheels(1300.0, 700.0), 1.0, &[]);
+        let k = 2.0 * 600.0 / (geometry().wheelbase_m * 2000.0);
+        let keep = 1.0 - 0.05 * k;
+        assert!((slipping.pose().heading_rad - keep * clean.pose().heading_rad).abs() < 1e-12);
+        let mean = |d: &Drive| 0.5 * (d.ground_m().0 + d.ground_m().1);
+        assert!((mean(&slipping) - mean(&clean)).abs() < 1e-12);
+        // A tighter turn slips more: capped at slip_max_fraction on a spin.
+        let mut spin = drive_with(&errors, Pose::default());
+        spin.advance(wheels(500.0, -500.0), 0.1, &[]);
+        let clean_spin = 2.0 * 50.0 * m_per_step() / geometry().wheelbase_m;
+        assert!((spin.pose().heading_rad - 0.5 * clean_spin).abs() < 1e-12);
+    }
+
+    fn uneven(floor_seed: u64, sigma: f64) -> OdometryErrors {
+        OdometryErrors {
+            unevenness: Unevenness { amplitude: 0.02, cell_m: 0.5, floor_seed },
+            random_travel_sigma: sigma,
+            ..OdometryErrors::default()
+        }
+    }
+
+    fn five_metres(errors: &OdometryErrors, run_seed: u64) -> Pose {
+        let mut d =
+            Drive::new(&geometry(), &DriveConfig::default(), errors, Pose::default(), run_seed);
+        let rate = 0.2 / m_per_step();
+        for _ in 0..250 {
+            d.advance(wheels(rate, rate), 0.1, &[]);
+        }
+        d.pose()
+    }
+
+    #[test]
+    fn unevenness_is_repeatable_along_the_same_route() {
+        // Same floor, different run seeds, no random part: identical.
+        let a = five_metres(&uneven(7, 0.0), 1);
+        let b = five_metres(&uneven(7, 0.0), 2);
+        assert_eq!(a, b);
+        // The floor shortens travel and bends the path.
+        assert!(a.x_m < 5.0 - 1e-3, "x {}", a.x_m);
+        assert!(a.y_m.abs() > 1e-4 && a.heading_rad != 0.0);
+        // Another floor gives another error.
+        let c = five_metres(&uneven(8, 0.0), 1);
+        assert!((c.y_m - a.y_m).abs() > 1e-4);
+        // With a small random part, re-runs scatter around the floor's
+        // error and keep its sign (tables 8.1/8.2).
+        let y_floor = a.y_m;
+        for seed in 10..14 {
+            let p = five_metres(&uneven(7, 0.001), seed);
+            assert!(
+                p.y_m.signum() == y_floor.signum() && (p.y_m - y_floor).abs() < 0.5 * y_floor.abs(),
+                "{} vs {}",
+                p.y_m,
+                y_floor
+            );
+        }
+    }
+
+    #[test]
+    fn unevenness_field_is_smooth_and_bounded() {
+        let f = UnevennessField::new(3, 0.5);
+        for k in 0..2000 {
+            let x = -3.0 + 0.003 * k as f64;
+            let y = 1.7 - 0.002 * k as f64;
+            let v = f.value(x, y);
+            assert!((0.0..=1.0).contains(&v));
+            // Lipschitz: the smoothstep slope is at most 1.5 per cell.
+            let dv = (f.value(x + 1e-4, y) - v).abs();
+            assert!(dv < 1.5 * 1e-4 / 0.5 * 2.0 + 1e-12);
+        }
+        assert_eq!(f.value(f64::NAN, 0.0), 0.0);
+    }
+
+    #[test]
+    fn stall_limit_from_the_thesis_curvature_limit() {
+        let g = geometry();
+        let dc = DriveConfig::default();
+        let s = StallConfig::from_curvature_limit(0.8, 0.2, &g, &dc);
+        // 0.2 · 0.7236 · 0.8 / 2 m/s per interval at 1/m_per_step steps/m.
+        let expect = 0.2 * g.wheelbase_m * 0.8 / 2.0 / m_per_step();
+        assert!((s.max_step_rate_change_steps_per_s - expect).abs() < 1e-9);
+        assert!(
+            (s.max_step_rate_change_steps_per_s - 94.4).abs() < 0.2,
+            "{}",
+            s.max_step_rate_change_steps_per_s
+        );
+    }
+
+    #[test]
+    fn a_stalled_motor_loses_its_steps_for_that_interval() {
+        let errors = OdometryErrors {
+            stall: Some(StallConfig {
+                max_step_rate_change_steps_per_s: 100.0,
+                delivered_fraction: 0.0,
+            }),
+            ..OdometryErrors::default()
+        };
+        let mut d = drive_with(&errors, Pose::default());
+        let m = d.advance(wheels(90.0, 90.0), 0.1, &[]);
+        assert!(!m.left_stalled && !m.right_stalled);
+        let before = d.wheel_revolutions();
+        let m = d.advance(wheels(300.0, 150.0), 0.1, &[]);
+        assert!(m.left_stalled && !m.right_stalled);
+        let after = d.wheel_revolutions();
+        assert_eq!(after.0, before.0);
+        assert!(
+            (after.1 - before.1 - 15.0 / steps_per_wheel_rev(&DriveConfig::default())).abs()
+                < 1e-12
+        );
+        // Next interval at the same rate: no change, no stall.
+        let m = d.advance(wheels(300.0, 150.0), 0.1, &[]);
+        assert!(!m.left_stalled);
+    }
+
+    #[test]
+    fn non_finite_commands_move_nothing() {
+        let mut d = drive_with(&OdometryErrors::default(), Pose::new(1.0, 1.0, 1.0));
+        let m = d.advance(wheels(f64::NAN, f64::INFINITY), 0.1, &[0.05]);
+        assert!(m.command_rejected);
+        assert_eq!(d.pose(), Pose::new(1.0, 1.0, 1.0));
+        assert_eq!(m.sampled_poses.len(), 1);
     }
 }
