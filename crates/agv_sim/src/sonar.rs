@@ -329,7 +329,7 @@ impl EchoModel {
             true_range_m: range_m,
             incidence_rad,
             amplitude,
-            mean_range_m: range_m + offset_m + spike_m * w * w,
+            mean_range_m: range_m + offset_m + spike_m * w,
             sigma_raw_m: self.noise.raw_to_filtered_sigma
                 * sigma_m
                 * (1.0 + s.split_noise_gain * w),
@@ -531,4 +531,320 @@ impl SonarArray {
 /// Index of a sensor in `SensorId::ALL`.
 pub fn sensor_index(sensor: SensorId) -> usize {
     SensorId::ALL.iter().position(|&s| s == sensor).unwrap_or(0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_support::Analytic;
+
+    /// A 5 m board along +X from the origin, notches at 1..4 m.
+    fn board() -> Board {
+        Board {
+            name: "b".into(),
+            start_x_m: 0.0,
+            start_y_m: 0.0,
+            heading_rad: 0.0,
+            length_m: 5.0,
+            notch_centres_m: vec![1.0, 2.0, 3.0, 4.0],
+            notch_length_m: 0.10,
+            notch_depth_m: 0.04,
+        }
+    }
+
+    fn reflectors() -> Vec<Reflector> {
+        vec![Reflector::Face(Face::from_board(&board()))]
+    }
+
+    /// Vehicle pose putting `sensor` at (u, −range) with heading `alpha`
+    /// (the right sensors then look towards +Y, at the board, at
+    /// incidence |alpha|).
+    fn pose_for(sensor: SensorId, u: f64, range: f64, alpha: f64) -> Pose {
+        let m = SensorMount::all(&Geometry::default())[sensor_index(sensor)];
+        let (s, c) = alpha.sin_cos();
+        Pose::new(
+            u - (c * m.forward_m - s * m.lateral_m),
+            -range - (s * m.forward_m + c * m.lateral_m),
+            agv_types::angle::wrap_two_pi(alpha),
+        )
+    }
+
+    fn array(noise: &SonarNoise, seed: u64) -> SonarArray {
+        SonarArray::new(
+            &Geometry::default(),
+            &Timing::default(),
+            &SonarConfig::default(),
+            noise,
+            seed,
+        )
+    }
+
+    /// Ticks → range at the configured temperature, as the core converts.
+    fn to_range(ticks: u32) -> f64 {
+        let v = speed_of_sound_m_s(SonarConfig::default().temperature_c);
+        f64::from(ticks) / Timing::default().sonar_timer_hz * v / 2.0
+    }
+
+    fn readings(noise: &SonarNoise, sensor: SensorId, pose: Pose, n: usize) -> Vec<Option<f64>> {
+        let mut a = array(noise, 5);
+        (0..n)
+            .map(|_| a.transmit(sensor, pose, &reflectors(), &Analytic, false).map(to_range))
+            .collect()
+    }
+
+    fn mean_std(xs: &[f64]) -> (f64, f64) {
+        let n = xs.len() as f64;
+        let m = xs.iter().sum::<f64>() / n;
+        (m, (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt())
+    }
+
+    #[test]
+    fn speed_of_sound_is_337_at_16_degrees() {
+        // 4.6.2 / 4.6.4: V_s = 337 m/s at 16 °C.
+        assert!((speed_of_sound_m_s(16.0) - 337.0).abs() < 0.1, "{}", speed_of_sound_m_s(16.0));
+        assert!(speed_of_sound_m_s(20.0) > speed_of_sound_m_s(16.0));
+    }
+
+    #[test]
+    fn sensors_sit_at_the_corners_and_look_sideways() {
+        let g = Geometry::default();
+        let pose = Pose::new(1.0, 2.0, std::f64::consts::FRAC_PI_2); // heading +Y
+        let mounts = SensorMount::all(&g);
+        let ((x, y), axis) = mounts[sensor_index(SensorId::FrontLeft)].place(pose);
+        // Heading +Y: forward is +Y, right is −X, left is +X.
+        assert!(
+            (x - (1.0 + g.width_m / 2.0)).abs() < 1e-12
+                && (y - (2.0 + g.front_sensor_offset_m)).abs() < 1e-12
+        );
+        assert!((axis.0 - 1.0).abs() < 1e-12 && axis.1.abs() < 1e-12);
+        let ((x, y), axis) = mounts[sensor_index(SensorId::RearRight)].place(pose);
+        assert!(
+            (x - (1.0 - g.width_m / 2.0)).abs() < 1e-12
+                && (y - (2.0 + g.rear_sensor_offset_m)).abs() < 1e-12
+        );
+        assert!((axis.0 + 1.0).abs() < 1e-12);
+        let (_, axis) = mounts[sensor_index(SensorId::Obstacle)].place(pose);
+        assert!(axis.0.abs() < 1e-12 && (axis.1 - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn mean_is_true_plus_offset_and_spread_is_four_sigma() {
+        let noise = SonarNoise::default();
+        for (range, alpha_deg) in [(0.5, 10.0), (0.3, -20.0), (0.8, 5.0)] {
+            let alpha = f64::to_radians(alpha_deg);
+            let pose = pose_for(SensorId::FrontRight, 2.5, range, alpha);
+            let xs: Vec<f64> = readings(&noise, SensorId::FrontRight, pose, 4000)
+                .into_iter()
+                .map(|r| r.unwrap())
+                .collect();
+            let (m, s) = mean_std(&xs);
+            let incidence = alpha.abs();
+            let offset = Analytic.offset_m(range, incidence).unwrap();
+            let sigma_raw = 4.0 * Analytic.sigma_filtered_m(range, incidence).unwrap();
+            let tick_m = speed_of_sound_m_s(16.0) / 0.8e6 / 2.0;
+            let expect_s = (sigma_raw.powi(2) + tick_m.powi(2) / 12.0).sqrt();
+            assert!(
+                (m - (range + offset)).abs() < 4.0 * expect_s / 4000f64.sqrt() + 1e-5,
+                "{range} {alpha_deg}: mean {m} vs {}",
+                range + offset
+            );
+            assert!(
+                (s / expect_s - 1.0).abs() < 0.06,
+                "{range} {alpha_deg}: std {s} vs {expect_s}"
+            );
+        }
+    }
+
+    #[test]
+    fn nothing_is_visible_outside_the_characterised_region() {
+        let noise = SonarNoise::default();
+        let seen = |pose| {
+            readings(&noise, SensorId::FrontRight, pose, 20).iter().filter(|r| r.is_some()).count()
+        };
+        assert_eq!(seen(pose_for(SensorId::FrontRight, 2.5, 0.5, 25f64.to_radians())), 20);
+        // Beyond 1 m, or beyond the narrowing beam (30.6° at 0.5 m).
+        assert_eq!(seen(pose_for(SensorId::FrontRight, 2.5, 1.05, 0.0)), 0);
+        assert_eq!(seen(pose_for(SensorId::FrontRight, 2.5, 0.5, 33f64.to_radians())), 0);
+        assert_eq!(seen(pose_for(SensorId::FrontRight, 2.5, 0.95, 17f64.to_radians())), 0);
+        // Off the end of the board, and looking away from it.
+        assert_eq!(seen(pose_for(SensorId::FrontRight, 5.2, 0.5, 0.0)), 0);
+        assert_eq!(seen(pose_for(SensorId::FrontRight, -0.2, 0.5, 0.0)), 0);
+        let away = pose_for(SensorId::FrontRight, 2.5, 0.5, 0.0);
+        assert!(readings(&noise, SensorId::FrontLeft, away, 20).iter().all(Option::is_none));
+    }
+
+    /// Noise-free profile of a sensor passing the notch at 1 m.
+    fn profile(range: f64) -> Vec<(f64, Option<EchoSource>)> {
+        let model = EchoModel::new(&SonarNoise::default(), speed_of_sound_m_s(16.0));
+        (0..=1000)
+            .map(|k| {
+                let u = 0.8 + 0.0004 * k as f64;
+                (u, model.first_echo(&Analytic, &reflectors(), (u, -range), (0.0, 1.0)))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn notches_appear_at_their_positions_with_their_depth() {
+        let range = 0.3;
+        let p = profile(range);
+        let half = SplitEcho::default().patch_half_width_per_m * range;
+        let board_level = range + Analytic.offset_m(range, 0.0).unwrap();
+        let notch_level = range - 0.04 + Analytic.offset_m(range - 0.04, 0.0).unwrap();
+        for (u, e) in &p {
+            let e = e.unwrap();
+            if (0.95 + half..=1.05 - half).contains(u) {
+                assert!(
+                    (e.true_range_m - 0.26).abs() < 1e-12
+                        && (e.mean_range_m - notch_level).abs() < 1e-12,
+                    "{u}"
+                );
+            }
+            if *u < 0.95 - half || *u > 1.05 + half {
+                assert!(
+                    (e.true_range_m - 0.30).abs() < 1e-12
+                        && (e.mean_range_m - board_level).abs() < 1e-12,
+                    "{u}"
+                );
+            }
+        }
+        // Depth as the rig measures it lies in 8.6's 3–5 cm acceptance band.
+        let depth = board_level - notch_level;
+        assert!((0.03..=0.05).contains(&depth), "measured depth {depth}");
+        // The edges (first and last notch readings) lie within one patch
+        // half-width of the true edges.
+        let in_notch: Vec<f64> =
+            p.iter().filter(|(_, e)| e.unwrap().true_range_m < 0.28).map(|(u, _)| *u).collect();
+        let (front, back) = (in_notch[0], in_notch[in_notch.len() - 1]);
+        assert!((front - 0.95).abs() <= half && (back - 1.05).abs() <= half, "{front} {back}");
+        // Spikes at both ends (8.4): readings above the board level.
+        let spike = |lo: f64, hi: f64| {
+            p.iter()
+                .filter(|(u, _)| (lo..=hi).contains(u))
+                .map(|(_, e)| e.unwrap().mean_range_m)
+                .fold(f64::MIN, f64::max)
+        };
+        assert!(
+            spike(0.9, 0.95) > board_level + 0.005,
+            "front spike {}",
+            spike(0.9, 0.95) - board_level
+        );
+        assert!(
+            spike(1.05, 1.1) > board_level + 0.005,
+            "back spike {}",
+            spike(1.05, 1.1) - board_level
+        );
+    }
+
+    #[test]
+    fn notch_shape_degrades_with_range() {
+        // Length over which the reading sits on its plateau, and spike
+        // height above the board level (figure 8.5).
+        let shape = |range: f64| {
+            let p = profile(range);
+            let notch_level = range - 0.04 + Analytic.offset_m(range - 0.04, 0.0).unwrap();
+            let board_level = range + Analytic.offset_m(range, 0.0).unwrap();
+            let plateau = p
+                .iter()
+                .filter(|(_, e)| (e.unwrap().mean_range_m - notch_level).abs() < 0.002)
+                .count() as f64
+                * 0.0004;
+            let spike = p
+                .iter()
+                .map(|(_, e)| e.unwrap().mean_range_m - board_level)
+                .fold(f64::MIN, f64::max);
+            (plateau, spike)
+        };
+        let (near_plateau, near_spike) = shape(0.3);
+        let (far_plateau, far_spike) = shape(0.8);
+        assert!(
+            near_plateau > 0.05 && far_plateau < 0.7 * near_plateau,
+            "{near_plateau} {far_plateau}"
+        );
+        assert!(far_spike > 1.5 * near_spike, "{near_spike} {far_spike}");
+    }
+
+    #[test]
+    fn spurious_low_readings_are_more_frequent_at_the_rear() {
+        let noise = SonarNoise {
+            spurious_low_rate: 0.01,
+            rear_spurious_factor: 4.0,
+            ..SonarNoise::default()
+        };
+        let count = |sensor| {
+            let pose = pose_for(sensor, 2.5, 0.5, 0.0);
+            readings(&noise, sensor, pose, 5000).iter().filter(|r| r.unwrap() < 0.45).count()
+        };
+        let (front, rear) = (count(SensorId::FrontRight), count(SensorId::RearRight));
+        // Expected ≈ 5000 · 0.01 · 0.93 = 46 and 4× that.
+        assert!((20..=80).contains(&front), "front {front}");
+        assert!(rear as f64 > 2.5 * front as f64, "rear {rear} front {front}");
+        let quiet = SonarNoise::default();
+        let pose = pose_for(SensorId::RearRight, 2.5, 0.5, 0.0);
+        assert!(readings(&quiet, SensorId::RearRight, pose, 2000).iter().all(|r| r.unwrap() > 0.5));
+    }
+
+    #[test]
+    fn temperature_error_scales_the_reading() {
+        let warm = SonarNoise {
+            temperature_error_c: 10.0,
+            raw_to_filtered_sigma: 0.0,
+            ..SonarNoise::default()
+        };
+        let pose = pose_for(SensorId::FrontRight, 2.5, 0.5, 0.0);
+        let xs: Vec<f64> = readings(&warm, SensorId::FrontRight, pose, 500)
+            .into_iter()
+            .map(Option::unwrap)
+            .collect();
+        let (m, _) = mean_std(&xs);
+        let apparent = 0.5 + Analytic.offset_m(0.5, 0.0).unwrap();
+        let ratio = speed_of_sound_m_s(16.0) / speed_of_sound_m_s(26.0);
+        assert!((m - apparent * ratio).abs() < 2e-5, "{m} vs {}", apparent * ratio);
+    }
+
+    #[derive(Debug)]
+    struct Everywhere;
+    impl Characterisation for Everywhere {
+        fn offset_m(&self, _: f64, _: f64) -> Option<f64> {
+            Some(0.0)
+        }
+        fn sigma_filtered_m(&self, _: f64, _: f64) -> Option<f64> {
+            Some(0.0)
+        }
+    }
+
+    #[test]
+    fn echoes_after_the_next_transmit_are_lost_and_posts_are_ranged() {
+        let mut a = array(&SonarNoise::default(), 1);
+        // Obstacle sensor at (0.8, 0) looking +X: a wall across at x = 0.8 + r.
+        let across = |r: f64| vec![Reflector::Face(Face::segment((0.8 + r, -5.0), (0.8 + r, 5.0)))];
+        let pose = Pose::default();
+        // 10 ms at 337 m/s is 1.685 m of range.
+        assert!(a.transmit(SensorId::Obstacle, pose, &across(1.6), &Everywhere, false).is_some());
+        assert!(a.transmit(SensorId::Obstacle, pose, &across(1.75), &Everywhere, false).is_none());
+        let post = vec![Reflector::Cylinder { centre: (1.4, 0.0), radius_m: 0.05 }];
+        let ticks = a.transmit(SensorId::Obstacle, pose, &post, &Everywhere, false).unwrap();
+        assert!((to_range(ticks) - 0.55).abs() < 3e-4, "{}", to_range(ticks));
+        // The nearest of several reflectors answers first.
+        let both: Vec<Reflector> = across(1.0).into_iter().chain(post).collect();
+        let ticks = a.transmit(SensorId::Obstacle, pose, &both, &Everywhere, false).unwrap();
+        assert!((to_range(ticks) - 0.55).abs() < 3e-4);
+    }
+
+    #[test]
+    fn a_dropout_silences_without_shifting_the_noise_stream() {
+        let pose = pose_for(SensorId::FrontRight, 2.5, 0.5, 0.0);
+        let mut clean = array(&SonarNoise::default(), 9);
+        let mut faulty = array(&SonarNoise::default(), 9);
+        for k in 0..50 {
+            let dropout = (10..20).contains(&k);
+            let a = clean.transmit(SensorId::FrontRight, pose, &reflectors(), &Analytic, false);
+            let b = faulty.transmit(SensorId::FrontRight, pose, &reflectors(), &Analytic, dropout);
+            if dropout {
+                assert!(b.is_none());
+            } else {
+                assert_eq!(a, b);
+            }
+        }
+    }
 }
