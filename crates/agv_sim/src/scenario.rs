@@ -271,3 +271,173 @@ impl Scenario {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FULL: &str = r#"
+seed = 42
+duration_s = 30.0
+corrections = false
+vehicle_file = "vehicle.toml"
+queue = ["LF,F,0.2,0.0,5.0,0.0", "ST,0"]
+initial_counters = [65530, 3]
+
+[initial_pose]
+x_m = 0.0
+y_m = 0.0
+heading_rad = 0.0
+
+[initial_estimate_error]
+y_m = 0.05
+heading_rad = -0.02
+
+[odometry]
+left_diameter_scale = 1.002
+slip_per_curvature_m = 0.02
+unevenness = { amplitude = 0.01, cell_m = 0.5, floor_seed = 3 }
+stall = { max_step_rate_change_steps_per_s = 94.4 }
+
+[sonar]
+spurious_low_rate = 0.002
+enabled = ["rear_right", "front_right", "obstacle"]
+split = { patch_half_width_per_m = 0.05 }
+
+[[boards]]
+name = "east"
+start_x_m = 0.0
+start_y_m = 0.9
+heading_rad = 0.0
+length_m = 5.0
+notch_centres_m = [1.0, 2.0, 3.0, 4.0]
+notch_length_m = 0.10
+notch_depth_m = 0.04
+
+[[faults.encoder_dropouts]]
+wheel = "left"
+start_s = 2.0
+end_s = 2.5
+
+[[faults.sonar_dropouts]]
+sensor = "front_right"
+start_s = 1.0
+end_s = 1.2
+
+[[faults.obstacles]]
+x0_m = 6.0
+y0_m = -0.3
+x1_m = 6.0
+y1_m = 0.3
+
+[[faults.crossings]]
+from_x_m = 2.0
+from_y_m = -1.0
+to_x_m = 2.0
+to_y_m = 1.0
+start_s = 5.0
+end_s = 8.0
+"#;
+
+    #[test]
+    fn a_full_scenario_parses() {
+        let s = Scenario::from_toml_str(FULL, "s.toml").unwrap();
+        assert_eq!(s.seed, 42);
+        assert!(!s.corrections);
+        assert_eq!(s.vehicle_source(), VehicleSource::File("vehicle.toml"));
+        assert!(matches!(s.boards_source(), BoardsSource::Inline(b) if b.len() == 1));
+        assert_eq!(s.queue.len(), 2);
+        assert_eq!(s.odometry.unevenness.floor_seed, 3);
+        assert_eq!(s.odometry.stall.as_ref().unwrap().delivered_fraction, 0.0);
+        assert_eq!(s.sonar.enabled.len(), 3);
+        assert_eq!(s.sonar.split.threshold_base, crate::sonar::SplitEcho::default().threshold_base);
+        assert_eq!(s.faults.crossings[0].radius_m, 0.2);
+        let est = s.initial_estimate();
+        assert!((est.y_m - 0.05).abs() < 1e-12);
+        assert!((est.heading_rad - (std::f64::consts::TAU - 0.02)).abs() < 1e-12);
+        assert_eq!(s.max_frames(0.1), 300);
+        let setup =
+            s.rig_setup(VehicleConfig::default(), BoardMap { boards: s.boards.clone().unwrap() });
+        assert_eq!(setup.initial_counters, (65530, 3));
+        setup.check("s.toml").unwrap();
+    }
+
+    #[test]
+    fn a_minimal_scenario_takes_defaults() {
+        let s = Scenario::from_toml_str(
+            "seed = 1\nduration_s = 5\nqueue = [\"ST,0\"]\n[initial_pose]\nx_m = 1\ny_m = 2\nheading_rad = 7.0\n",
+            "min.toml",
+        )
+        .unwrap();
+        assert!(s.corrections);
+        assert_eq!(s.vehicle_source(), VehicleSource::Default);
+        assert_eq!(s.boards_source(), BoardsSource::None);
+        assert!((s.initial_pose().heading_rad - (7.0 - std::f64::consts::TAU)).abs() < 1e-12);
+        assert_eq!(s.odometry, OdometryErrors::default());
+    }
+
+    fn err(text: &str) -> String {
+        Scenario::from_toml_str(text, "bad.toml").unwrap_err().to_string()
+    }
+
+    #[test]
+    fn unknown_keys_are_named_with_file_and_line() {
+        let e = err(&FULL.replace("slip_per_curvature_m", "slip_per_curvature_cm"));
+        assert!(
+            e.contains("bad.toml") && e.contains("slip_per_curvature_cm") && e.contains("line"),
+            "{e}"
+        );
+        let e = err(&FULL.replace("[[faults.crossings]]", "[[faults.crossing]]"));
+        assert!(e.contains("crossing"), "{e}");
+        let e = err(&FULL.replace("\"front_right\", \"obstacle\"", "\"front_centre\""));
+        assert!(e.contains("front_centre"), "{e}");
+    }
+
+    #[test]
+    fn missing_required_keys_are_reported() {
+        let e = err(&FULL.replace("seed = 42\n", ""));
+        assert!(e.contains("seed"), "{e}");
+        let e = err(&FULL.replace("[initial_pose]", "[initial_posture]"));
+        assert!(e.contains("initial_pose"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_values_are_all_reported_with_their_keys() {
+        let text = FULL
+            .replace("duration_s = 30.0", "duration_s = -1.0")
+            .replace("left_diameter_scale = 1.002", "left_diameter_scale = nan")
+            .replace("notch_centres_m = [1.0, 2.0, 3.0, 4.0]", "notch_centres_m = [1.0, 6.0]")
+            .replace("start_s = 5.0\nend_s = 8.0", "start_s = 5.0\nend_s = 4.0")
+            .replace("queue = [\"LF,F,0.2,0.0,5.0,0.0\", \"ST,0\"]", "queue = []")
+            .replace(
+                "enabled = [\"rear_right\", \"front_right\", \"obstacle\"]",
+                "enabled = [\"rear_right\", \"rear_right\"]",
+            );
+        let e = err(&text);
+        for key in [
+            "duration_s",
+            "odometry.left_diameter_scale",
+            "boards[0].notch_centres_m[1]",
+            "faults.crossings[0].end_s",
+            "queue",
+            "sonar.enabled",
+        ] {
+            assert!(e.contains(key), "missing {key} in {e}");
+        }
+        assert!(e.starts_with("bad.toml"), "{e}");
+    }
+
+    #[test]
+    fn inline_and_file_sources_are_exclusive() {
+        let both = FULL.replace(
+            "vehicle_file = \"vehicle.toml\"",
+            "vehicle_file = \"v.toml\"\nboards_file = \"b.toml\"",
+        ) + "\n[vehicle.geometry]\nwheelbase_m = 0.7\n";
+        let e = err(&both);
+        assert!(e.contains("vehicle_file") && e.contains("boards_file"), "{e}");
+        let inline = FULL.replace("vehicle_file = \"vehicle.toml\"", "")
+            + "\n[vehicle.geometry]\nwheelbase_m = -0.7\n";
+        let e = err(&inline);
+        assert!(e.contains("vehicle.geometry.wheelbase_m"), "{e}");
+    }
+}

@@ -254,3 +254,258 @@ impl Rig {
         (frame, self.last)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::faults::{Crossing, EncoderDropout, SonarDropout};
+    use crate::run::{Driver, run};
+    use crate::test_support::Analytic;
+    use agv_types::Board;
+
+    fn boards() -> BoardMap {
+        // A board 0.5 m to the right of a path along +X from x = 0.
+        BoardMap {
+            boards: vec![Board {
+                name: "b".into(),
+                start_x_m: 0.0,
+                start_y_m: 0.9,
+                heading_rad: 0.0,
+                length_m: 5.0,
+                notch_centres_m: vec![1.0, 2.0, 3.0, 4.0],
+                notch_length_m: 0.10,
+                notch_depth_m: 0.04,
+            }],
+        }
+    }
+
+    fn noisy_setup(seed: u64) -> RigSetup {
+        let mut s = RigSetup::ideal(VehicleConfig::default(), boards(), Pose::default(), seed);
+        s.odometry.random_travel_sigma = 0.002;
+        s.odometry.unevenness.amplitude = 0.01;
+        s.sonar.spurious_low_rate = 0.01;
+        s
+    }
+
+    fn rig(setup: &RigSetup) -> Rig {
+        Rig::new(setup, Box::new(Analytic)).unwrap()
+    }
+
+    fn straight(steps_per_s: f64) -> WheelOutput {
+        WheelOutput { left_steps_per_s: steps_per_s, right_steps_per_s: steps_per_s }
+    }
+
+    /// 0.2 m/s in steps/s for the default vehicle.
+    fn v02() -> f64 {
+        let g = agv_types::config::Geometry::default();
+        0.2 / (std::f64::consts::PI * g.wheel_diameter_m() / (200.0 * 36.0 / 7.0))
+    }
+
+    #[test]
+    fn frames_carry_ten_transmits_per_enabled_sensor_in_time_order() {
+        let mut setup = noisy_setup(1);
+        setup.sonar.enabled = vec![SensorId::RearRight, SensorId::FrontRight];
+        let mut r = rig(&setup);
+        assert_eq!(r.initial_frame().stamp_ns, 0);
+        for k in 1..=3u64 {
+            let (frame, truth) = r.step(straight(v02()));
+            assert_eq!(frame.stamp_ns, k * 100_000_000);
+            assert_eq!(frame.encoders.stamp_ns, frame.stamp_ns);
+            assert_eq!(truth.stamp_ns, frame.stamp_ns);
+            assert_eq!(frame.echoes.len(), 20);
+            for (j, pair) in frame.echoes.chunks(2).enumerate() {
+                let t = (k - 1) * 100_000_000 + (j as u64 + 1) * 10_000_000;
+                assert_eq!(pair[0].stamp_ns, t);
+                assert_eq!(pair[1].stamp_ns, t);
+                assert_eq!(
+                    (pair[0].sensor, pair[1].sensor),
+                    (SensorId::RearRight, SensorId::FrontRight)
+                );
+            }
+            // The board is 0.5 m from the right sensors: echoes come back.
+            assert!(frame.echoes.iter().filter(|e| e.tof_ticks.is_some()).count() >= 18);
+        }
+    }
+
+    fn frames(seed: u64, n: usize) -> Vec<(ControlFrame, Truth)> {
+        let mut r = rig(&noisy_setup(seed));
+        (0..n)
+            .map(|k| {
+                r.step(WheelOutput {
+                    left_steps_per_s: v02() + (k % 7) as f64,
+                    right_steps_per_s: v02(),
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn same_seed_same_run_different_seed_different_run() {
+        let a = frames(11, 60);
+        let b = frames(11, 60);
+        let c = frames(12, 60);
+        assert_eq!(a, b);
+        assert_ne!(
+            a.iter().map(|f| &f.0).collect::<Vec<_>>(),
+            c.iter().map(|f| &f.0).collect::<Vec<_>>()
+        );
+        assert_ne!(a.last().unwrap().1.pose, c.last().unwrap().1.pose);
+    }
+
+    #[test]
+    fn encoder_counts_match_true_rotation_within_one_count() {
+        let mut setup = noisy_setup(3);
+        setup.initial_counters = (65_000, 100);
+        let k_dr = setup.vehicle.geometry.metres_per_count;
+        let mut r = rig(&setup);
+        let start = r.initial_frame().encoders;
+        let (mut left_total, mut right_total) = (0i64, 0i64);
+        let mut prev = start;
+        for k in 0..120 {
+            // Forwards, a right turn, then backwards through the start.
+            let w = match k {
+                0..=39 => straight(v02()),
+                40..=59 => {
+                    WheelOutput { left_steps_per_s: 1.3 * v02(), right_steps_per_s: 0.7 * v02() }
+                }
+                _ => straight(-1.5 * v02()),
+            };
+            let (frame, truth) = r.step(w);
+            let wrap = |now: u32, before: u32| i64::from(now.wrapping_sub(before) as u16 as i16);
+            left_total += wrap(frame.encoders.left_counter, prev.left_counter);
+            right_total += wrap(frame.encoders.right_counter, prev.right_counter);
+            prev = frame.encoders;
+            // Nominal diameters: rolled distance / k_dr = true counts.
+            assert!((left_total as f64 - truth.left_rolled_m / k_dr).abs() < 1.0 + 1e-9, "{k}");
+            assert!((right_total as f64 - truth.right_rolled_m / k_dr).abs() < 1.0 + 1e-9, "{k}");
+            assert!(frame.encoders.left_counter < 65_536);
+        }
+        assert!(left_total < 0, "ended behind the start");
+    }
+
+    #[test]
+    fn encoder_and_sonar_dropouts_follow_their_windows() {
+        let mut setup = noisy_setup(4);
+        setup.faults.encoder_dropouts.push(EncoderDropout {
+            wheel: Wheel::Left,
+            start_s: 0.25,
+            end_s: 0.45,
+        });
+        setup.faults.sonar_dropouts.push(SonarDropout {
+            sensor: SensorId::FrontRight,
+            start_s: 0.2,
+            end_s: 0.3,
+        });
+        let mut r = rig(&setup);
+        let mut counters = vec![r.initial_frame().encoders];
+        let mut silent = Vec::new();
+        for _ in 0..6 {
+            let (f, _) = r.step(straight(v02()));
+            counters.push(f.encoders);
+            silent.extend(
+                f.echoes
+                    .iter()
+                    .filter(|e| e.sensor == SensorId::FrontRight)
+                    .map(|e| (e.stamp_ns, e.tof_ticks.is_none())),
+            );
+        }
+        // Intervals (0.2, 0.3], (0.3, 0.4], (0.4, 0.5] overlap the window.
+        assert_ne!(counters[2].left_counter, counters[1].left_counter);
+        assert_eq!(counters[3].left_counter, counters[2].left_counter);
+        assert_eq!(counters[5].left_counter, counters[2].left_counter);
+        assert_ne!(counters[6].left_counter, counters[5].left_counter);
+        assert_ne!(counters[5].right_counter, counters[2].right_counter);
+        for (t_ns, none) in silent {
+            let t = t_ns as f64 * 1e-9;
+            if (0.2..0.3).contains(&(t + 1e-12)) && t < 0.3 - 1e-12 {
+                assert!(none, "{t}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_person_crossing_shortens_the_readings_for_a_while() {
+        let mut setup = RigSetup::ideal(VehicleConfig::default(), boards(), Pose::default(), 2);
+        setup.sonar.enabled = vec![SensorId::FrontRight];
+        // Stands still between the front-right sensor (0.8, 0.4) and the
+        // board (y = 0.9) from 0.3 s to 0.6 s.
+        setup.faults.crossings.push(Crossing {
+            from_x_m: 0.8,
+            from_y_m: 0.72,
+            to_x_m: 0.8,
+            to_y_m: 0.72,
+            radius_m: 0.1,
+            start_s: 0.3,
+            end_s: 0.6,
+        });
+        let mut r = rig(&setup);
+        let mut seen = Vec::new();
+        for _ in 0..8 {
+            let (f, _) = r.step(straight(0.0));
+            seen.extend(f.echoes.iter().map(|e| (e.stamp_ns as f64 * 1e-9, e.tof_ticks.unwrap())));
+        }
+        let v = crate::sonar::speed_of_sound_m_s(16.0);
+        for (t, ticks) in seen {
+            let range = f64::from(ticks) / 0.8e6 * v / 2.0;
+            if (0.3..0.6 - 1e-9).contains(&t) {
+                assert!(range < 0.3, "{t}: {range}");
+            } else {
+                assert!(range > 0.5, "{t}: {range}");
+            }
+        }
+    }
+
+    #[test]
+    fn obstacle_sensor_ranges_an_obstacle_ahead() {
+        let mut setup =
+            RigSetup::ideal(VehicleConfig::default(), BoardMap::default(), Pose::default(), 2);
+        setup.sonar.enabled = vec![SensorId::Obstacle];
+        setup.faults.obstacles.push(crate::faults::Obstacle {
+            x0_m: 1.4,
+            y0_m: -0.3,
+            x1_m: 1.4,
+            y1_m: 0.3,
+            radius_m: 0.0,
+        });
+        let mut r = rig(&setup);
+        let (f, _) = r.step(straight(0.0));
+        let e = r.expected_echo(SensorId::Obstacle, Pose::default(), 0.05).unwrap();
+        assert!((e.true_range_m - 0.6).abs() < 1e-12);
+        assert!(f.echoes.iter().all(|e| e.tof_ticks.is_some()));
+    }
+
+    struct Counted(usize);
+    impl Driver for Counted {
+        fn step(&mut self, _: &ControlFrame) -> Option<WheelOutput> {
+            self.0 = self.0.checked_sub(1)?;
+            Some(straight(500.0))
+        }
+    }
+
+    #[test]
+    fn run_stops_when_the_driver_is_done_or_at_max_frames() {
+        let mut r = rig(&noisy_setup(5));
+        let mut seen = 0;
+        let s = run(&mut r, &mut Counted(7), 100, |_, f, t| {
+            seen += 1;
+            assert_eq!(f.stamp_ns, t.stamp_ns);
+        });
+        assert_eq!((s.frames, s.finished, seen), (7, true, 7));
+        let mut r = rig(&noisy_setup(5));
+        let s = run(&mut r, &mut Counted(70), 10, |_, _, _| {});
+        assert_eq!((s.frames, s.finished), (10, false));
+        assert_eq!(r.stamp_ns(), 1_000_000_000);
+    }
+
+    #[test]
+    fn invalid_setups_are_refused() {
+        let mut setup = noisy_setup(1);
+        setup.odometry.left_diameter_scale = f64::NAN;
+        setup.initial_pose.x_m = f64::INFINITY;
+        let err = Rig::new(&setup, Box::new(Analytic)).unwrap_err().to_string();
+        assert!(
+            err.contains("odometry.left_diameter_scale") && err.contains("initial_pose.x_m"),
+            "{err}"
+        );
+    }
+}
