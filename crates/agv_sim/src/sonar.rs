@@ -317,7 +317,7 @@ impl EchoModel {
         amplitude: f64,
     ) -> Option<EchoSource> {
         let a_min = self.threshold(range_m);
-        if !(range_m > 0.0) || amplitude < a_min {
+        if range_m.is_nan() || range_m <= 0.0 || amplitude < a_min {
             return None;
         }
         let offset_m = characterisation.offset_m(range_m, incidence_rad)?;
@@ -355,7 +355,7 @@ impl EchoModel {
         // against it for the sensor to face the board.
         let (nx, ny) = (-ty * side, tx * side);
         let facing = -(axis.0 * nx + axis.1 * ny);
-        if !(facing > 0.0) || !(range_m > 0.0) {
+        if facing.is_nan() || facing <= 0.0 || range_m.is_nan() || range_m <= 0.0 {
             return;
         }
         let incidence_rad = libm::acos(facing.min(1.0));
@@ -370,12 +370,12 @@ impl EchoModel {
             out.push(s);
         }
         let notch_range_m = range_m - face.notch_depth_m;
-        if on_notch > 0.0 && notch_range_m > 0.0 {
-            if let Some(s) =
+        if on_notch > 0.0
+            && notch_range_m > 0.0
+            && let Some(s) =
                 self.source(characterisation, notch_range_m, incidence_rad, on_notch / width)
-            {
-                out.push(s);
-            }
+        {
+            out.push(s);
         }
     }
 
@@ -496,7 +496,7 @@ impl SonarArray {
     ) -> Option<u32> {
         let echo = self.expected(sensor, pose, reflectors, characterisation);
         let k = sensor_index(sensor);
-        let Some(rng) = self.rngs.get_mut(k) else { return None };
+        let rng = self.rngs.get_mut(k)?;
         // Always four draws (module invariant).
         let z = rng.gaussian();
         let spurious_u = rng.uniform();
@@ -520,7 +520,7 @@ impl SonarArray {
                 Some(noise.spurious_min_m + spurious_level * (upper - noise.spurious_min_m));
         }
         let tof_s = 2.0 * reading_m?.max(0.0) / self.true_speed_m_s;
-        if !(tof_s < self.listen_s) {
+        if tof_s.is_nan() || tof_s >= self.listen_s {
             return None;
         }
         let ticks = (tof_s * self.timer_hz + phase).floor();

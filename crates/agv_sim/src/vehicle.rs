@@ -16,6 +16,7 @@
 //!    difference is lost, growing with |κ|;
 //! 3. true wheel diameters and wheelbase differing from the nominal ones;
 //! 4. quantisation is the encoders' business (`encoders.rs`);
+//!
 //! plus an optional per-interval random travel error and stepper stall
 //! (7.6): a wheel whose step rate changes by more than a limit in one
 //! interval loses its steps for that interval.
@@ -472,7 +473,7 @@ mod tests {
 
     #[test]
     fn steps_per_wheel_revolution_is_200_times_36_over_7() {
-        assert!((steps_per_wheel_rev(&DriveConfig::default()) - 1028.571_428_571).abs() < 1e-6);
+        assert!((steps_per_wheel_rev(&DriveConfig::default()) - 1_028.571_428_571).abs() < 1e-6);
     }
 
     #[test]
