@@ -21,7 +21,7 @@
 //!
 //! [odometry]                         # vehicle::OdometryErrors
 //! left_diameter_scale = 1.002
-//! unevenness = { amplitude = 0.01, cell_m = 0.5 }
+//! unevenness = { amplitude = 0.02, cell_m = 0.5, floor_seed = 3 }
 //!
 //! [sonar]                            # sonar::SonarNoise
 //! spurious_low_rate = 0.002

@@ -252,7 +252,7 @@ impl Face {
     /// A plain flat face from one end point to the other.
     pub fn segment(from: (f64, f64), to: (f64, f64)) -> Self {
         let (dx, dy) = (to.0 - from.0, to.1 - from.1);
-        let length_m = dx.hypot(dy);
+        let length_m = libm::hypot(dx, dy);
         let along = if length_m > 0.0 { (dx / length_m, dy / length_m) } else { (1.0, 0.0) };
         Self { origin: from, along, length_m, notches: Vec::new(), notch_depth_m: 0.0 }
     }
@@ -396,7 +396,7 @@ impl EchoModel {
                 }
                 Reflector::Cylinder { centre, radius_m } => {
                     let (dx, dy) = (centre.0 - position.0, centre.1 - position.1);
-                    let d = dx.hypot(dy);
+                    let d = libm::hypot(dx, dy);
                     let range_m = d - radius_m;
                     if range_m > 0.0 {
                         let cos_off = ((dx * axis.0 + dy * axis.1) / d).clamp(-1.0, 1.0);

@@ -693,4 +693,25 @@ mod tests {
         assert_eq!(d.pose(), Pose::new(1.0, 1.0, 1.0));
         assert_eq!(m.sampled_poses.len(), 1);
     }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(256))]
+
+        /// Splitting an arc in two gives the same pose (exact arcs), and
+        /// driving it back returns to the start (reverse driving).
+        #[test]
+        fn arcs_compose_and_reverse(x in -10.0..10.0f64, y in -10.0..10.0f64, th in 0.0..6.28f64,
+                                    l in -0.2..0.2f64, r in -0.2..0.2f64, f in 0.0..1.0f64) {
+            let wb = geometry().wheelbase_m;
+            let p = Pose::new(x, y, th);
+            let whole = arc_step(p, l, r, wb);
+            let split = arc_step(arc_step(p, f * l, f * r, wb), (1.0 - f) * l, (1.0 - f) * r, wb);
+            assert_pose(whole, split, 1e-12);
+            assert_pose(arc_step(whole, -l, -r, wb), p, 1e-12);
+            let k = if (l - r).abs() < 1e-15 { 0.0 } else { (l - r) / (wb * 0.5 * (l + r)) };
+            if (l + r).abs() > 1e-3 {
+                assert_pose(whole, analytic(p, 0.5 * (l + r), k), 1e-9);
+            }
+        }
+    }
 }
