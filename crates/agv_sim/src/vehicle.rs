@@ -700,7 +700,7 @@ mod tests {
         /// Splitting an arc in two gives the same pose (exact arcs), and
         /// driving it back returns to the start (reverse driving).
         #[test]
-        fn arcs_compose_and_reverse(x in -10.0..10.0f64, y in -10.0..10.0f64, th in 0.0..6.28f64,
+        fn arcs_compose_and_reverse(x in -10.0..10.0f64, y in -10.0..10.0f64, th in 0.0..TAU,
                                     l in -0.2..0.2f64, r in -0.2..0.2f64, f in 0.0..1.0f64) {
             let wb = geometry().wheelbase_m;
             let p = Pose::new(x, y, th);
