@@ -53,7 +53,8 @@ impl Encoder {
         let true_counts =
             if counts.is_finite() { counts.floor() as i64 } else { self.last_true_counts };
         if !frozen {
-            self.counter = self.counter.wrapping_add(true_counts - self.last_true_counts);
+            self.counter =
+                self.counter.wrapping_add(true_counts.wrapping_sub(self.last_true_counts));
         }
         self.last_true_counts = true_counts;
         self.value()

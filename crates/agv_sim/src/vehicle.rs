@@ -198,8 +198,9 @@ impl UnevennessField {
         let (i, j) = (fx as i64, fy as i64);
         let smooth = |t: f64| t * t * (3.0 - 2.0 * t);
         let (tx, ty) = (smooth(gx - fx), smooth(gy - fy));
-        let a = self.lattice(i, j) * (1.0 - tx) + self.lattice(i + 1, j) * tx;
-        let b = self.lattice(i, j + 1) * (1.0 - tx) + self.lattice(i + 1, j + 1) * tx;
+        let (i1, j1) = (i.wrapping_add(1), j.wrapping_add(1));
+        let a = self.lattice(i, j) * (1.0 - tx) + self.lattice(i1, j) * tx;
+        let b = self.lattice(i, j1) * (1.0 - tx) + self.lattice(i1, j1) * tx;
         a * (1.0 - ty) + b * ty
     }
 }

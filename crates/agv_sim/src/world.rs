@@ -19,6 +19,7 @@ use agv_types::{
 
 use crate::encoders::{Encoder, Wheel};
 use crate::faults::Faults;
+use crate::scenario::validate_board;
 use crate::sonar::{Characterisation, Face, Reflector, SonarArray, SonarNoise};
 use crate::vehicle::{Drive, OdometryErrors};
 
@@ -61,6 +62,9 @@ impl RigSetup {
             i.finite("y_m", self.initial_pose.y_m);
             i.finite("heading_rad", self.initial_pose.heading_rad);
         });
+        for (k, b) in self.boards.boards.iter().enumerate() {
+            i.section(&format!("boards[{k}]"), |i| validate_board(b, i));
+        }
         i.section("odometry", |i| self.odometry.validate(i));
         i.section("sonar", |i| self.sonar.validate(i));
         i.section("faults", |i| self.faults.validate(i));
@@ -100,6 +104,7 @@ pub struct Rig {
     transmit_ns: u64,
     stamp_ns: u64,
     last: Truth,
+    transmits: Vec<(u64, Pose)>,
 }
 
 fn ns_to_s(ns: u64) -> f64 {
@@ -156,6 +161,7 @@ impl Rig {
             transmit_ns: ((v.timing.sonar_interval_s * 1e9).round() as u64).max(1),
             stamp_ns: 0,
             last,
+            transmits: Vec::new(),
         })
     }
 
@@ -167,6 +173,13 @@ impl Rig {
     /// Ground truth at the latest tick.
     pub fn truth(&self) -> Truth {
         self.last
+    }
+
+    /// Stamp and true vehicle pose of every transmit of the latest
+    /// interval (for ground truth of sonar processing, e.g. with
+    /// [`Rig::expected_echo`]).
+    pub fn transmit_poses(&self) -> &[(u64, Pose)] {
+        &self.transmits
     }
 
     pub fn stamp_ns(&self) -> u64 {
@@ -250,6 +263,7 @@ impl Rig {
             right_stalled: motion.right_stalled,
             command_rejected: motion.command_rejected,
         };
+        self.transmits = transmit_times_ns.into_iter().zip(motion.sampled_poses).collect();
         let frame = ControlFrame { stamp_ns: end_ns, encoders: self.encoder_sample(), echoes };
         (frame, self.last)
     }
@@ -322,6 +336,9 @@ mod tests {
                     (SensorId::RearRight, SensorId::FrontRight)
                 );
             }
+            let poses = r.transmit_poses();
+            assert_eq!(poses.len(), 10);
+            assert_eq!(poses[9], (frame.stamp_ns, truth.pose));
             // The board is 0.5 m from the right sensors: echoes come back.
             assert!(frame.echoes.iter().filter(|e| e.tof_ticks.is_some()).count() >= 18);
         }
@@ -502,10 +519,21 @@ mod tests {
         let mut setup = noisy_setup(1);
         setup.odometry.left_diameter_scale = f64::NAN;
         setup.initial_pose.x_m = f64::INFINITY;
+        setup.boards.boards[0].notch_depth_m = -0.04;
         let err = Rig::new(&setup, Box::new(Analytic)).unwrap_err().to_string();
         assert!(
             err.contains("odometry.left_diameter_scale") && err.contains("initial_pose.x_m"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn absurd_commands_do_not_panic() {
+        let mut r = rig(&noisy_setup(6));
+        for w in [1e300, -1e300, f64::NAN, f64::INFINITY, 0.0, 1e12] {
+            let (f, t) = r.step(WheelOutput { left_steps_per_s: w, right_steps_per_s: -w });
+            assert_eq!(f.echoes.len(), 50);
+            assert_eq!(t.command_rejected, !w.is_finite());
+        }
     }
 }
