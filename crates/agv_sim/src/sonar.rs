@@ -192,7 +192,9 @@ pub struct SensorMount {
 }
 
 impl SensorMount {
-    /// The placement of every sensor (figure 3.1a, 4.2, 6.9).
+    /// The placement of every sensor (figure 3.1a, 4.2, 6.9). The thesis
+    /// gives no position for the obstacle sensor; it sits on the front
+    /// face, level with the front corner sensors (`s_f`), on the centre line.
     pub fn all(geometry: &Geometry) -> [SensorMount; 5] {
         use std::f64::consts::FRAC_PI_2;
         let (s_r, s_f, half_w) =
