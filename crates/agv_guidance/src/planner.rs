@@ -251,14 +251,14 @@ pub fn plan_corner(
             heading_rad: heading.rem_euclid(TAU),
             end_x_m: start.0,
             end_y_m: start.1,
+            offset_m: None,
         },
         Command::CurveFollow {
             direction: Direction::Forward,
             speed_m_s: speed,
             radius_m: side * r,
             angle_rad: FRAC_PI_2,
-            end_x_m: end.0,
-            end_y_m: end.1,
+            end_xy_m: Some(end),
         },
         Command::LineFollow {
             direction: Direction::Forward,
@@ -266,6 +266,7 @@ pub fn plan_corner(
             heading_rad: exit_heading,
             end_x_m: exit_end.0,
             end_y_m: exit_end.1,
+            offset_m: None,
         },
     ];
     Ok(CornerPlan {

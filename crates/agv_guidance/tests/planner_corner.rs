@@ -118,7 +118,8 @@ fn drive(plan: &CornerPlan, heading: f64) -> Vec<(f64, f64, f64)> {
                 assert_abs_diff_eq!(x, end_x_m, epsilon = 1e-9);
                 assert_abs_diff_eq!(y, end_y_m, epsilon = 1e-9);
             }
-            Command::CurveFollow { radius_m, angle_rad, end_x_m, end_y_m, .. } => {
+            Command::CurveFollow { radius_m, angle_rad, end_xy_m, .. } => {
+                let (end_x_m, end_y_m) = end_xy_m.expect("planner gives curve end points");
                 let len = radius_m.abs() * angle_rad;
                 let n = (len / ds).ceil() as usize;
                 let step = len / n as f64;

@@ -28,6 +28,7 @@ pub fn sample_records() -> Vec<TimedRecord> {
                         heading_rad: 0.0,
                         end_x_m: 5.0,
                         end_y_m: 0.0,
+                        offset_m: None,
                     },
                     Command::Stop { wait_s: 0.0 },
                 ],
