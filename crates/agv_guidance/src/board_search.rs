@@ -18,16 +18,17 @@
 //! board is not empty.
 //!
 //! Frame: the segment's local frame of 5.25 (origin at its start, x along
-//! the vehicle's demand heading θ₀, y to the right). The corner sensors
-//! sit `s_r` and `s_f` ahead of the reference point along the vehicle's
-//! heading whatever the direction of travel, so with the reference point
-//! at local x the sensors are at `x + s_r` and `x + s_f` (θ' ≈ 0). With the
-//! segment covering `[a, b]` (`[0, L]` forward, `[−L, 0]` in reverse) and
-//! the board `[b₀, b₁]`:
-//! * `x0 = max(a, b₀ − s_r)`, `x1 = min(b, b₁ − s_f)`: both sensors see
+//! the vehicle's demand heading θ₀, y to the right). The rear corner
+//! sensors sit `s_r` *behind* the reference point and the front ones `s_f`
+//! ahead of it along the vehicle's heading (eqs. 4.1, 4.2: the sensor
+//! baseline is `s_r + s_f`), whatever the direction of travel, so with the
+//! reference point at local x the sensors are at `x − s_r` and `x + s_f`
+//! (θ' ≈ 0). With the segment covering `[a, b]` (`[0, L]` forward,
+//! `[−L, 0]` in reverse) and the board `[b₀, b₁]`:
+//! * `x0 = max(a, b₀ + s_r)`, `x1 = min(b, b₁ − s_f)`: both sensors see
 //!   the board (the overlap "shrunk slightly", 6.9);
 //! * observable notches: centres within the segment expanded by the
-//!   sensor positions, `[a + s_r, b + s_f]`.
+//!   sensor positions, `[a − s_r, b + s_f]`.
 //!
 //! When several boards qualify, the one with the longest both-sensor
 //! window is kept (the thesis' array row holds one board; it does not say
@@ -248,13 +249,13 @@ pub fn observe(
         return None;
     }
     // Both sensors on the board.
-    let x0_m = seg_lo.max(b_lo - s_r);
+    let x0_m = seg_lo.max(b_lo + s_r);
     let x1_m = seg_hi.min(b_hi - s_f);
     if x1_m <= x0_m {
         return None;
     }
     // Notches within the segment expanded by the sensor positions.
-    let (w_lo, w_hi) = (seg_lo + s_r.min(s_f), seg_hi + s_r.max(s_f));
+    let (w_lo, w_hi) = (seg_lo - s_r, seg_hi + s_f);
     let mut notch_x_m: Vec<f64> = board
         .notch_centres_m
         .iter()

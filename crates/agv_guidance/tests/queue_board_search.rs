@@ -76,9 +76,9 @@ fn boards_on_every_axis_left_and_right_either_way_round() {
                 assert!(close(v.x0_m, 0.0) && close(v.x1_m, 3.5 - S_F), "{v:?}");
                 // Notches 0.5, 1.5, 2.5, 3.5 m from the board start.
                 // Notches 0.5 .. 3.5 m from the board's own start are at
-                // local 0, 1, 2, 3 either way round; the window [s_r, 4 +
-                // s_f] = [0.1, 4.8] drops the one at 0.
-                let want = [1.0, 2.0, 3.0];
+                // local 0, 1, 2, 3 either way round; the window [−s_r, 4 +
+                // s_f] = [−0.1, 4.8] keeps them all.
+                let want = [0.0, 1.0, 2.0, 3.0];
                 assert_eq!(v.notch_x_m.len(), want.len(), "{v:?}");
                 for (got, want) in v.notch_x_m.iter().zip(&want) {
                     assert!(close(*got, *want), "{got} vs {want}");
@@ -112,7 +112,7 @@ fn reverse_travel_uses_the_negative_half_of_the_frame() {
     let v = look(start, 4.0, Direction::Reverse, &b).unwrap();
     assert_eq!(v.side, Side::Left);
     assert!(close(v.x0_m, -4.0) && close(v.x1_m, -0.5 - S_F), "{v:?}");
-    // Window [-4 + s_r, 0 + s_f] = [-3.9, 0.8]; the 4.5 m board's notches
+    // Window [-4 - s_r, 0 + s_f] = [-4.1, 0.8]; the 4.5 m board's notches
     // are at local -4.5, -3.5, -2.5, -1.5.
     assert_eq!(v.notch_x_m, vec![-3.5, -2.5, -1.5]);
     // The same board is behind a forward segment from the same start.
@@ -154,14 +154,15 @@ fn rejected_boards() {
             .is_none()
     );
     // Overlap at the segment's end: 5 cm < s_r is rejected, 15 cm kept
-    // (the sensors ahead of the reference point do see the board).
+    // (both sensors see the board for the last 5 cm: the rear one, s_r
+    // behind the reference point, from x = 3.95).
     assert!(
         look(start, 4.0, Direction::Forward, &board_beside(start, 3.95, -1.0, 3.0, false, 0.0))
             .is_none()
     );
     let v = look(start, 4.0, Direction::Forward, &board_beside(start, 3.85, -1.0, 3.0, false, 0.0))
         .unwrap();
-    assert!(close(v.x0_m, 3.75) && close(v.x1_m, 4.0), "{v:?}");
+    assert!(close(v.x0_m, 3.95) && close(v.x1_m, 4.0), "{v:?}");
     // Overlap at the start (0.5 m) but the front sensor never reaches it.
     assert!(
         look(start, 4.0, Direction::Forward, &board_beside(start, -3.0, -1.0, 3.5, false, 0.0))
@@ -192,7 +193,9 @@ fn section_8_10_1_five_metres_beside_the_board() {
     let v = q.commands[0].board.as_ref().unwrap();
     assert_eq!(v.side, Side::Left);
     assert!(close(v.y_lw_m, 0.85)); // 8.10.2: "displaced from the correction board by 85cm"
-    assert!(close(v.x0_m, 0.0) && close(v.x1_m, 5.0 - S_F));
+    // The board starts level with the path: the rear sensors, s_r behind
+    // the reference point, reach it at x = s_r.
+    assert!(close(v.x0_m, S_R) && close(v.x1_m, 5.0 - S_F));
     assert_eq!(v.notch_x_m, vec![0.5, 1.5, 2.5, 3.5, 4.5]);
     assert!(q.commands[1].board.is_none());
     // An empty map clears what a previous search found (uncorrected runs).
@@ -211,8 +214,10 @@ fn section_8_10_3_lines_see_boards_the_curve_does_not() {
         assert_eq!(v.side, Side::Left);
         assert!(close(v.y_lw_m, 0.85), "{v:?}");
         assert!(close(v.x0_m, 0.0) && close(v.x1_m, 2.5 - S_F), "{v:?}");
+        // The notch level with the start is seen by the rear sensors only.
+        let want = [0.0, 1.0, 2.0];
         assert!(
-            v.notch_x_m.len() == 2 && close(v.notch_x_m[0], 1.0) && close(v.notch_x_m[1], 2.0),
+            v.notch_x_m.len() == 3 && v.notch_x_m.iter().zip(want).all(|(g, w)| close(*g, w)),
             "{v:?}"
         );
     }
@@ -227,7 +232,7 @@ fn wall_follow_needs_its_board() {
     board_search(&mut q, &boards, &geometry()).unwrap();
     let v = q.commands[0].board.as_ref().unwrap();
     assert!(close(v.y_lw_m, 1.0)); // the printed 100 cm
-    assert!(close(v.x0_m, 0.0) && close(v.x1_m, 2.0));
+    assert!(close(v.x0_m, S_R) && close(v.x1_m, 2.0));
 
     let mut q = prepared(text);
     let err = board_search(&mut q, &BoardMap::default(), &geometry()).unwrap_err();

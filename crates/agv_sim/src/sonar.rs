@@ -201,9 +201,9 @@ impl SensorMount {
             (geometry.rear_sensor_offset_m, geometry.front_sensor_offset_m, geometry.width_m / 2.0);
         SensorId::ALL.map(|id| {
             let (forward_m, lateral_m, axis_rad) = match id {
-                SensorId::RearLeft => (s_r, -half_w, -FRAC_PI_2),
+                SensorId::RearLeft => (-s_r, -half_w, -FRAC_PI_2),
                 SensorId::FrontLeft => (s_f, -half_w, -FRAC_PI_2),
-                SensorId::RearRight => (s_r, half_w, FRAC_PI_2),
+                SensorId::RearRight => (-s_r, half_w, FRAC_PI_2),
                 SensorId::FrontRight => (s_f, half_w, FRAC_PI_2),
                 SensorId::Obstacle => (s_f, 0.0, 0.0),
             };
@@ -622,7 +622,7 @@ mod tests {
         let ((x, y), axis) = mounts[sensor_index(SensorId::RearRight)].place(pose);
         assert!(
             (x - (1.0 - g.width_m / 2.0)).abs() < 1e-12
-                && (y - (2.0 + g.rear_sensor_offset_m)).abs() < 1e-12
+                && (y - (2.0 - g.rear_sensor_offset_m)).abs() < 1e-12
         );
         assert!((axis.0 + 1.0).abs() < 1e-12);
         let (_, axis) = mounts[sensor_index(SensorId::Obstacle)].place(pose);

@@ -278,15 +278,16 @@ mod tests {
     use agv_types::Board;
 
     fn boards() -> BoardMap {
-        // A board 0.5 m to the right of a path along +X from x = 0.
+        // A board 0.5 m to the right of a path along +X, from x = −0.5 (the
+        // rear sensors sit s_r behind the reference point at x = 0).
         BoardMap {
             boards: vec![Board {
                 name: "b".into(),
-                start_x_m: 0.0,
+                start_x_m: -0.5,
                 start_y_m: 0.9,
                 heading_rad: 0.0,
                 length_m: 5.0,
-                notch_centres_m: vec![1.0, 2.0, 3.0, 4.0],
+                notch_centres_m: vec![1.5, 2.5, 3.5, 4.5],
                 notch_length_m: 0.10,
                 notch_depth_m: 0.04,
             }],

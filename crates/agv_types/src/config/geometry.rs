@@ -16,7 +16,10 @@ pub struct Geometry {
     /// `W_b`, effective wheelbase. 7.3.2: one count of difference turns
     /// the heading by 0.5° (0.00872 rad), so W_b = 6.31 mm / 0.00872.
     pub wheelbase_m: f64,
-    /// `s_r`, rear sensor ahead of the reference point (6.9: 10 cm).
+    /// `s_r`, distance of the rear corner sensors *behind* the reference
+    /// point (the drive axle centre): 6.9 gives 10 cm; eqs. 4.1 and 4.2 put
+    /// the rear and front sensors on opposite sides of it (baseline
+    /// `s_r + s_f`).
     pub rear_sensor_offset_m: f64,
     /// `s_f`, front sensor ahead of the reference point. Not printed in
     /// the thesis; 0.80 m is our documented choice (figure 3.1a scale).
