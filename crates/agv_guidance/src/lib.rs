@@ -12,6 +12,7 @@ pub mod analysis;
 pub mod bands;
 pub mod board_search;
 pub mod control;
+pub mod guidance;
 pub mod local_frame;
 pub mod odometry;
 pub mod planner;

@@ -1,0 +1,499 @@
+//! *datproc* and *correct* (thesis 6.12, 4.3, 8.7–8.9): the interval's
+//! echoes of the two sensors facing the board become lines, notches and a
+//! position measurement, which corrects the estimate when it lies inside
+//! the odometric error bands.
+//!
+//! Invariants: nothing here panics on any echo or estimate; a correction
+//! moves the estimate only inside the bands (or, after a notch, to the one
+//! board notch inside the x band), and resets the bands of exactly the
+//! coordinates it corrected to the measurement's confidence interval.
+
+use agv_types::angle::{angle_diff, wrap_two_pi};
+use agv_types::calibration::SonarCharacterisation;
+use agv_types::config::VehicleConfig;
+use agv_types::frame::LocalFrame;
+use agv_types::state::PoseBands;
+use agv_types::{LocalPose, Pose, SensorId, SonarEcho};
+
+use crate::queue::BoardView;
+use crate::sonar::confidence::{LineStats, position_interval};
+use crate::sonar::notch::track::{IntervalResult, SensorTrack};
+use crate::sonar::notch::{GradientThresholdTable, NotchObservation, SensorMount};
+use crate::sonar::offset::{OffsetCompensation, compensate_offsets, position_from_ranges};
+use crate::sonar::ranging::Ranger;
+
+use super::report::{
+    CorrectionKind, CorrectionRefusal, DatprocReport, GuidanceEvent, Measurement, SensorReport,
+};
+
+/// Local-x accuracy of a notch fix (8.7: "about ±1 cm"), used as the x
+/// band after a full correction.
+pub const NOTCH_X_HALF_WIDTH_M: f64 = 0.01;
+
+/// Headings within this of an axis count as axis-parallel (4.3).
+const AXIS_TOLERANCE_RAD: f64 = 1e-3;
+
+/// The four corner-sensor tracks, indexed like [`corner_index`].
+#[derive(Debug, Clone)]
+pub struct Tracks {
+    tracks: Vec<SensorTrack>,
+}
+
+/// Index of a corner sensor in [`Tracks`].
+fn corner_index(sensor: SensorId) -> Option<usize> {
+    match sensor {
+        SensorId::RearLeft => Some(0),
+        SensorId::FrontLeft => Some(1),
+        SensorId::RearRight => Some(2),
+        SensorId::FrontRight => Some(3),
+        SensorId::Obstacle => None,
+    }
+}
+
+/// Where a corner sensor sits (figure 3.1a, 4.1, 4.2): the rear pair
+/// `s_r` behind the reference point, the front pair `s_f` ahead, both
+/// `w/2` out to their side.
+pub fn mount(sensor: SensorId, cfg: &VehicleConfig) -> Option<SensorMount> {
+    let g = &cfg.geometry;
+    let side = sensor.side()?;
+    let along_m =
+        if sensor.is_front_corner() { g.front_sensor_offset_m } else { -g.rear_sensor_offset_m };
+    let lateral_m = match side {
+        agv_types::Side::Left => -0.5 * g.width_m,
+        agv_types::Side::Right => 0.5 * g.width_m,
+    };
+    Some(SensorMount { along_m, lateral_m, side })
+}
+
+impl Tracks {
+    pub fn new(cfg: &VehicleConfig, thresholds: &GradientThresholdTable) -> Self {
+        let tracks = [SensorId::RearLeft, SensorId::FrontLeft, SensorId::RearRight, SensorId::FrontRight]
+            .into_iter()
+            .filter_map(|s| mount(s, cfg))
+            .map(|m| SensorTrack::new(&cfg.sonar, thresholds.clone(), m))
+            .collect();
+        Self { tracks }
+    }
+
+    /// Forget all sensor history (a new command segment or board).
+    pub fn reset(&mut self) {
+        self.tracks.iter_mut().for_each(SensorTrack::reset);
+    }
+
+    fn get_mut(&mut self, sensor: SensorId) -> Option<&mut SensorTrack> {
+        corner_index(sensor).and_then(|i| self.tracks.get_mut(i))
+    }
+
+    /// Whether `sensor` is opposite a notch.
+    pub fn in_notch(&self, sensor: SensorId) -> bool {
+        corner_index(sensor).and_then(|i| self.tracks.get(i)).is_some_and(SensorTrack::in_notch)
+    }
+}
+
+/// The interval context *datproc* needs.
+#[derive(Debug, Clone, Copy)]
+pub struct Interval<'a> {
+    pub cfg: &'a VehicleConfig,
+    pub characterisation: &'a SonarCharacterisation,
+    pub ranger: Ranger,
+    pub speed_of_sound_m_s: f64,
+    /// The command's straight local frame (origin, θ₀).
+    pub frame: LocalFrame,
+    pub board: &'a BoardView,
+    /// Local x of the reference point at the previous and this tick, and
+    /// the tick times, for the x association of 6.12.
+    pub x_prev_m: f64,
+    pub x_now_m: f64,
+    pub t_prev_ns: u64,
+    pub t_now_ns: u64,
+    /// θ' at this tick (odometric).
+    pub heading_local_rad: f64,
+}
+
+impl Interval<'_> {
+    /// 6.12: each reading gets the local x interpolated over the interval.
+    /// The thesis divides Δx evenly among the readings; interpolating by
+    /// the transmit time is the same when every transmit echoes and stays
+    /// right when some do not.
+    fn x_at(&self, stamp_ns: u64) -> f64 {
+        let span = self.t_now_ns.saturating_sub(self.t_prev_ns);
+        if span == 0 {
+            return self.x_now_m;
+        }
+        let f = (stamp_ns.saturating_sub(self.t_prev_ns) as f64 / span as f64).clamp(0.0, 1.0);
+        self.x_prev_m + f * (self.x_now_m - self.x_prev_m)
+    }
+
+    fn samples(&self, echoes: &[SonarEcho], sensor: SensorId) -> Vec<(f64, f64)> {
+        echoes
+            .iter()
+            .filter(|e| e.sensor == sensor)
+            .filter_map(|e| {
+                let r = self.ranger.range_m(e, self.speed_of_sound_m_s).ok()?;
+                Some((self.x_at(e.stamp_ns), r))
+            })
+            .collect()
+    }
+}
+
+/// Run the two sensor tracks of the board's side over the interval.
+pub fn process(
+    tracks: &mut Tracks,
+    ctx: &Interval<'_>,
+    echoes: &[SonarEcho],
+) -> (DatprocReport, [Option<IntervalResult>; 2]) {
+    let (rear, front) = SensorId::pair(ctx.board.side);
+    let mut sensors = Vec::with_capacity(2);
+    let mut results: [Option<IntervalResult>; 2] = [None, None];
+    for (slot, sensor) in [rear, front].into_iter().enumerate() {
+        let samples = ctx.samples(echoes, sensor);
+        let result = tracks.get_mut(sensor).map(|t| t.process_interval(&samples, ctx.heading_local_rad));
+        sensors.push(SensorReport {
+            sensor,
+            readings: samples.len(),
+            line: result.as_ref().and_then(|r| r.line),
+            in_notch: result.as_ref().is_some_and(|r| r.in_notch),
+            events: result.as_ref().map(|r| r.events.clone()).unwrap_or_default(),
+            samples,
+        });
+        if let Some(r) = results.get_mut(slot) {
+            *r = result;
+        }
+    }
+    (DatprocReport { side: ctx.board.side, sensors, measurement: None }, results)
+}
+
+/// (y, θ') with confidence intervals from the two lines (4.1, 4.2, 8.8,
+/// 8.9), in the command's local frame.
+pub fn measure(
+    ctx: &Interval<'_>,
+    results: &[Option<IntervalResult>; 2],
+) -> Result<Measurement, CorrectionRefusal> {
+    let [Some(rear), Some(front)] = results else {
+        return Err(CorrectionRefusal::MissingLine);
+    };
+    if rear.in_notch || front.in_notch {
+        return Err(CorrectionRefusal::InNotch);
+    }
+    let (Some(rear_line), Some(front_line)) = (rear.line, front.line) else {
+        return Err(CorrectionRefusal::MissingLine);
+    };
+    if rear.bad_fit || front.bad_fit {
+        return Err(CorrectionRefusal::BadFit);
+    }
+    let g = &ctx.cfg.geometry;
+    let cc = &ctx.cfg.correction;
+    let (rear_measured, front_measured) = (rear_line.end_y_m(), front_line.end_y_m());
+    let (rear_m, front_m, iterations) = if cc.compensate_offsets {
+        match compensate_offsets(ctx.characterisation, g, cc, rear_measured, front_measured) {
+            Ok(OffsetCompensation::Converged { iterations, position }) => {
+                (position.rear_m, position.front_m, iterations)
+            }
+            Ok(OffsetCompensation::NotConverged { last_change_rad, .. }) => {
+                return Err(CorrectionRefusal::NotConverged { last_change_rad });
+            }
+            Ok(OffsetCompensation::OutsideTable { .. }) => {
+                return Err(CorrectionRefusal::OutsideTable);
+            }
+            Err(e) => return Err(CorrectionRefusal::Geometry { detail: e.to_string() }),
+        }
+    } else {
+        (rear_measured, front_measured, 0)
+    };
+    let board_pose = position_from_ranges(g, rear_m, front_m)
+        .map_err(|e| CorrectionRefusal::Geometry { detail: e.to_string() })?;
+    let half = |line: &crate::sonar::regression::LineFit| {
+        LineStats {
+            n: line.n,
+            x_end_m: line.x_last_m,
+            x_mean_m: line.mean_x_m,
+            sxx_m2: line.sxx_m2,
+            residual_ss_m2: line.rss_m2,
+        }
+        .end_point_half_width_m(cc.sensor_confidence)
+    };
+    let confidence = |e: crate::sonar::confidence::ConfidenceError| CorrectionRefusal::Confidence {
+        detail: e.to_string(),
+    };
+    let rear_half = half(&rear_line).map_err(confidence)?;
+    let front_half = half(&front_line).map_err(confidence)?;
+    let interval =
+        position_interval(g, rear_m, front_m, rear_half, front_half).map_err(confidence)?;
+    // The board face lies at local y = −y_lw (y_lw > 0: board on the left).
+    let lateral = board_pose.to_path_frame(ctx.board.side, -ctx.board.y_lw_m);
+    Ok(Measurement {
+        y_m: lateral.y_m,
+        heading_rad: lateral.heading_rad,
+        half_y_m: interval.distance_half_width_m,
+        half_heading_rad: interval.angle_half_width_rad,
+        rear_m,
+        front_m,
+        rear_offset_m: rear_measured - rear_m,
+        front_offset_m: front_measured - front_m,
+        iterations,
+    })
+}
+
+/// Bounds of the global error bands seen in a straight local frame: x and
+/// y from the corners of the X/Y rectangle, θ' from the heading band.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LocalBands {
+    pub x: (f64, f64),
+    pub y: (f64, f64),
+    pub heading: (f64, f64),
+}
+
+pub fn local_bands(frame: &LocalFrame, estimate: Pose, bands: &PoseBands) -> LocalBands {
+    let mut x = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut y = (f64::INFINITY, f64::NEG_INFINITY);
+    for (cx, cy) in [
+        (bands.x_lo_m, bands.y_lo_m),
+        (bands.x_lo_m, bands.y_hi_m),
+        (bands.x_hi_m, bands.y_lo_m),
+        (bands.x_hi_m, bands.y_hi_m),
+    ] {
+        let l = frame.to_local(Pose::new(cx, cy, frame.heading_rad));
+        x = (x.0.min(l.x_m), x.1.max(l.x_m));
+        y = (y.0.min(l.y_m), y.1.max(l.y_m));
+    }
+    let centre = angle_diff(estimate.heading_rad, frame.heading_rad);
+    let heading = (
+        centre - (estimate.heading_rad - bands.heading_lo_rad),
+        centre + (bands.heading_hi_rad - estimate.heading_rad),
+    );
+    LocalBands { x, y, heading }
+}
+
+/// Which global axis a straight frame is parallel to.
+fn axis_of(heading_rad: f64) -> Option<Axis> {
+    let h = wrap_two_pi(heading_rad);
+    let near = |target: f64| angle_diff(h, target).abs() < AXIS_TOLERANCE_RAD;
+    use std::f64::consts::{FRAC_PI_2, PI};
+    if near(0.0) || near(PI) {
+        Some(Axis::X)
+    } else if near(FRAC_PI_2) || near(3.0 * FRAC_PI_2) {
+        Some(Axis::Y)
+    } else {
+        None
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Axis {
+    X,
+    Y,
+}
+
+/// The corrected estimate and bands.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Correction {
+    pub pose: Pose,
+    pub bands: PoseBands,
+    pub kind: CorrectionKind,
+}
+
+/// *correct* without a notch (4.3, 6.12): θ always, and Y (X) when the
+/// path is parallel to the X (Y) axis; the measurement must lie inside the
+/// bands. The corrected bands are the measurement's 95 % intervals.
+pub fn correct_lateral(
+    frame: &LocalFrame,
+    estimate: Pose,
+    bands: &PoseBands,
+    m: &Measurement,
+) -> Result<Correction, CorrectionRefusal> {
+    let lb = local_bands(frame, estimate, bands);
+    let inside = |v: f64, (lo, hi): (f64, f64)| v >= lo && v <= hi;
+    if !(inside(m.y_m, lb.y) && inside(m.heading_rad, lb.heading)) {
+        return Err(CorrectionRefusal::OutsideBands { y_m: m.y_m, heading_rad: m.heading_rad });
+    }
+    let heading_rad = wrap_two_pi(frame.heading_rad + m.heading_rad);
+    let mut pose = Pose { heading_rad, ..estimate };
+    let mut new_bands = PoseBands {
+        heading_lo_rad: heading_rad - m.half_heading_rad,
+        heading_hi_rad: heading_rad + m.half_heading_rad,
+        ..*bands
+    };
+    // Keep the X/Y bands around the estimate they were built for.
+    let mut kind = CorrectionKind::Heading;
+    match axis_of(frame.heading_rad) {
+        Some(Axis::X) => {
+            // Local y maps to global Y (eq. 4.3 with θ₀ = 0 or π).
+            let local = frame.to_local(estimate);
+            let corrected = frame.to_global(LocalPose { y_m: m.y_m, ..local });
+            pose.y_m = corrected.y_m;
+            new_bands.y_lo_m = pose.y_m - m.half_y_m;
+            new_bands.y_hi_m = pose.y_m + m.half_y_m;
+            kind = CorrectionKind::HeadingAndLateral;
+        }
+        Some(Axis::Y) => {
+            let local = frame.to_local(estimate);
+            let corrected = frame.to_global(LocalPose { y_m: m.y_m, ..local });
+            pose.x_m = corrected.x_m;
+            new_bands.x_lo_m = pose.x_m - m.half_y_m;
+            new_bands.x_hi_m = pose.x_m + m.half_y_m;
+            kind = CorrectionKind::HeadingAndLateral;
+        }
+        None => {}
+    }
+    Ok(Correction { pose, bands: new_bands, kind })
+}
+
+/// What matching a detected notch against the board's notches gave.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NotchMatch {
+    Identified { true_x_m: f64 },
+    Spurious,
+    Ambiguous { candidates: usize },
+}
+
+/// 8.7, 6.12: the board notch whose local x lies within the current x
+/// band of the measured one. The measured notch position carries the
+/// odometric x error; the true notch lies in
+/// `[measured − (x_hi − x), measured + (x − x_lo)]`.
+pub fn match_notch(
+    observation: &NotchObservation,
+    estimate_x_m: f64,
+    lb: &LocalBands,
+    notch_x_m: &[f64],
+) -> NotchMatch {
+    let lo = observation.notch_x_m - (lb.x.1 - estimate_x_m);
+    let hi = observation.notch_x_m + (estimate_x_m - lb.x.0);
+    let mut found = notch_x_m.iter().copied().filter(|n| *n >= lo && *n <= hi);
+    match (found.next(), found.count()) {
+        (None, _) => NotchMatch::Spurious,
+        (Some(true_x_m), 0) => NotchMatch::Identified { true_x_m },
+        (Some(_), more) => NotchMatch::Ambiguous { candidates: more + 1 },
+    }
+}
+
+/// The full correction after a notch (8.7): local x moves by the notch's
+/// error; y and θ' are those of the estimate (corrected just before the
+/// notch). The new X/Y bands are the local ±1 cm in x and the current
+/// local y band, rotated into the global frame.
+pub fn correct_full(
+    frame: &LocalFrame,
+    estimate: Pose,
+    bands: &PoseBands,
+    dx_m: f64,
+) -> Correction {
+    let lb = local_bands(frame, estimate, bands);
+    let local = frame.to_local(estimate);
+    let pose = frame.to_global(LocalPose { x_m: local.x_m + dx_m, ..local });
+    let half_y = 0.5 * (lb.y.1 - lb.y.0);
+    let (s, c) = frame.heading_rad.sin_cos();
+    let half_x_global = c.abs() * NOTCH_X_HALF_WIDTH_M + s.abs() * half_y;
+    let half_y_global = s.abs() * NOTCH_X_HALF_WIDTH_M + c.abs() * half_y;
+    let bands = PoseBands {
+        x_lo_m: pose.x_m - half_x_global,
+        x_hi_m: pose.x_m + half_x_global,
+        y_lo_m: pose.y_m - half_y_global,
+        y_hi_m: pose.y_m + half_y_global,
+        heading_lo_rad: pose.heading_rad - (estimate.heading_rad - bands.heading_lo_rad),
+        heading_hi_rad: pose.heading_rad + (bands.heading_hi_rad - estimate.heading_rad),
+    };
+    Correction { pose, bands, kind: CorrectionKind::Full }
+}
+
+/// The events of a correction that moved the estimate.
+pub fn corrected_event(before: Pose, c: &Correction) -> GuidanceEvent {
+    GuidanceEvent::Corrected {
+        kind: c.kind,
+        dx_m: c.pose.x_m - before.x_m,
+        dy_m: c.pose.y_m - before.y_m,
+        dheading_rad: angle_diff(c.pose.heading_rad, before.heading_rad),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::FRAC_PI_2;
+
+    fn m(y: f64, h: f64) -> Measurement {
+        Measurement {
+            y_m: y,
+            heading_rad: h,
+            half_y_m: 0.002,
+            half_heading_rad: 0.001,
+            rear_m: 0.0,
+            front_m: 0.0,
+            rear_offset_m: 0.0,
+            front_offset_m: 0.0,
+            iterations: 1,
+        }
+    }
+
+    #[test]
+    fn lateral_correction_on_x_axis_sets_y_and_heading() {
+        let frame = LocalFrame { origin_x_m: 0.0, origin_y_m: 0.0, heading_rad: 0.0 };
+        let est = Pose::new(1.0, 0.05, 0.02);
+        let bands = PoseBands::around(est, 0.1, 0.1, 0.05);
+        let c = correct_lateral(&frame, est, &bands, &m(0.01, 0.0)).unwrap();
+        assert_eq!(c.kind, CorrectionKind::HeadingAndLateral);
+        assert!((c.pose.y_m - 0.01).abs() < 1e-12 && c.pose.x_m == 1.0);
+        assert!(c.pose.heading_rad.abs() < 1e-12);
+        assert!((c.bands.width_y_m() - 0.004).abs() < 1e-12);
+        assert_eq!((c.bands.x_lo_m, c.bands.x_hi_m), (bands.x_lo_m, bands.x_hi_m));
+    }
+
+    #[test]
+    fn lateral_correction_on_y_axis_sets_x() {
+        // Heading +Y: local right (+y) is global −X.
+        let frame = LocalFrame { origin_x_m: 2.0, origin_y_m: 0.0, heading_rad: FRAC_PI_2 };
+        let est = Pose::new(2.0, 1.0, FRAC_PI_2);
+        let bands = PoseBands::around(est, 0.1, 0.1, 0.05);
+        let c = correct_lateral(&frame, est, &bands, &m(0.03, 0.01)).unwrap();
+        assert!((c.pose.x_m - 1.97).abs() < 1e-12 && (c.pose.y_m - 1.0).abs() < 1e-12);
+        assert!((c.pose.heading_rad - (FRAC_PI_2 + 0.01)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn oblique_path_corrects_heading_only_and_gates_by_bands() {
+        let frame = LocalFrame { origin_x_m: 0.0, origin_y_m: 0.0, heading_rad: 0.5 };
+        let est = Pose::new(1.0, 0.5, 0.5);
+        let bands = PoseBands::around(est, 0.1, 0.1, 0.05);
+        let c = correct_lateral(&frame, est, &bands, &m(0.0, 0.01)).unwrap();
+        assert_eq!(c.kind, CorrectionKind::Heading);
+        assert_eq!((c.pose.x_m, c.pose.y_m), (est.x_m, est.y_m));
+        let err = correct_lateral(&frame, est, &bands, &m(0.0, 0.2)).unwrap_err();
+        assert!(matches!(err, CorrectionRefusal::OutsideBands { .. }));
+    }
+
+    #[test]
+    fn notch_matching_uses_the_x_band() {
+        let lb = LocalBands { x: (0.9, 1.2), y: (0.0, 0.0), heading: (0.0, 0.0) };
+        let obs = |x: f64| NotchObservation {
+            front_edge_x_m: 0.0,
+            rear_edge_x_m: 0.0,
+            length_m: 0.1,
+            depth_m: 0.04,
+            theta_local_rad: 0.0,
+            vehicle_x_at_centre_m: 0.0,
+            notch_x_m: x,
+        };
+        let notches = [0.5, 1.5, 2.5];
+        // Estimate x = 1.0, band [0.9, 1.2]: the true notch lies in
+        // [measured − 0.2, measured + 0.1].
+        assert_eq!(
+            match_notch(&obs(1.6), 1.0, &lb, &notches),
+            NotchMatch::Identified { true_x_m: 1.5 }
+        );
+        assert_eq!(match_notch(&obs(1.75), 1.0, &lb, &notches), NotchMatch::Spurious);
+        let wide = LocalBands { x: (0.0, 2.0), ..lb };
+        assert_eq!(
+            match_notch(&obs(1.6), 1.0, &wide, &notches),
+            NotchMatch::Ambiguous { candidates: 2 }
+        );
+    }
+
+    #[test]
+    fn full_correction_moves_along_the_path() {
+        let frame = LocalFrame { origin_x_m: 0.0, origin_y_m: 0.0, heading_rad: FRAC_PI_2 };
+        let est = Pose::new(0.0, 1.0, FRAC_PI_2);
+        let bands = PoseBands::around(est, 0.02, 0.3, 0.01);
+        let c = correct_full(&frame, est, &bands, -0.1);
+        assert!((c.pose.y_m - 0.9).abs() < 1e-12 && c.pose.x_m.abs() < 1e-12);
+        assert!((c.bands.width_y_m() - 2.0 * NOTCH_X_HALF_WIDTH_M).abs() < 1e-9);
+        assert!((c.bands.width_x_m() - 0.04).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,133 @@
+//! What one step reports beyond the on-board [`StepState`]: the data
+//! processing of the interval (6.12, chapter 8) and typed events.
+//!
+//! Everything here is plain serde data, so that replay can compare it and
+//! viewers can show it.
+
+use agv_types::state::StepState;
+use agv_types::{SensorId, Side};
+use serde::{Deserialize, Serialize};
+
+use crate::sonar::notch::events::SonarEvent;
+use crate::sonar::regression::LineFit;
+
+/// One step's complete output.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepOutput {
+    pub state: StepState,
+    /// Present when *datproc* ran this interval (a line or wall follow
+    /// beside a board found by board search).
+    pub datproc: Option<DatprocReport>,
+    pub events: Vec<GuidanceEvent>,
+}
+
+/// One corner sensor's interval.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SensorReport {
+    pub sensor: SensorId,
+    /// Valid ranges (after the 10 cm floor and the range limit).
+    pub readings: usize,
+    /// Raw ranges of the interval with the local x of each (6.12).
+    pub samples: Vec<(f64, f64)>,
+    /// The interval's fitted line (after any refit).
+    pub line: Option<LineFit>,
+    /// INNOTCH after this interval.
+    pub in_notch: bool,
+    pub events: Vec<SonarEvent>,
+}
+
+/// A position measurement from both sensors (4.1, 4.2, 8.8, 8.9), in the
+/// current command's local frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Measurement {
+    /// Local y of the reference point and θ' relative to the path.
+    pub y_m: f64,
+    pub heading_rad: f64,
+    /// 95 % half-widths (8.24–8.26).
+    pub half_y_m: f64,
+    pub half_heading_rad: f64,
+    /// Perpendicular distances after offset compensation (rear, front).
+    pub rear_m: f64,
+    pub front_m: f64,
+    /// Offsets removed (8.17, 8.18), rear and front.
+    pub rear_offset_m: f64,
+    pub front_offset_m: f64,
+    /// Offset-compensation passes (8.8).
+    pub iterations: u32,
+}
+
+/// *datproc* of one interval.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DatprocReport {
+    pub side: Side,
+    /// Rear, then front sensor of `side`.
+    pub sensors: Vec<SensorReport>,
+    pub measurement: Option<Measurement>,
+}
+
+/// Which coordinates a correction changed (4.3, 6.12).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CorrectionKind {
+    /// θ only: the path is not parallel to an axis.
+    Heading,
+    /// θ and the one global coordinate normal to an axis-parallel path.
+    HeadingAndLateral,
+    /// X, Y and θ after a notch was identified (8.7).
+    Full,
+}
+
+/// Why a measurement did not correct the estimate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "reason")]
+pub enum CorrectionRefusal {
+    /// A sensor is opposite a notch (6.12).
+    InNotch,
+    /// Not both sensors have a line this interval.
+    MissingLine,
+    /// The fitted line of a sensor is a bad fit.
+    BadFit,
+    /// (y, θ') cannot be computed from the end points.
+    Geometry { detail: String },
+    /// The ranges lie outside the measured region of the characterisation
+    /// (8.8: refused, not extrapolated).
+    OutsideTable,
+    /// Offset compensation hit its iteration limit (8.8 fail-safe).
+    NotConverged { last_change_rad: f64 },
+    /// Confidence intervals could not be formed (8.9).
+    Confidence { detail: String },
+    /// The measurement lies outside the odometric error bands (6.12).
+    OutsideBands { y_m: f64, heading_rad: f64 },
+    /// Corrections are switched off.
+    Disabled,
+}
+
+/// Something that happened in a step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "event")]
+pub enum GuidanceEvent {
+    /// Execution moved to command `index` (6.10).
+    CommandStarted { index: usize, text: String },
+    /// The encoder counters could not be differenced (odometry skipped).
+    EncoderFault { detail: String },
+    /// A frame's stamp did not increase; the frame was ignored.
+    TimeNotIncreasing { stamp_ns: u64, previous_ns: u64 },
+    /// A correction was applied: the change it made to the estimate.
+    Corrected { kind: CorrectionKind, dx_m: f64, dy_m: f64, dheading_rad: f64 },
+    /// A measurement was not used.
+    CorrectionRefused { refusal: CorrectionRefusal },
+    /// A notch was matched to the board's notch list (8.7).
+    NotchIdentified { sensor: SensorId, measured_x_m: f64, true_x_m: f64 },
+    /// A notch was detected with no board notch inside the x band (6.12).
+    SpuriousNotch { sensor: SensorId, measured_x_m: f64 },
+    /// More than one board notch lies inside the x band: lost (4.4.2 (2)).
+    AmbiguousNotch { sensor: SensorId, measured_x_m: f64, candidates: usize },
+    /// The front sensor's obstacle flag was raised or cleared (6.17).
+    Obstacle { set: bool, range_m: Option<f64> },
+    /// The controller's abort rule fired (6.14).
+    Aborted { reason: String },
+    /// The vehicle is lost (4.4.2, 6.12).
+    Lost { reason: String },
+    /// The queue is complete.
+    Finished,
+}
