@@ -334,7 +334,7 @@ fn incidence(angle_rad: f64) -> Option<f64> {
 /// angles at or below and at or above `theta`.
 fn row_value(angles: &[f64], row: &[Option<f64>], theta: f64) -> Option<f64> {
     let measured = || angles.iter().zip(row).filter_map(|(&a, v)| v.map(|v| (a, v)));
-    let (a0, v0) = measured().filter(|&(a, _)| a <= theta).last()?;
+    let (a0, v0) = measured().rfind(|&(a, _)| a <= theta)?;
     if a0 == theta {
         return Some(v0);
     }
