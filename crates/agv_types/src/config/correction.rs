@@ -10,10 +10,17 @@ pub struct CorrectionConfig {
     /// Make position corrections at all (off reproduces the uncorrected
     /// runs of 8.10.1).
     pub enabled: bool,
-    /// Offset-compensation iteration limit (8.8: 5).
+    /// Remove the characterised range offsets before measuring (y, θ')
+    /// (8.8). Off uses the fitted end points as they are.
+    pub compensate_offsets: bool,
+    /// Offset-compensation iteration limit, the fail-safe exit of 8.8 (5).
     pub max_offset_iterations: u32,
-    /// Offset-compensation convergence in θ' (8.8: 0.1°).
+    /// Offset compensation has converged when θ' changes by less than
+    /// this over an iteration (8.8: 0.1°).
     pub offset_convergence_rad: f64,
+    /// Confidence of the interval on each sensor's fitted end point ŷ_kn
+    /// (8.9: 97.5 %, so that both sensors together give 95 % on (y, θ')).
+    pub sensor_confidence: f64,
     /// A correction larger than this means the vehicle is lost (1 m).
     pub max_correction_m: f64,
 }
@@ -22,8 +29,10 @@ impl Default for CorrectionConfig {
     fn default() -> Self {
         Self {
             enabled: true,
+            compensate_offsets: true,
             max_offset_iterations: 5,
             offset_convergence_rad: 0.1f64.to_radians(),
+            sensor_confidence: 0.975,
             max_correction_m: 1.0,
         }
     }
@@ -31,10 +40,63 @@ impl Default for CorrectionConfig {
 
 impl Validate for CorrectionConfig {
     fn validate(&self, i: &mut Issues) {
-        if self.max_offset_iterations == 0 {
-            i.push("max_offset_iterations", "must be at least 1");
+        if !(1..=100).contains(&self.max_offset_iterations) {
+            i.push(
+                "max_offset_iterations",
+                format!("must lie in 1..=100, got {}", self.max_offset_iterations),
+            );
         }
         i.positive("offset_convergence_rad", self.offset_convergence_rad);
+        if self.offset_convergence_rad.is_finite() && self.offset_convergence_rad > 0.1 {
+            i.push("offset_convergence_rad", "is over 5.7°: is the unit degrees?");
+        }
+        if i.finite("sensor_confidence", self.sensor_confidence)
+            && !(self.sensor_confidence > 0.5 && self.sensor_confidence < 1.0)
+        {
+            i.push(
+                "sensor_confidence",
+                format!(
+                    "must lie in (0.5, 1), got {} (a fraction, not a percentage)",
+                    self.sensor_confidence
+                ),
+            );
+        }
         i.positive("max_correction_m", self.max_correction_m);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn issues(c: &CorrectionConfig) -> Vec<String> {
+        let mut i = Issues::default();
+        c.validate(&mut i);
+        i.issues().iter().map(|x| x.key.clone()).collect()
+    }
+
+    #[test]
+    fn defaults_are_the_thesis_values_and_valid() {
+        let c = CorrectionConfig::default();
+        assert_eq!(c.max_offset_iterations, 5);
+        assert!((c.offset_convergence_rad.to_degrees() - 0.1).abs() < 1e-12);
+        assert_eq!(c.sensor_confidence, 0.975);
+        assert!(issues(&c).is_empty());
+    }
+
+    #[test]
+    fn bad_values_are_named() {
+        let c = CorrectionConfig {
+            max_offset_iterations: 0,
+            offset_convergence_rad: 0.1f64.to_degrees(),
+            sensor_confidence: 97.5,
+            ..CorrectionConfig::default()
+        };
+        assert_eq!(
+            issues(&c),
+            ["max_offset_iterations", "offset_convergence_rad", "sensor_confidence"]
+        );
+        let c = CorrectionConfig { sensor_confidence: f64::NAN, ..CorrectionConfig::default() };
+        assert_eq!(issues(&c), ["sensor_confidence"]);
     }
 }
