@@ -1,1 +1,200 @@
-//! (to be written)
+//! Confidence intervals on the ultrasonic position measurement (8.9,
+//! eqs. 8.21–8.26).
+//!
+//! Each sensor's regression line (8.5) predicts its end point `ŷ_kn` at
+//! `x_n`. With Gaussian residuals of variance σ², estimated from the
+//! residuals on `n − 2` degrees of freedom,
+//!
+//! * `s.d.(ŷ_kn) = σ √(1/n + (x_n − x̄)²/Sxx)` (8.21),
+//! * `δŷ_kn = t(n − 2, 1 − α/2) · s.d.(ŷ_kn)` (8.22) with α = 0.025, i.e.
+//!   a 97.5 % two-sided interval: the quantile is `t(n − 2, 0.9875)`,
+//! * the true distance lies in `ŷ_kn ± δŷ_kn` with 97.5 % confidence (8.23).
+//!
+//! The two sensors are independent, so both lie in their intervals with
+//! probability 0.975² ≈ 0.95, and the (y, θ') computed from any pair of
+//! distances in the two intervals (eqs. 4.1, 4.2) bounds the true (y, θ')
+//! with (at least) that confidence (8.24–8.26). `δθ'` is the thesis'
+//! small-angle eq. 8.25; `δy` (8.26) is taken, as 8.9 says, from the
+//! minimum and maximum end points put through 4.1 and 4.2: the largest
+//! deviation of y over the four corner combinations (y is monotone in
+//! each distance for |θ'| < 90°, so the corners bound the whole box). The
+//! exact corner ranges of both coordinates are reported as well.
+//!
+//! σ here is the residual estimate `s² = RSS/(n − 2)`, as the n − 2
+//! degrees of freedom of 8.22 imply.
+
+use agv_types::config::Geometry;
+use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
+
+use super::offset::{PositionError, position_from_ranges};
+
+/// The statistics of one sensor's least-squares line (8.5, 8.14, 8.15)
+/// needed for its end-point interval. Lengths in metres.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LineStats {
+    /// Number of points in the fit.
+    pub n: usize,
+    /// `x_n`, the predictor (local x) of the end point.
+    pub x_end_m: f64,
+    /// `x̄`, mean predictor.
+    pub x_mean_m: f64,
+    /// `Sxx = Σ (x_i − x̄)²`.
+    pub sxx_m2: f64,
+    /// Residual sum of squares `Σ (y_i − ŷ_i)²`.
+    pub residual_ss_m2: f64,
+}
+
+/// Why an interval cannot be computed.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ConfidenceError {
+    #[error("{n} points leave no degrees of freedom for σ (need n > 2)")]
+    TooFewPoints { n: usize },
+    #[error("the predictor has no spread (Sxx = {sxx_m2})")]
+    NoSpread { sxx_m2: f64 },
+    #[error("{field} is not finite")]
+    NonFinite { field: &'static str },
+    #[error("{field} is negative ({value})")]
+    Negative { field: &'static str, value: f64 },
+    #[error("degrees of freedom {dof} must be at least 1")]
+    BadDegreesOfFreedom { dof: f64 },
+    #[error("confidence or probability {confidence} must lie within [1e-9, 1 − 1e-9]")]
+    BadConfidence { confidence: f64 },
+    #[error(transparent)]
+    Position(#[from] PositionError),
+}
+
+fn finite(field: &'static str, value: f64) -> Result<f64, ConfidenceError> {
+    if value.is_finite() { Ok(value) } else { Err(ConfidenceError::NonFinite { field }) }
+}
+
+/// Above this many degrees of freedom the normal quantile is used: t
+/// differs from it by under 3e-5 there, and statrs' t inverse loses
+/// accuracy (1.8266 for t(1e7, 0.975)) and stops returning (1e9) beyond.
+const NORMAL_ABOVE_DOF: f64 = 1e5;
+
+/// Probabilities closer to 0 or 1 than this are refused: statrs' inverse
+/// panics inside its incomplete beta function for p = 1e-300.
+const MIN_TAIL: f64 = 1e-9;
+
+/// Quantile `t(dof, p)` of Student's t distribution for
+/// `1e-9 ≤ p ≤ 1 − 1e-9` and `dof ≥ 1` (a regression has `n − 2 ≥ 1`).
+pub fn t_quantile(p: f64, dof: f64) -> Result<f64, ConfidenceError> {
+    if !(MIN_TAIL..=1.0 - MIN_TAIL).contains(&p) {
+        return Err(ConfidenceError::BadConfidence { confidence: p });
+    }
+    if !(dof.is_finite() && dof >= 1.0) {
+        return Err(ConfidenceError::BadDegreesOfFreedom { dof });
+    }
+    if dof > NORMAL_ABOVE_DOF {
+        let z = Normal::new(0.0, 1.0).map_err(|_| ConfidenceError::BadDegreesOfFreedom { dof })?;
+        return Ok(z.inverse_cdf(p));
+    }
+    let t =
+        StudentsT::new(0.0, 1.0, dof).map_err(|_| ConfidenceError::BadDegreesOfFreedom { dof })?;
+    Ok(t.inverse_cdf(p))
+}
+
+impl LineStats {
+    fn check(&self) -> Result<(), ConfidenceError> {
+        if self.n <= 2 {
+            return Err(ConfidenceError::TooFewPoints { n: self.n });
+        }
+        finite("x_end_m", self.x_end_m)?;
+        finite("x_mean_m", self.x_mean_m)?;
+        let sxx = finite("sxx_m2", self.sxx_m2)?;
+        let rss = finite("residual_ss_m2", self.residual_ss_m2)?;
+        if sxx <= 0.0 {
+            return Err(ConfidenceError::NoSpread { sxx_m2: sxx });
+        }
+        if rss < 0.0 {
+            return Err(ConfidenceError::Negative { field: "residual_ss_m2", value: rss });
+        }
+        Ok(())
+    }
+
+    /// Degrees of freedom of σ, `n − 2`.
+    pub fn dof(&self) -> f64 {
+        self.n.saturating_sub(2) as f64
+    }
+
+    /// `s`, the residual standard deviation `√(RSS/(n − 2))`.
+    pub fn residual_sd_m(&self) -> Result<f64, ConfidenceError> {
+        self.check()?;
+        Ok((self.residual_ss_m2 / self.dof()).sqrt())
+    }
+
+    /// `s.d.(ŷ_kn)` of eq. 8.21.
+    pub fn end_point_sd_m(&self) -> Result<f64, ConfidenceError> {
+        let s = self.residual_sd_m()?;
+        let dx = self.x_end_m - self.x_mean_m;
+        Ok(s * (1.0 / self.n as f64 + dx * dx / self.sxx_m2).sqrt())
+    }
+
+    /// Half-width `δŷ_kn` of the two-sided interval of the given
+    /// confidence on the end point (eq. 8.22; 8.9 uses 0.975).
+    pub fn end_point_half_width_m(&self, confidence: f64) -> Result<f64, ConfidenceError> {
+        if !(confidence > 0.0 && confidence < 1.0) {
+            return Err(ConfidenceError::BadConfidence { confidence });
+        }
+        let sd = self.end_point_sd_m()?;
+        let alpha = 1.0 - confidence;
+        Ok(t_quantile(1.0 - alpha / 2.0, self.dof())? * sd)
+    }
+}
+
+/// The error bands on (y, θ') after a correction (8.24–8.26), in the
+/// board-relative terms of [`super::offset::BoardRelativePose`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PositionInterval {
+    /// `δŷ_1n`, `δŷ_2n` (8.22).
+    pub rear_half_width_m: f64,
+    pub front_half_width_m: f64,
+    /// `δθ'` of eq. 8.25 (small angles).
+    pub angle_half_width_rad: f64,
+    /// `δy` of eq. 8.26: largest deviation of y over the corners.
+    pub distance_half_width_m: f64,
+    /// Exact ranges of θ' and y over the four corner combinations.
+    pub angle_range_rad: (f64, f64),
+    pub distance_range_m: (f64, f64),
+}
+
+/// Intervals on (y, θ') from the two end points (compensated, 8.8) and
+/// their half-widths (8.22). Every corner must be a valid sensor pair for
+/// eq. 4.1.
+pub fn position_interval(
+    geometry: &Geometry,
+    rear_m: f64,
+    front_m: f64,
+    rear_half_width_m: f64,
+    front_half_width_m: f64,
+) -> Result<PositionInterval, ConfidenceError> {
+    for (field, v) in
+        [("rear_half_width_m", rear_half_width_m), ("front_half_width_m", front_half_width_m)]
+    {
+        if finite(field, v)? < 0.0 {
+            return Err(ConfidenceError::Negative { field, value: v });
+        }
+    }
+    let centre = position_from_ranges(geometry, rear_m, front_m)?;
+    let mut angle_range = (centre.angle_rad, centre.angle_rad);
+    let mut distance_range = (centre.distance_m, centre.distance_m);
+    for dr in [-rear_half_width_m, rear_half_width_m] {
+        for df in [-front_half_width_m, front_half_width_m] {
+            let p = position_from_ranges(geometry, rear_m + dr, front_m + df)?;
+            angle_range = (angle_range.0.min(p.angle_rad), angle_range.1.max(p.angle_rad));
+            distance_range =
+                (distance_range.0.min(p.distance_m), distance_range.1.max(p.distance_m));
+        }
+    }
+    let distance_half_width_m =
+        (centre.distance_m - distance_range.0).max(distance_range.1 - centre.distance_m);
+    Ok(PositionInterval {
+        rear_half_width_m,
+        front_half_width_m,
+        angle_half_width_rad: (rear_half_width_m + front_half_width_m)
+            / geometry.sensor_baseline_m(), // 8.25
+        distance_half_width_m, // 8.26
+        angle_range_rad: angle_range,
+        distance_range_m: distance_range,
+    })
+}
