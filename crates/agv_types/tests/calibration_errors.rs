@@ -129,6 +129,7 @@ fn tables_must_agree() {
 fn mean_not_increasing_in_distance_is_rejected() {
     // 30 cm at 10°: 24.1 < 24.2 at 20 cm (still within a factor two of 30).
     let e = err(&MEAN.replace("34.7", "24.1"), STD);
+    assert_eq!((e.file, e.line, e.column), (TableFile::Mean, Some(3), Some(3)));
     assert_eq!(
         e.problem,
         CalibrationProblem::NotMonotoneInDistance {

@@ -165,7 +165,7 @@ impl SonarCharacterisation {
             mean_m: to_m(mean.cells),
             std_m: to_m(std.cells),
         };
-        table.check_monotone_in_distance().map_err(|e| err(TableFile::Mean, e))?;
+        table.check_monotone_in_distance(&mean.row_lines).map_err(|e| err(TableFile::Mean, e))?;
         Ok(table)
     }
 
@@ -262,17 +262,18 @@ impl SonarCharacterisation {
     /// At each axis angle, the interpolated mean must increase strictly
     /// over the rows that have data there. Between two axis angles every
     /// row is linear in θ, so checking at the axis angles covers all θ.
-    fn check_monotone_in_distance(&self) -> Result<(), csv::Located> {
-        for &theta in &self.angles_rad {
+    /// `row_lines` locates the offending row in the file.
+    fn check_monotone_in_distance(&self, row_lines: &[usize]) -> Result<(), csv::Located> {
+        for (c, &theta) in self.angles_rad.iter().enumerate() {
             let mut previous: Option<(f64, f64)> = None;
-            for (row, &d) in self.mean_m.iter().zip(&self.distances_m) {
+            for (r, (row, &d)) in self.mean_m.iter().zip(&self.distances_m).enumerate() {
                 let Some(v) = row_value(&self.angles_rad, row, theta) else { continue };
                 if let Some((pd, pv)) = previous
                     && v <= pv
                 {
                     return Err((
-                        None,
-                        None,
+                        row_lines.get(r).copied(),
+                        Some(c + 2),
                         CalibrationProblem::NotMonotoneInDistance {
                             angle_deg: round9(theta.to_degrees()),
                             lower_cm: round9(pd / CM),
