@@ -13,6 +13,7 @@
 //! code does not panic on input.
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+pub mod closed_loop;
 pub mod encoders;
 pub mod faults;
 pub mod rng;

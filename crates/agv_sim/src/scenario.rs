@@ -111,6 +111,11 @@ pub struct Scenario {
     pub initial_pose: PoseSpec,
     #[serde(default)]
     pub initial_estimate_error: PoseError,
+    /// Half-widths of the estimate's initial error bands (4.4.2); each is
+    /// widened to at least the magnitude of `initial_estimate_error`, so
+    /// the true pose starts inside the bands.
+    #[serde(default)]
+    pub initial_band: PoseError,
     #[serde(default)]
     pub initial_counters: [u32; 2],
     #[serde(default)]
@@ -208,6 +213,7 @@ impl Validate for Scenario {
             i.finite("heading_rad", self.initial_pose.heading_rad);
         });
         i.section("initial_estimate_error", |i| self.initial_estimate_error.validate(i));
+        i.section("initial_band", |i| self.initial_band.validate(i));
         i.section("odometry", |i| self.odometry.validate(i));
         i.section("sonar", |i| self.sonar.validate(i));
         i.section("faults", |i| self.faults.validate(i));
@@ -249,6 +255,18 @@ impl Scenario {
     /// The pose the guidance core starts from: true pose + estimate error.
     pub fn initial_estimate(&self) -> Pose {
         self.initial_estimate_error.apply(self.initial_pose())
+    }
+
+    /// The initial error bands around [`Scenario::initial_estimate`].
+    pub fn initial_bands(&self) -> agv_types::state::PoseBands {
+        let e = &self.initial_estimate_error;
+        let b = &self.initial_band;
+        agv_types::state::PoseBands::around(
+            self.initial_estimate(),
+            b.x_m.abs().max(e.x_m.abs()),
+            b.y_m.abs().max(e.y_m.abs()),
+            b.heading_rad.abs().max(e.heading_rad.abs()),
+        )
     }
 
     /// Number of control intervals in `duration_s`.

@@ -67,11 +67,12 @@ pub fn mount(sensor: SensorId, cfg: &VehicleConfig) -> Option<SensorMount> {
 
 impl Tracks {
     pub fn new(cfg: &VehicleConfig, thresholds: &GradientThresholdTable) -> Self {
-        let tracks = [SensorId::RearLeft, SensorId::FrontLeft, SensorId::RearRight, SensorId::FrontRight]
-            .into_iter()
-            .filter_map(|s| mount(s, cfg))
-            .map(|m| SensorTrack::new(&cfg.sonar, thresholds.clone(), m))
-            .collect();
+        let tracks =
+            [SensorId::RearLeft, SensorId::FrontLeft, SensorId::RearRight, SensorId::FrontRight]
+                .into_iter()
+                .filter_map(|s| mount(s, cfg))
+                .map(|m| SensorTrack::new(&cfg.sonar, thresholds.clone(), m))
+                .collect();
         Self { tracks }
     }
 
@@ -83,11 +84,6 @@ impl Tracks {
     fn get_mut(&mut self, sensor: SensorId) -> Option<&mut SensorTrack> {
         corner_index(sensor).and_then(|i| self.tracks.get_mut(i))
     }
-
-    /// Whether `sensor` is opposite a notch.
-    pub fn in_notch(&self, sensor: SensorId) -> bool {
-        corner_index(sensor).and_then(|i| self.tracks.get(i)).is_some_and(SensorTrack::in_notch)
-    }
 }
 
 /// The interval context *datproc* needs.
@@ -97,8 +93,6 @@ pub struct Interval<'a> {
     pub characterisation: &'a SonarCharacterisation,
     pub ranger: Ranger,
     pub speed_of_sound_m_s: f64,
-    /// The command's straight local frame (origin, θ₀).
-    pub frame: LocalFrame,
     pub board: &'a BoardView,
     /// Local x of the reference point at the previous and this tick, and
     /// the tick times, for the x association of 6.12.
@@ -147,7 +141,8 @@ pub fn process(
     let mut results: [Option<IntervalResult>; 2] = [None, None];
     for (slot, sensor) in [rear, front].into_iter().enumerate() {
         let samples = ctx.samples(echoes, sensor);
-        let result = tracks.get_mut(sensor).map(|t| t.process_interval(&samples, ctx.heading_local_rad));
+        let result =
+            tracks.get_mut(sensor).map(|t| t.process_interval(&samples, ctx.heading_local_rad));
         sensors.push(SensorReport {
             sensor,
             readings: samples.len(),

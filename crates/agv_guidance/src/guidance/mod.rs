@@ -37,7 +37,7 @@ use crate::queue::{PreparedCommand, PreparedQueue, SegmentGeometry};
 use crate::sonar::notch::GradientThresholdTable;
 use crate::sonar::ranging::Ranger;
 use crate::sound::speed_of_sound_m_s;
-use crate::speed::{ObstacleMonitor, SpeedInput, SpeedState};
+use crate::speed::{ObstacleMonitor, SpeedInput, SpeedPhase, SpeedState};
 use crate::wheels::{steps_per_metre, wheel_outputs};
 
 use datproc::{Interval, NotchMatch, Tracks};
@@ -116,16 +116,21 @@ fn path_of(cmd: &PreparedCommand) -> Option<PathSegment> {
                 direction: cmd.direction,
             }))
         }
-        SegmentGeometry::Curve { start_x_m, start_y_m, start_heading_rad, radius_m, angle_rad, .. } => {
-            Some(PathSegment::Curve(CurvePath {
-                start_x_m,
-                start_y_m,
-                start_heading_rad,
-                radius_m,
-                angle_rad,
-                direction: cmd.direction,
-            }))
-        }
+        SegmentGeometry::Curve {
+            start_x_m,
+            start_y_m,
+            start_heading_rad,
+            radius_m,
+            angle_rad,
+            ..
+        } => Some(PathSegment::Curve(CurvePath {
+            start_x_m,
+            start_y_m,
+            start_heading_rad,
+            radius_m,
+            angle_rad,
+            direction: cmd.direction,
+        })),
     }
 }
 
@@ -350,6 +355,25 @@ impl Guidance {
                 );
             }
         };
+        // dmon (6.10.2) with a stop ahead: the ramp-down of 6.13 ends at
+        // zero speed, possibly a few millimetres short of the end (r_d has
+        // a lower limit); the segment is then done.
+        if cmd.geometry.is_some()
+            && next_demand_m_s <= 0.0
+            && speed.phase == SpeedPhase::EndRampDown
+            && speed.base_m_s <= 0.0
+        {
+            self.advance(&mut events);
+            self.last_wheels = agv_types::WheelOutput::default();
+            return self.output(
+                frame.stamp_ns,
+                local,
+                remaining,
+                Some((speed.demand_m_s, speed.base_m_s)),
+                events,
+                datproc.map(|d| d.0),
+            );
+        }
         if let Command::Stop { wait_s } = cmd.command {
             if self.speed.base_m_s() <= 0.0 {
                 if self.exec.stopped_for_s + 1e-9 >= wait_s {
@@ -486,7 +510,6 @@ impl Guidance {
             characterisation: &self.characterisation,
             ranger: self.ranger,
             speed_of_sound_m_s: self.speed_of_sound_m_s,
-            frame: lframe,
             board,
             x_prev_m,
             x_now_m: local.x_m,
@@ -495,14 +518,16 @@ impl Guidance {
             heading_local_rad: local.heading_rad,
         };
         let (mut report, results) = datproc::process(&mut self.tracks, &ctx, &frame.echoes);
+        let measurement = datproc::measure(&ctx, &results);
         let before = self.estimate.pose();
         let bands = self.estimate.bands();
         let mut corrected = false;
 
         // A notch: full correction from the board's notch list (8.7).
-        let notch = results.iter().zip(&report.sensors).find_map(|(r, s)| {
-            r.as_ref().and_then(|r| r.notch).map(|obs| (obs, s.sensor))
-        });
+        let notch = results
+            .iter()
+            .zip(&report.sensors)
+            .find_map(|(r, s)| r.as_ref().and_then(|r| r.notch).map(|obs| (obs, s.sensor)));
         if let Some((obs, sensor)) = notch {
             let lb = datproc::local_bands(&lframe, before, &bands);
             match datproc::match_notch(&obs, local.x_m, &lb, &board.notch_x_m) {
@@ -513,14 +538,17 @@ impl Guidance {
                         true_x_m,
                     });
                     if self.cfg.correction.enabled {
-                        let c =
-                            datproc::correct_full(&lframe, before, &bands, true_x_m - obs.notch_x_m);
+                        let c = datproc::correct_full(
+                            &lframe,
+                            before,
+                            &bands,
+                            true_x_m - obs.notch_x_m,
+                        );
                         corrected |= self.apply(before, c, events);
                     }
                 }
-                NotchMatch::Spurious => {
-                    events.push(GuidanceEvent::SpuriousNotch { sensor, measured_x_m: obs.notch_x_m })
-                }
+                NotchMatch::Spurious => events
+                    .push(GuidanceEvent::SpuriousNotch { sensor, measured_x_m: obs.notch_x_m }),
                 NotchMatch::Ambiguous { candidates } => {
                     events.push(GuidanceEvent::AmbiguousNotch {
                         sensor,
@@ -534,7 +562,7 @@ impl Guidance {
         }
 
         // (y, θ') from both lines, and the lateral correction (4.3, 6.12).
-        match datproc::measure(&ctx, &results) {
+        match measurement {
             Ok(m) => {
                 report.measurement = Some(m);
                 if !self.cfg.correction.enabled {

@@ -1,0 +1,166 @@
+//! The closed loop: the guidance core drives the simulated rig (DESIGN:
+//! "the guidance core drives the simulated vehicle; the log holds what the
+//! rig would record plus truth").
+//!
+//! [`prepare`] turns a scenario (with the vehicle, boards and tables the
+//! caller resolved) into the rig and the core's setup: the queue is parsed,
+//! validated (6.7), `stpchk`ed (6.10) and, when corrections are on,
+//! board-searched (6.9) — without board search the core believes it sees
+//! no board, exactly the uncorrected runs of 8.10.1. [`ClosedLoop::run`]
+//! then steps both, frame by frame.
+//!
+//! Invariant: a run is a pure function of (scenario, seed, tables).
+
+use agv_guidance::board_search::board_search;
+use agv_guidance::guidance::{Guidance, GuidanceSetup, SetupError, StepOutput};
+use agv_guidance::queue::{self, Stpchk};
+use agv_guidance::sonar::notch::GradientThresholdTable;
+use agv_types::calibration::SonarCharacterisation;
+use agv_types::command::parse_queue;
+use agv_types::config::ConfigError;
+use agv_types::{BoardMap, ControlFrame, VehicleConfig};
+
+use crate::scenario::Scenario;
+use crate::sonar::Characterisation;
+use crate::world::{Rig, RigSetup, Truth};
+
+/// The thesis' tables as the simulator's ground truth (4.6.3): offset =
+/// Table 4.1 − true distance, σ_filtered = Table 4.2.
+impl Characterisation for SonarCharacterisation {
+    fn offset_m(&self, true_range_m: f64, incidence_rad: f64) -> Option<f64> {
+        SonarCharacterisation::offset_m(self, true_range_m, incidence_rad.abs())
+    }
+
+    fn sigma_filtered_m(&self, true_range_m: f64, incidence_rad: f64) -> Option<f64> {
+        self.std_range_m(true_range_m, incidence_rad.abs())
+    }
+}
+
+/// Why a scenario cannot be run.
+#[derive(Debug, thiserror::Error)]
+pub enum PrepareError {
+    #[error("{0}")]
+    Queue(String),
+    #[error("{0}")]
+    Boards(String),
+    #[error("{0}")]
+    Rig(#[from] ConfigError),
+    #[error("guidance setup: {0}")]
+    Setup(#[from] SetupError),
+}
+
+/// Tables the core and the rig use.
+#[derive(Debug, Clone)]
+pub struct Tables {
+    /// What the rig's sonar physically does (ground truth).
+    pub truth: SonarCharacterisation,
+    /// What the core compensates with (the calibration under test).
+    pub calibration: SonarCharacterisation,
+    pub thresholds: GradientThresholdTable,
+}
+
+/// A prepared run.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    pub rig: RigSetup,
+    pub guidance: GuidanceSetup,
+    pub max_frames: usize,
+    /// Whether `stpchk` appended a stop.
+    pub appended_stop: bool,
+}
+
+/// Resolve a scenario into the rig and the core's setup.
+pub fn prepare(
+    scenario: &Scenario,
+    source: &str,
+    mut vehicle: VehicleConfig,
+    boards: BoardMap,
+    tables: &Tables,
+) -> Result<Prepared, PrepareError> {
+    vehicle.correction.enabled = scenario.corrections;
+    let mut q = parse_queue(&scenario.queue.join("\n"), &format!("{source}: queue"))
+        .map_err(|e| PrepareError::Queue(e.to_string()))?;
+    let appended_stop = matches!(queue::stpchk(&mut q), Stpchk::AppendedStop);
+    let mut prepared = queue::validate(&q, scenario.initial_pose(), &vehicle)
+        .map_err(|e| PrepareError::Queue(e.to_string()))?;
+    if scenario.corrections {
+        board_search(&mut prepared, &boards, &vehicle.geometry)
+            .map_err(|e| PrepareError::Boards(format!("{source}: {e}")))?;
+    }
+    let rig = scenario.rig_setup(vehicle.clone(), boards);
+    rig.check(source)?;
+    let guidance = GuidanceSetup {
+        config: vehicle.clone(),
+        queue: prepared,
+        characterisation: tables.calibration.clone(),
+        thresholds: tables.thresholds.clone(),
+        initial_estimate: scenario.initial_estimate(),
+        initial_bands: scenario.initial_bands(),
+    };
+    Ok(Prepared {
+        max_frames: scenario.max_frames(vehicle.timing.control_interval_s),
+        rig,
+        guidance,
+        appended_stop,
+    })
+}
+
+/// One closed-loop interval as a log would record it.
+#[derive(Debug, Clone, Copy)]
+pub struct SimStep<'a> {
+    /// The frame the core stepped on.
+    pub frame: &'a ControlFrame,
+    pub output: &'a StepOutput,
+    /// Ground truth at the frame's tick.
+    pub truth: &'a Truth,
+}
+
+/// How a closed-loop run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SimSummary {
+    pub frames: usize,
+    /// The core reached a terminal status (finished, aborted, lost).
+    pub terminal: bool,
+}
+
+/// The rig and the core, wired.
+#[derive(Debug)]
+pub struct ClosedLoop {
+    rig: Rig,
+    guidance: Guidance,
+    /// Frames to run on after the core turns terminal, so logs show the
+    /// vehicle at rest.
+    pub settle_frames: usize,
+}
+
+impl ClosedLoop {
+    pub fn new(prepared: &Prepared, truth: SonarCharacterisation) -> Result<Self, PrepareError> {
+        let rig = Rig::new(&prepared.rig, Box::new(truth))?;
+        let guidance = Guidance::new(prepared.guidance.clone())?;
+        Ok(Self { rig, guidance, settle_frames: 2 })
+    }
+
+    pub fn guidance(&self) -> &Guidance {
+        &self.guidance
+    }
+
+    /// Step until `max_frames` or the core is terminal (plus settling).
+    pub fn run(&mut self, max_frames: usize, mut observer: impl FnMut(SimStep<'_>)) -> SimSummary {
+        let mut frame = self.rig.initial_frame();
+        let mut truth = self.rig.truth();
+        let mut settle = None;
+        for k in 0..max_frames {
+            let output = self.guidance.step(&frame);
+            observer(SimStep { frame: &frame, output: &output, truth: &truth });
+            if output.state.status.is_terminal() {
+                let left = settle.get_or_insert(self.settle_frames);
+                if *left == 0 {
+                    return SimSummary { frames: k + 1, terminal: true };
+                }
+                *left -= 1;
+            }
+            (frame, truth) = self.rig.step(output.state.wheels);
+        }
+        SimSummary { frames: max_frames, terminal: self.guidance.status().is_terminal() }
+    }
+}
