@@ -1,0 +1,152 @@
+//! The replay summary (stdout and `--json`): counts of what happened and
+//! how the run ended.
+//!
+//! Invariant: built only from the frames replayed, so `--out` rows and
+//! the summary agree (tested).
+
+use agv_guidance::guidance::{CorrectionKind, GuidanceEvent, StepOutput};
+use agv_guidance::sonar::notch::events::SonarEvent;
+use agv_types::Pose;
+use agv_types::angle::angle_diff;
+use agv_types::state::Status;
+use serde::{Deserialize, Serialize};
+
+/// Pose difference `a − b`, heading wrapped.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct PoseError {
+    pub dx_m: f64,
+    pub dy_m: f64,
+    pub dheading_rad: f64,
+}
+
+impl PoseError {
+    pub fn between(a: Pose, b: Pose) -> Self {
+        Self {
+            dx_m: a.x_m - b.x_m,
+            dy_m: a.y_m - b.y_m,
+            dheading_rad: angle_diff(a.heading_rad, b.heading_rad),
+        }
+    }
+
+    pub fn distance_m(&self) -> f64 {
+        self.dx_m.hypot(self.dy_m)
+    }
+}
+
+/// Counts of corrections by kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct CorrectionCounts {
+    pub heading: usize,
+    pub heading_and_lateral: usize,
+    pub full: usize,
+    pub refused: usize,
+}
+
+/// Counts of notch outcomes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct NotchCounts {
+    /// Accepted by a sensor's detector (8.6).
+    pub accepted: usize,
+    /// Rejected by a detector (travel, depth, length).
+    pub rejected: usize,
+    /// Matched to a board notch (8.7).
+    pub identified: usize,
+    pub spurious: usize,
+    pub ambiguous: usize,
+}
+
+/// The first place where replay differs from the log's on-board state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Mismatch {
+    pub frame: usize,
+    pub stamp_ns: u64,
+    /// JSON path of the field, e.g. `pose.x_m`.
+    pub field: String,
+    pub logged: String,
+    pub replayed: String,
+}
+
+/// The determinism check against the log's on-board state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "result", rename_all = "snake_case")]
+pub enum Determinism {
+    /// The log holds no on-board state.
+    NotChecked,
+    /// Every compared frame is bit-identical.
+    Identical { frames_compared: usize },
+    /// The first difference.
+    Differs { frames_compared: usize, first: Mismatch },
+}
+
+/// The replay summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    pub source: String,
+    pub frames: usize,
+    pub duration_s: f64,
+    pub corrections: CorrectionCounts,
+    pub notches: NotchCounts,
+    pub lost_events: usize,
+    pub aborts: usize,
+    pub final_status: Status,
+    pub final_estimate: Pose,
+    /// The queue's goal (end of the last moving command).
+    pub goal: Pose,
+    pub estimate_minus_goal: PoseError,
+    /// Ground truth at the last frame, when the log has it.
+    pub final_truth: Option<Pose>,
+    pub estimate_minus_truth: Option<PoseError>,
+    pub truth_minus_goal: Option<PoseError>,
+    pub determinism: Determinism,
+    /// Log reading problems that were recovered from.
+    pub read_issues: Vec<String>,
+}
+
+/// Accumulates counts over the replayed frames.
+#[derive(Debug, Clone, Default)]
+pub struct Tally {
+    pub frames: usize,
+    pub first_ns: Option<u64>,
+    pub last_ns: u64,
+    pub corrections: CorrectionCounts,
+    pub notches: NotchCounts,
+    pub lost_events: usize,
+    pub aborts: usize,
+}
+
+impl Tally {
+    pub fn add(&mut self, out: &StepOutput) {
+        self.frames += 1;
+        self.first_ns.get_or_insert(out.state.stamp_ns);
+        self.last_ns = out.state.stamp_ns;
+        for e in &out.events {
+            match e {
+                GuidanceEvent::Corrected { kind, .. } => match kind {
+                    CorrectionKind::Heading => self.corrections.heading += 1,
+                    CorrectionKind::HeadingAndLateral => self.corrections.heading_and_lateral += 1,
+                    CorrectionKind::Full => self.corrections.full += 1,
+                },
+                GuidanceEvent::CorrectionRefused { .. } => self.corrections.refused += 1,
+                GuidanceEvent::NotchIdentified { .. } => self.notches.identified += 1,
+                GuidanceEvent::SpuriousNotch { .. } => self.notches.spurious += 1,
+                GuidanceEvent::AmbiguousNotch { .. } => self.notches.ambiguous += 1,
+                GuidanceEvent::Lost { .. } => self.lost_events += 1,
+                GuidanceEvent::Aborted { .. } => self.aborts += 1,
+                _ => {}
+            }
+        }
+        for s in out.datproc.iter().flat_map(|d| &d.sensors) {
+            for e in &s.events {
+                match e {
+                    SonarEvent::NotchAccepted { .. } => self.notches.accepted += 1,
+                    SonarEvent::NotchRejected { .. } => self.notches.rejected += 1,
+                    _ => {}
+                }
+            }
+        }
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.first_ns.map_or(0.0, |f| (self.last_ns.saturating_sub(f)) as f64 * 1e-9)
+    }
+}
