@@ -6,6 +6,7 @@
 
 use agv_types::state::StepState;
 use agv_types::{BoardMap, Command, EncoderSample, Pose, SonarEcho, VehicleConfig, WheelOutput};
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// The channels of a log, in their canonical order. The order breaks ties
@@ -79,7 +80,7 @@ impl Topic {
 }
 
 /// `/agv/vehicle`: the configuration the run used, with the format version.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct VehicleRecord {
     pub format_version: u32,
     pub config: VehicleConfig,
@@ -88,14 +89,14 @@ pub struct VehicleRecord {
 /// `/agv/commands`: the command queue, as thesis text lines (6.2, e.g.
 /// `LF,F,0.2,0.0,5.0,0.0`) and in structured form. The two lists describe
 /// the same queue; `lines` may be empty when the queue was built in code.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct CommandQueue {
     pub lines: Vec<String>,
     pub commands: Vec<Command>,
 }
 
 /// `/agv/wheels`: wheel speed outputs as commanded, with their time.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct StampedWheels {
     pub stamp_ns: u64,
     pub wheels: WheelOutput,
@@ -103,7 +104,7 @@ pub struct StampedWheels {
 
 /// `/sim/truth`: the simulator's ground-truth pose, optionally with the
 /// true distances travelled by each wheel since the start of the run.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct TruthSample {
     pub stamp_ns: u64,
     pub pose: Pose,

@@ -144,3 +144,31 @@ fn stamp_and_log_time_must_agree() {
     );
     w.write_at(100, &rec).unwrap();
 }
+
+/// What `check_with_python.py` does, with Rust's peer crates: every
+/// message of a written file validates against the `jsonschema` schema
+/// its channel carries in that same file, and every channel has one.
+#[test]
+fn every_message_validates_against_the_schema_stored_with_it() {
+    let bytes = write_log("schemas.mcap", &sample_records(), 4096);
+    let mut validators = std::collections::BTreeMap::new();
+    let mut topics = std::collections::BTreeSet::new();
+    for message in mcap::MessageStream::new(&bytes).unwrap() {
+        let message = message.unwrap();
+        let channel = &message.channel;
+        let schema = channel.schema.as_ref().expect("channel without schema");
+        assert_eq!(schema.encoding, "jsonschema", "{}", channel.topic);
+        assert_eq!(channel.message_encoding, "json", "{}", channel.topic);
+        let validator = validators.entry(schema.id).or_insert_with(|| {
+            let value: serde_json::Value = serde_json::from_slice(&schema.data).unwrap();
+            assert_eq!(value["title"], schema.name.as_str());
+            jsonschema::draft202012::new(&value).unwrap()
+        });
+        let value: serde_json::Value = serde_json::from_slice(&message.data).unwrap();
+        if let Err(e) = validator.validate(&value) {
+            panic!("{} @ {}: {e} at {}", channel.topic, message.log_time, e.instance_path());
+        }
+        topics.insert(channel.topic.clone());
+    }
+    assert_eq!(topics.len(), agv_log::Topic::ALL.len(), "{topics:?}");
+}

@@ -39,7 +39,7 @@
 //! problems are reported at once, each with the file and the dotted key
 //! (`ConfigError`). Paths are kept as strings: the CLI resolves them.
 
-use agv_types::config::{ConfigError, Issues, Validate};
+use agv_types::config::{ConfigError, Issues, Validate, parse_toml};
 use agv_types::{Board, BoardMap, Pose, VehicleConfig};
 use serde::{Deserialize, Serialize};
 
@@ -47,28 +47,6 @@ use crate::faults::{Faults, PoseError};
 use crate::sonar::SonarNoise;
 use crate::vehicle::OdometryErrors;
 use crate::world::RigSetup;
-
-/// Deserialize TOML into `ConfigError::Parse` with a 1-based line and
-/// column. (`agv_types::config::validate::parse_toml` does the same but is
-/// not exported; this copy goes once it is.)
-fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, source: &str) -> Result<T, ConfigError> {
-    toml::from_str(text).map_err(|e| {
-        let place = match e.span() {
-            Some(span) => {
-                let before = text.get(..span.start.min(text.len())).unwrap_or(text);
-                let line = before.matches('\n').count() + 1;
-                let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
-                format!("line {line}, column {column}")
-            }
-            None => "document".to_string(),
-        };
-        ConfigError::Parse {
-            file: source.to_string(),
-            place,
-            message: e.message().trim().to_string(),
-        }
-    })
-}
 
 /// A pose as written in a scenario.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

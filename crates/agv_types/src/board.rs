@@ -35,10 +35,12 @@
 use std::collections::BTreeMap;
 use std::fmt;
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
 use crate::angle::wrap_two_pi;
+use crate::config::line_of;
 
 /// Notch length along the board (4.2, 8.4: 10 cm).
 pub const DEFAULT_NOTCH_LENGTH_M: f64 = 0.10;
@@ -54,7 +56,7 @@ pub const MAX_BOARD_LENGTH_M: f64 = 100.0;
 
 /// One correction board. Its reflecting face is the segment from
 /// `(start_x_m, start_y_m)` along `heading_rad` for `length_m`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Board {
     pub name: String,
@@ -203,7 +205,7 @@ fn list(issues: &[BoardIssue]) -> String {
 
 /// The environment's correction boards (the thesis' correction board
 /// array, 6.2).
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct BoardMap {
     pub boards: Vec<Board>,
 }
@@ -382,11 +384,6 @@ impl BoardMap {
         }
         out
     }
-}
-
-/// 1-based line of byte offset `offset` in `text`.
-fn line_of(text: &str, offset: usize) -> usize {
-    text.get(..offset.min(text.len())).unwrap_or(text).matches('\n').count() + 1
 }
 
 #[cfg(test)]

@@ -3,13 +3,14 @@
 //! See the crate docs for the sign conventions. `LocalFrame::to_global` is
 //! equation 4.3; `LocalFrame::to_local` is its inverse (5.20–5.21).
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::angle::{wrap_pi, wrap_two_pi};
 
 /// A pose in the global frame. `heading_rad` is kept in `[0, 2π)` by
 /// the functions that produce poses.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct Pose {
     pub x_m: f64,
     pub y_m: f64,
@@ -33,7 +34,7 @@ impl Pose {
 
 /// A pose in a path-dependent local frame: `x` along the path, `y` to the
 /// right of it, `heading_rad` = θ' relative to the path, in `(−π, π]`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct LocalPose {
     pub x_m: f64,
     pub y_m: f64,
@@ -41,7 +42,7 @@ pub struct LocalPose {
 }
 
 /// A straight local frame: origin `(X₀, Y₀)` and orientation `θ₀`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct LocalFrame {
     pub origin_x_m: f64,
     pub origin_y_m: f64,

@@ -5,6 +5,7 @@
 //! counters latched at its tick plus every sonar transmit since the
 //! previous tick.
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::sensor::SensorId;
@@ -12,7 +13,7 @@ use crate::sensor::SensorId;
 /// Cumulative encoder counter values of both drive wheels, latched at a
 /// control tick. The counters are `counter_bits` wide (vehicle config) and
 /// wrap; the core takes wrapped differences.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct EncoderSample {
     pub stamp_ns: u64,
     pub left_counter: u32,
@@ -22,7 +23,7 @@ pub struct EncoderSample {
 /// One ultrasonic transmit and its first echo (3.4.1): the raw time of
 /// flight in timer ticks (0.8 MHz on the rig), or `None` when no echo came
 /// back before the next transmit.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 pub struct SonarEcho {
     /// Time of the transmit.
     pub stamp_ns: u64,
@@ -32,14 +33,14 @@ pub struct SonarEcho {
 
 /// Wheel speed outputs as commanded to the stepper drives, signed
 /// (negative = wheel turning backwards), in motor steps per second.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct WheelOutput {
     pub left_steps_per_s: f64,
     pub right_steps_per_s: f64,
 }
 
 /// Everything the core consumes in one control interval.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct ControlFrame {
     pub stamp_ns: u64,
     pub encoders: EncoderSample,

@@ -2,10 +2,13 @@
 //! pair at each corner for position measurement and one at the front for
 //! obstacles.
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// Which side of the vehicle a sensor looks out of (or a WF command uses).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Side {
     Left,
@@ -13,7 +16,9 @@ pub enum Side {
 }
 
 /// One ultrasonic sensor.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, JsonSchema,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum SensorId {
     RearLeft,

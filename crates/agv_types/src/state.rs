@@ -1,6 +1,7 @@
 //! The guidance core's output for one control interval: what the rig
 //! keeps on board and what replay must reproduce bit for bit.
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::frame::{LocalPose, Pose};
@@ -9,7 +10,7 @@ use crate::samples::WheelOutput;
 /// Odometric error bands (4.4.2): lower and upper bounds of each global
 /// coordinate. Heading bounds are unwrapped around the estimate (the lower
 /// bound may be below 0 or the upper above 2π).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct PoseBands {
     pub x_lo_m: f64,
     pub x_hi_m: f64,
@@ -56,7 +57,7 @@ impl PoseBands {
 }
 
 /// What the vehicle is doing.
-#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Status {
     /// Executing a line, curve or wall-follow segment.
@@ -81,7 +82,7 @@ impl Status {
 }
 
 /// Curvatures of one interval (7.1, 7.2, 6.15).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct Curvatures {
     /// κ_seg of the current segment.
     pub segment_per_m: f64,
@@ -94,7 +95,7 @@ pub struct Curvatures {
 }
 
 /// The full state after one step.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct StepState {
     pub stamp_ns: u64,
     /// Index of the frame in the run, from 0.

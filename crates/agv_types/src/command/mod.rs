@@ -20,6 +20,7 @@
 
 pub mod text;
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::sensor::Side;
@@ -30,7 +31,7 @@ pub use text::{
 };
 
 /// Direction of travel, `d_n` in 5.17–5.19 (+1 forward, −1 reverse).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Direction {
     Forward,
@@ -48,7 +49,7 @@ impl Direction {
 }
 
 /// One command of the queue.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Command {
     /// WF: follow a wall or correction board using ultrasonic feedback.

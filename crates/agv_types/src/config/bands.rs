@@ -1,11 +1,12 @@
 //! Odometric error-band constants (thesis 4.4.2).
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::{Issues, Validate};
 
 /// Which band-expansion rule to run (`agv_guidance::bands`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum BandRule {
     /// The thesis' heuristic of 4.4.2 (with documented sign care in
@@ -18,7 +19,7 @@ pub enum BandRule {
     Sound,
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct BandConfig {
     /// α ≥ 1: upper factor on measured wheel travel (4.4.2: 1.01).

@@ -1,11 +1,12 @@
 //! Steering controller settings (thesis 6.14, 6.15, 7.1–7.6).
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::{Issues, Validate};
 
 /// How the gains k_p and k_pd are chosen.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "mode", rename_all = "snake_case", deny_unknown_fields)]
 pub enum GainSchedule {
     /// Fixed gains (7.3, 7.4 experiments).
@@ -20,7 +21,7 @@ pub enum GainSchedule {
 }
 
 /// Curvature-rate limiting mode (6.15, 7.6).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "mode", rename_all = "snake_case", deny_unknown_fields)]
 pub enum CurvatureLimiter {
     None,
@@ -50,7 +51,7 @@ pub enum CurvatureLimiter {
     },
 }
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControlConfig {
     pub gains: GainSchedule,

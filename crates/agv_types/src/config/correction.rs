@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{Issues, Validate};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct CorrectionConfig {
     /// Make position corrections at all (off reproduces the uncorrected

@@ -1,10 +1,11 @@
 //! Stepper drives (thesis 3.2, 5.8, equations 5.31–5.32).
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::{Issues, Validate};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct DriveConfig {
     /// Motor steps per motor revolution (Slo-Syn: 200).

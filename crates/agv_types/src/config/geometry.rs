@@ -1,11 +1,12 @@
 //! Vehicle geometry and odometric constants (thesis 3.2, 4.4.1, 5.6, 7.3.2,
 //! figure 3.1a).
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::{Issues, Validate};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct Geometry {
     /// Encoder pulses per drive-wheel revolution (3.2: one hundred).

@@ -25,12 +25,13 @@ pub use geometry::Geometry;
 pub use sonar::SonarConfig;
 pub use speed::SpeedConfig;
 pub use timing::Timing;
-pub use validate::{ConfigError, ConfigIssue, Issues, Validate};
+pub use validate::{ConfigError, ConfigIssue, Issues, Validate, line_col, line_of, parse_toml};
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 /// Complete configuration of the vehicle and its guidance.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct VehicleConfig {
     pub geometry: Geometry,
@@ -60,7 +61,7 @@ impl VehicleConfig {
     /// Parse and validate a TOML document. `source` names it in errors
     /// (usually the file path).
     pub fn from_toml_str(text: &str, source: &str) -> Result<Self, ConfigError> {
-        let cfg: VehicleConfig = validate::parse_toml(text, source)?;
+        let cfg: VehicleConfig = parse_toml(text, source)?;
         cfg.check(source)?;
         Ok(cfg)
     }

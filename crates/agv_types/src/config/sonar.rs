@@ -4,11 +4,12 @@
 //! Every value defaults to the thesis' figure; where the thesis prints no
 //! number the default is our documented choice (marked *choice*).
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::{Issues, Validate};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct SonarConfig {
     /// Ambient temperature for the speed of sound (4.4).

@@ -1,10 +1,11 @@
 //! Base speed control (thesis 6.10.1, 6.13, 6.17).
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::{Issues, Validate};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct SpeedConfig {
     /// `r_0`, nominal acceleration, also used for the ramp-down distance

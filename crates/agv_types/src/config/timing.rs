@@ -1,10 +1,11 @@
 //! Control and sonar timing (thesis 3.4.1, 4.4.1, 6.2).
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use super::{Issues, Validate};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct Timing {
     /// `T_s`, the control (odometry) interval (4.4.1: 100 ms).

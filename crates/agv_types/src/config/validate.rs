@@ -132,11 +132,20 @@ pub fn parse_toml<T: DeserializeOwned>(text: &str, source: &str) -> Result<T, Co
     })
 }
 
+/// The text before byte offset `offset` (all of it when the offset is
+/// past the end or not on a character boundary).
+fn before(text: &str, offset: usize) -> &str {
+    text.get(..offset.min(text.len())).unwrap_or(text)
+}
+
+/// The 1-based line of byte offset `offset` in `text`.
+pub fn line_of(text: &str, offset: usize) -> usize {
+    before(text, offset).matches('\n').count() + 1
+}
+
 /// `line L, column C` (1-based) of byte offset `offset` in `text`.
 pub fn line_col(text: &str, offset: usize) -> String {
-    let offset = offset.min(text.len());
-    let before = text.get(..offset).unwrap_or(text);
-    let line = before.matches('\n').count() + 1;
-    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    let line = line_of(text, offset);
+    let column = before(text, offset).rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
     format!("line {line}, column {column}")
 }
