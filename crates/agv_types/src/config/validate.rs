@@ -149,3 +149,30 @@ pub fn line_col(text: &str, offset: usize) -> String {
     let column = before(text, offset).rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
     format!("line {line}, column {column}")
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn line_and_column_are_one_based_and_count_characters() {
+        let text = "a = 1\nθ = 2\n";
+        assert_eq!(line_col(text, 0), "line 1, column 1");
+        assert_eq!(line_of(text, 5), 1);
+        assert_eq!(line_of(text, 6), 2);
+        // "θ" is two bytes: the `=` at byte 9 is the third character.
+        assert_eq!(line_col(text, 9), "line 2, column 3");
+        // Past the end: the end; inside a character: the whole text.
+        assert_eq!(line_col(text, 1000), "line 3, column 1");
+        assert_eq!(line_of(text, 7), 3);
+        assert_eq!(line_of("", 0), 1);
+    }
+
+    #[test]
+    fn parse_errors_name_the_source_and_place() {
+        let err = parse_toml::<toml::Table>("x = 1\ny = \n", "f.toml").unwrap_err();
+        let ConfigError::Parse { file, place, .. } = err else { panic!("{err:?}") };
+        assert_eq!(file, "f.toml");
+        assert!(place.starts_with("line 2, column "), "{place}");
+    }
+}
