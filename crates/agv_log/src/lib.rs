@@ -30,7 +30,8 @@ mod writer;
 pub use frames::{FrameAssembly, assemble_frames};
 pub use reader::{LogContents, LogReader, ReadMode, ReadOptions};
 pub use records::{
-    CommandQueue, LogRecord, StampedWheels, TimedRecord, Topic, TruthSample, VehicleRecord,
+    CalibrationRecord, CommandQueue, LogRecord, RunRecord, StampedWheels, TimedRecord, Topic,
+    TruthSample, VehicleRecord,
 };
 pub use report::{ReadError, ReadIssue, ReadPath, ReadReport};
 pub use writer::{LogWriter, WriteError, WriteSummary};

@@ -4,7 +4,7 @@
 //! so a record written and read back compares equal (floats are written
 //! with shortest round-trip formatting).
 
-use agv_types::state::StepState;
+use agv_types::state::{PoseBands, StepState};
 use agv_types::{BoardMap, Command, EncoderSample, Pose, SonarEcho, VehicleConfig, WheelOutput};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -18,6 +18,7 @@ pub enum Topic {
     Vehicle,
     Commands,
     Boards,
+    Run,
     Encoders,
     Sonar,
     Wheels,
@@ -26,10 +27,11 @@ pub enum Topic {
 }
 
 impl Topic {
-    pub const ALL: [Topic; 8] = [
+    pub const ALL: [Topic; 9] = [
         Topic::Vehicle,
         Topic::Commands,
         Topic::Boards,
+        Topic::Run,
         Topic::Encoders,
         Topic::Sonar,
         Topic::Wheels,
@@ -38,8 +40,8 @@ impl Topic {
     ];
 
     /// Channels a complete agvtool log must contain.
-    pub const REQUIRED: [Topic; 4] =
-        [Topic::Vehicle, Topic::Commands, Topic::Boards, Topic::Encoders];
+    pub const REQUIRED: [Topic; 5] =
+        [Topic::Vehicle, Topic::Commands, Topic::Boards, Topic::Run, Topic::Encoders];
 
     /// The MCAP topic name.
     pub fn name(self) -> &'static str {
@@ -47,6 +49,7 @@ impl Topic {
             Topic::Vehicle => "/agv/vehicle",
             Topic::Commands => "/agv/commands",
             Topic::Boards => "/agv/boards",
+            Topic::Run => "/agv/run",
             Topic::Encoders => "/agv/encoders",
             Topic::Sonar => "/agv/sonar",
             Topic::Wheels => "/agv/wheels",
@@ -61,6 +64,7 @@ impl Topic {
             Topic::Vehicle => "agvtool.VehicleRecord",
             Topic::Commands => "agvtool.CommandQueue",
             Topic::Boards => "agvtool.BoardMap",
+            Topic::Run => "agvtool.RunRecord",
             Topic::Encoders => "agvtool.EncoderSample",
             Topic::Sonar => "agvtool.SonarEcho",
             Topic::Wheels => "agvtool.StampedWheels",
@@ -95,6 +99,35 @@ pub struct CommandQueue {
     pub commands: Vec<Command>,
 }
 
+/// `/agv/run`: what else a replay needs to reproduce the run: where the
+/// queue's path starts, the estimate and error bands the core started
+/// from, whether board search ran (6.9: without it no corrections are
+/// made), and the calibration tables the core used (so that a log replays
+/// on its own, with no files beside it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct RunRecord {
+    /// Start of the queue's first segment (its validation start, 6.7).
+    pub path_start: Pose,
+    /// The core's initial estimate and its error bands (4.4.2).
+    pub initial_estimate: Pose,
+    pub initial_bands: PoseBands,
+    /// Board search was run before execution (6.9).
+    pub board_search: bool,
+    pub calibration: CalibrationRecord,
+}
+
+/// The calibration tables of a run, in their file formats.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct CalibrationRecord {
+    /// Name of the set, e.g. `pears1989`.
+    pub name: String,
+    /// `mean_range_cm.csv` and `std_range_cm.csv` (Tables 4.1, 4.2 format).
+    pub mean_range_cm_csv: String,
+    pub std_range_cm_csv: String,
+    /// The notch gradient-threshold table (8.6), CSV.
+    pub notch_threshold_csv: String,
+}
+
 /// `/agv/wheels`: wheel speed outputs as commanded, with their time.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct StampedWheels {
@@ -120,6 +153,7 @@ pub enum LogRecord {
     Vehicle(VehicleRecord),
     Commands(CommandQueue),
     Boards(BoardMap),
+    Run(RunRecord),
     Encoders(EncoderSample),
     Sonar(SonarEcho),
     Wheels(StampedWheels),
@@ -138,6 +172,7 @@ impl LogRecord {
             LogRecord::Vehicle(_) => Topic::Vehicle,
             LogRecord::Commands(_) => Topic::Commands,
             LogRecord::Boards(_) => Topic::Boards,
+            LogRecord::Run(_) => Topic::Run,
             LogRecord::Encoders(_) => Topic::Encoders,
             LogRecord::Sonar(_) => Topic::Sonar,
             LogRecord::Wheels(_) => Topic::Wheels,
@@ -150,7 +185,10 @@ impl LogRecord {
     /// (vehicle, commands, boards), which are logged at an explicit time.
     pub fn stamp_ns(&self) -> Option<u64> {
         match self {
-            LogRecord::Vehicle(_) | LogRecord::Commands(_) | LogRecord::Boards(_) => None,
+            LogRecord::Vehicle(_)
+            | LogRecord::Commands(_)
+            | LogRecord::Boards(_)
+            | LogRecord::Run(_) => None,
             LogRecord::Encoders(r) => Some(r.stamp_ns),
             LogRecord::Sonar(r) => Some(r.stamp_ns),
             LogRecord::Wheels(r) => Some(r.stamp_ns),
@@ -165,6 +203,7 @@ impl LogRecord {
             LogRecord::Vehicle(r) => serde_json::to_vec(r),
             LogRecord::Commands(r) => serde_json::to_vec(r),
             LogRecord::Boards(r) => serde_json::to_vec(r),
+            LogRecord::Run(r) => serde_json::to_vec(r),
             LogRecord::Encoders(r) => serde_json::to_vec(r),
             LogRecord::Sonar(r) => serde_json::to_vec(r),
             LogRecord::Wheels(r) => serde_json::to_vec(r),
@@ -179,6 +218,7 @@ impl LogRecord {
             Topic::Vehicle => LogRecord::Vehicle(serde_json::from_slice(data)?),
             Topic::Commands => LogRecord::Commands(serde_json::from_slice(data)?),
             Topic::Boards => LogRecord::Boards(serde_json::from_slice(data)?),
+            Topic::Run => LogRecord::Run(serde_json::from_slice(data)?),
             Topic::Encoders => LogRecord::Encoders(serde_json::from_slice(data)?),
             Topic::Sonar => LogRecord::Sonar(serde_json::from_slice(data)?),
             Topic::Wheels => LogRecord::Wheels(serde_json::from_slice(data)?),

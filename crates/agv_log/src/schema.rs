@@ -19,7 +19,7 @@ use schemars::generate::SchemaSettings;
 use schemars::{JsonSchema, Schema};
 use serde_json::Value;
 
-use crate::records::{CommandQueue, StampedWheels, Topic, TruthSample, VehicleRecord};
+use crate::records::{CommandQueue, RunRecord, StampedWheels, Topic, TruthSample, VehicleRecord};
 use agv_types::state::StepState;
 use agv_types::{BoardMap, EncoderSample, SonarEcho};
 
@@ -38,6 +38,7 @@ pub(crate) fn schema_value(topic: Topic) -> Value {
         Topic::Vehicle => generated::<VehicleRecord>(name),
         Topic::Commands => generated::<CommandQueue>(name),
         Topic::Boards => generated::<BoardMap>(name),
+        Topic::Run => generated::<RunRecord>(name),
         Topic::Encoders => generated::<EncoderSample>(name),
         Topic::Sonar => generated::<SonarEcho>(name),
         Topic::Wheels => generated::<StampedWheels>(name),
@@ -221,6 +222,18 @@ mod tests {
                 notch_length_m: 0.1,
                 notch_depth_m: 0.04,
             }],
+        }));
+        conforms(&LogRecord::Run(crate::RunRecord {
+            path_start: agv_types::Pose::new(0.0, 0.0, 0.0),
+            initial_estimate: agv_types::Pose::new(0.0, 0.01, 0.0),
+            initial_bands: agv_types::state::PoseBands::default(),
+            board_search: false,
+            calibration: crate::CalibrationRecord {
+                name: "n".into(),
+                mean_range_cm_csv: "a".into(),
+                std_range_cm_csv: "b".into(),
+                notch_threshold_csv: "c".into(),
+            },
         }));
         conforms(&LogRecord::Encoders(EncoderSample {
             stamp_ns: 5,

@@ -317,7 +317,7 @@ fn unchunked_file_is_read_by_the_linear_fallback() {
     assert_eq!(got.records.len(), 3);
     assert_eq!(got.report.read_path, ReadPath::Linear);
     assert!(has(&got.report.issues, |i| matches!(i, ReadIssue::SummaryUnusable { .. })));
-    // Vehicle, commands and boards are required.
+    // Vehicle, commands, boards and run are required.
     let missing: Vec<_> = got
         .report
         .issues
@@ -327,7 +327,7 @@ fn unchunked_file_is_read_by_the_linear_fallback() {
             _ => None,
         })
         .collect();
-    assert_eq!(missing, ["/agv/vehicle", "/agv/commands", "/agv/boards"]);
+    assert_eq!(missing, ["/agv/vehicle", "/agv/commands", "/agv/boards", "/agv/run"]);
 }
 
 /// A file written with mcap directly: bad JSON, an unknown channel, a

@@ -3,8 +3,11 @@
 
 use std::path::{Path, PathBuf};
 
-use agv_log::{CommandQueue, LogRecord, LogWriter, StampedWheels, TimedRecord, TruthSample};
-use agv_types::state::{Status, StepState};
+use agv_log::{
+    CalibrationRecord, CommandQueue, LogRecord, LogWriter, RunRecord, StampedWheels, TimedRecord,
+    TruthSample,
+};
+use agv_types::state::{PoseBands, Status, StepState};
 use agv_types::{
     Board, BoardMap, Command, Direction, EncoderSample, Pose, SensorId, SonarEcho, VehicleConfig,
     WheelOutput,
@@ -49,6 +52,7 @@ pub fn sample_records() -> Vec<TimedRecord> {
                 }],
             }),
         },
+        TimedRecord { log_time_ns: 0, record: LogRecord::Run(sample_run()) },
     ];
     let sensors = [SensorId::RearRight, SensorId::FrontRight];
     for k in 1..=40u64 {
@@ -187,4 +191,21 @@ pub fn assert_same(got: &[TimedRecord], want: &[TimedRecord]) {
         panic!("first difference at {i}:\n got  {:?}\n want {:?}", got[i], want[i]);
     }
     assert_eq!(got.len(), want.len(), "lengths differ");
+}
+
+/// A run record with small stand-in tables.
+pub fn sample_run() -> RunRecord {
+    let start = Pose::new(0.0, 0.0, 0.0);
+    RunRecord {
+        path_start: start,
+        initial_estimate: Pose::new(0.01, -0.02, 0.001),
+        initial_bands: PoseBands::around(start, 0.05, 0.05, 0.02),
+        board_search: true,
+        calibration: CalibrationRecord {
+            name: "test".into(),
+            mean_range_cm_csv: "true_distance_cm/incidence_deg,0\n20,21.0\n".into(),
+            std_range_cm_csv: "true_distance_cm/incidence_deg,0\n20,0.1\n".into(),
+            notch_threshold_csv: "distance_m,threshold\n0.2,0.4\n".into(),
+        },
+    }
 }
