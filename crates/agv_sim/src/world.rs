@@ -5,9 +5,11 @@
 //! frame 0 ([`Rig::initial_frame`]) is the encoder latch at power-up.
 //! Sonar transmits lie on the global grid `m · T_tx`
 //! (`Timing::sonar_interval_s`); frame `k` carries every transmit in
-//! `((k−1)·T_s, k·T_s]` — ten per enabled sensor on the rig — in time
+//! `[(k−1)·T_s, k·T_s)` — ten per enabled sensor on the rig — in time
 //! order, the sensors of one (common-start) transmit in `SensorId::ALL`
-//! order. Encoders are latched at the frame's stamp.
+//! order. (A transmit at the tick itself cannot have echoed by then; it
+//! belongs to the next frame, as `agv_log::assemble_frames` groups them.)
+//! Encoders are latched at the frame's stamp.
 //!
 //! Invariants: a run is a pure function of ([`RigSetup`], the wheel
 //! commands, the characterisation); nothing here reads a clock or does I/O.
@@ -218,8 +220,9 @@ impl Rig {
     pub fn step(&mut self, wheels: WheelOutput) -> (ControlFrame, Truth) {
         let start_ns = self.stamp_ns;
         let end_ns = start_ns.saturating_add(self.interval_ns);
-        let first = start_ns / self.transmit_ns + 1;
-        let last = end_ns / self.transmit_ns;
+        // Transmits at m·T_tx with start ≤ m·T_tx < end.
+        let first = start_ns.div_ceil(self.transmit_ns);
+        let last = end_ns.saturating_sub(1) / self.transmit_ns;
         let transmit_times_ns: Vec<u64> = (first..=last).map(|m| m * self.transmit_ns).collect();
         let offsets_s: Vec<f64> =
             transmit_times_ns.iter().map(|&t| ns_to_s(t - start_ns)).collect();
@@ -329,7 +332,7 @@ mod tests {
             assert_eq!(truth.stamp_ns, frame.stamp_ns);
             assert_eq!(frame.echoes.len(), 20);
             for (j, pair) in frame.echoes.chunks(2).enumerate() {
-                let t = (k - 1) * 100_000_000 + (j as u64 + 1) * 10_000_000;
+                let t = (k - 1) * 100_000_000 + j as u64 * 10_000_000;
                 assert_eq!(pair[0].stamp_ns, t);
                 assert_eq!(pair[1].stamp_ns, t);
                 assert_eq!(
@@ -339,7 +342,8 @@ mod tests {
             }
             let poses = r.transmit_poses();
             assert_eq!(poses.len(), 10);
-            assert_eq!(poses[9], (frame.stamp_ns, truth.pose));
+            assert_eq!(poses[0].0, frame.stamp_ns - 100_000_000);
+            assert_eq!(poses[9].0, frame.stamp_ns - 10_000_000);
             // The board is 0.5 m from the right sensors: echoes come back.
             assert!(frame.echoes.iter().filter(|e| e.tof_ticks.is_some()).count() >= 18);
         }

@@ -187,6 +187,11 @@ impl GradientThresholdTable {
     }
 }
 
+/// The gradient-threshold table shipped in `calibration/notch_threshold/`
+/// (see its README for how the values were chosen).
+pub const SHIPPED_THRESHOLD_CSV: &str =
+    include_str!("../../../../calibration/notch_threshold/gradient_threshold.csv");
+
 /// Where a sensor sits on the vehicle and which side it looks out of.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SensorMount {
