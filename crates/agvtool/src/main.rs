@@ -5,21 +5,26 @@
 mod cmd;
 mod exit;
 mod io;
+mod load;
+mod progress;
 
 use clap::{Parser, Subcommand};
 
 const EXAMPLES: &str = "\
 Examples:
-  agvtool queue check data/queues/fig7_3_step.txt
-  agvtool queue check data/queues/path_8_10_3.txt --boards data/boards/lab_8_10.toml
+  agvtool replay data/sample-8.10.3.mcap
+  agvtool replay data/sample-8.10.3.mcap --set sonar.filter_alpha=0.3 --json summary.json
+  agvtool simulate data/scenarios/section-8.10.3-complex.toml -o run.mcap --seed 7
+  agvtool info run.mcap
+  agvtool queue check data/queues/section-8.10.3-complex.txt --boards data/boards/section-8.10.3.toml
   agvtool config show > vehicle.toml
-  agvtool config check vehicle.toml
 
 Exit codes:
   0  success
   1  error (unreadable or corrupt input, I/O failure)
   2  usage error
-  3  input is invalid (a queue, configuration or table broke a rule)
+  3  input is invalid (a queue, configuration, scenario or table broke a rule)
+  4  replay differs from the on-board state recorded in the log
 ";
 
 /// Low-level guidance toolkit for Pears' (1989) differential-drive AGV.
@@ -32,6 +37,12 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Replay a log frame by frame through the guidance core.
+    Replay(cmd::replay::ReplayArgs),
+    /// Run a scenario in closed loop on the simulated rig; write its log.
+    Simulate(cmd::simulate::SimulateArgs),
+    /// Show what a log holds.
+    Info(cmd::info::InfoArgs),
     /// Command queues in the thesis' text format (5.2, 6.7).
     #[command(subcommand)]
     Queue(cmd::queue::QueueCommand),
@@ -43,6 +54,9 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Replay(a) => cmd::replay::run(a),
+        Command::Simulate(a) => cmd::simulate::run(a),
+        Command::Info(a) => cmd::info::run(a),
         Command::Queue(c) => cmd::queue::run(c),
         Command::Config(c) => cmd::config::run(c),
     };

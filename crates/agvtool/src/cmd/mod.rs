@@ -1,4 +1,7 @@
 //! One module per subcommand.
 
 pub mod config;
+pub mod info;
 pub mod queue;
+pub mod replay;
+pub mod simulate;

@@ -1,0 +1,88 @@
+//! `agvtool info`: what a log holds — channels and counts, time span,
+//! queue, boards, run record, and any damage the reader recovered from.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+
+use agv_log::{LogReader, LogRecord};
+use anyhow::Result;
+use clap::Args;
+
+use crate::exit::Outcome;
+
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// The log (MCAP).
+    pub log: PathBuf,
+    /// Print as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+pub fn run(args: InfoArgs) -> Result<Outcome> {
+    let name = args.log.display().to_string();
+    let contents = LogReader::default().read_path(&args.log)?;
+    let mut counts: BTreeMap<&'static str, usize> = BTreeMap::new();
+    let (mut first, mut last) = (u64::MAX, 0u64);
+    let mut queue = Vec::new();
+    let mut boards = Vec::new();
+    let mut run = None;
+    for r in &contents.records {
+        *counts.entry(r.record.topic().name()).or_default() += 1;
+        if r.record.stamp_ns().is_some() {
+            first = first.min(r.log_time_ns);
+            last = last.max(r.log_time_ns);
+        }
+        match &r.record {
+            LogRecord::Commands(q) => queue.clone_from(&q.lines),
+            LogRecord::Boards(b) => boards = b.boards.iter().map(|b| b.name.clone()).collect(),
+            LogRecord::Run(x) => run = Some(x.clone()),
+            _ => {}
+        }
+    }
+    let span_s = if first <= last { (last - first) as f64 * 1e-9 } else { 0.0 };
+    let issues: Vec<String> = contents.report.issues.iter().map(|i| i.to_string()).collect();
+    if args.json {
+        let v = serde_json::json!({
+            "file": name,
+            "format_version": contents.report.format_version,
+            "read_path": format!("{:?}", contents.report.read_path),
+            "records": contents.records.len(),
+            "channels": counts,
+            "span_s": span_s,
+            "queue": queue,
+            "boards": boards,
+            "board_search": run.as_ref().map(|r| r.board_search),
+            "calibration": run.as_ref().map(|r| r.calibration.name.clone()),
+            "issues": issues,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(Outcome::Ok);
+    }
+    println!(
+        "{name}: format version {}, {} records over {span_s:.1} s (read via the {:?} path)",
+        contents.report.format_version.map_or("?".into(), |v| v.to_string()),
+        contents.records.len(),
+        contents.report.read_path
+    );
+    for (topic, n) in &counts {
+        println!("  {topic:16} {n:8}");
+    }
+    if !queue.is_empty() {
+        println!("  queue: {}", queue.join("  "));
+    }
+    if !boards.is_empty() {
+        println!("  boards: {}", boards.join(", "));
+    }
+    if let Some(r) = &run {
+        println!(
+            "  board search: {}; calibration: {}",
+            if r.board_search { "on" } else { "off (uncorrected run)" },
+            r.calibration.name
+        );
+    }
+    for i in &issues {
+        println!("  issue: {i}");
+    }
+    Ok(Outcome::Ok)
+}

@@ -1,0 +1,174 @@
+//! `agvtool replay`: run a log frame by frame through the guidance core,
+//! check it against the on-board state it recorded, and report.
+
+use std::path::PathBuf;
+
+use agv_log::LogReader;
+use agv_replay::{Determinism, LogInput, Overrides, Summary, Window, replay};
+use anyhow::{Context, Result};
+use clap::Args;
+
+use crate::exit::{Invalid, Outcome};
+use crate::io::write_atomic;
+use crate::{load, progress};
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The log (MCAP) to replay.
+    pub log: PathBuf,
+    /// Replace the log's vehicle configuration (TOML).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Replace the log's calibration tables with a directory's.
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// Override one parameter, as a dotted key of the vehicle TOML
+    /// (e.g. --set sonar.filter_alpha=0.25 --set bands.rule=sound).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Write the summary as JSON to FILE (`-` for stdout).
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Report only frames from this time on (seconds from the start).
+    #[arg(long, value_name = "SECONDS")]
+    pub from: Option<f64>,
+    /// Report only frames up to this time (seconds from the start).
+    #[arg(long, value_name = "SECONDS")]
+    pub to: Option<f64>,
+}
+
+fn seconds_to_ns(s: Option<f64>, flag: &str) -> Result<Option<u64>> {
+    match s {
+        None => Ok(None),
+        Some(v) if v.is_finite() && v >= 0.0 => Ok(Some((v * 1e9).round() as u64)),
+        Some(v) => {
+            Err(Invalid(format!("{flag} {v}: must be a non-negative number of seconds")).into())
+        }
+    }
+}
+
+pub fn run(args: ReplayArgs) -> Result<Outcome> {
+    let name = args.log.display().to_string();
+    let contents = LogReader::default().read_path(&args.log)?;
+    for issue in &contents.report.issues {
+        eprintln!("warning: {name}: {issue}");
+    }
+    let input = LogInput::from_records(&name, &contents.records, Some(&contents.report))
+        .map_err(|e| Invalid(e.to_string()))?;
+    let overrides = Overrides {
+        config: args.config.as_deref().map(load::vehicle).transpose()?,
+        set: args.set.clone(),
+        calibration: args.calibration.as_deref().map(load::calibration).transpose()?,
+    };
+    let window = Window {
+        from_ns: seconds_to_ns(args.from, "--from")?,
+        to_ns: seconds_to_ns(args.to, "--to")?,
+    };
+    let bar = progress::bar(input.frames.len() as u64, "replaying");
+    let summary =
+        replay(&input, &overrides, window, &mut [], &mut |done, _| bar.set_position(done as u64))
+            .map_err(|e| Invalid(e.to_string()))?;
+    bar.finish_and_clear();
+
+    // With overrides, also say how the outputs changed against the log's
+    // own configuration.
+    let baseline = if overrides.is_empty() {
+        None
+    } else {
+        Some(
+            replay(&input, &Overrides::default(), window, &mut [], &mut |_, _| {})
+                .map_err(|e| Invalid(e.to_string()))?,
+        )
+    };
+    print_summary(&summary, baseline.as_ref());
+    if let Some(path) = &args.json {
+        let text = serde_json::to_string_pretty(&serde_json::json!({
+            "summary": summary,
+            "baseline": baseline,
+        }))?;
+        if path.as_os_str() == "-" {
+            println!("{text}");
+        } else {
+            write_atomic(path, text.as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+    }
+    Ok(match summary.determinism {
+        Determinism::Differs { .. } => Outcome::Differs,
+        _ => Outcome::Ok,
+    })
+}
+
+fn print_summary(s: &Summary, baseline: Option<&Summary>) {
+    println!(
+        "{}: {} frames, {:.1} s, final status {:?}",
+        s.source, s.frames, s.duration_s, s.final_status
+    );
+    let c = &s.corrections;
+    println!(
+        "  corrections: {} heading, {} heading+lateral, {} full (notch); {} refused",
+        c.heading, c.heading_and_lateral, c.full, c.refused
+    );
+    let n = &s.notches;
+    println!(
+        "  notches: {} accepted, {} rejected by the detector; {} identified, {} spurious, {} ambiguous",
+        n.accepted, n.rejected, n.identified, n.spurious, n.ambiguous
+    );
+    println!("  lost events: {}, aborts: {}", s.lost_events, s.aborts);
+    let e = &s.estimate_minus_goal;
+    println!(
+        "  final estimate ({:.4}, {:.4}, {:.2}°) minus goal: dx {:+.4} m, dy {:+.4} m, dθ {:+.3}°",
+        s.final_estimate.x_m,
+        s.final_estimate.y_m,
+        s.final_estimate.heading_rad.to_degrees(),
+        e.dx_m,
+        e.dy_m,
+        e.dheading_rad.to_degrees()
+    );
+    if let (Some(t), Some(et)) = (s.final_truth, s.estimate_minus_truth) {
+        println!(
+            "  truth ({:.4}, {:.4}, {:.2}°); estimate minus truth: dx {:+.4} m, dy {:+.4} m, dθ {:+.3}°",
+            t.x_m,
+            t.y_m,
+            t.heading_rad.to_degrees(),
+            et.dx_m,
+            et.dy_m,
+            et.dheading_rad.to_degrees()
+        );
+    }
+    match &s.determinism {
+        Determinism::NotChecked => println!(
+            "  determinism: not checked (overrides given, or no on-board state in the log)"
+        ),
+        Determinism::Identical { frames_compared } => {
+            println!(
+                "  determinism: identical to the log's on-board state ({frames_compared} frames)"
+            )
+        }
+        Determinism::Differs { frames_compared, first } => println!(
+            "  determinism: DIFFERS from the log (first of {frames_compared} compared frames): frame {} at {:.3} s, field `{}`: logged {} replayed {}",
+            first.frame,
+            first.stamp_ns as f64 * 1e-9,
+            first.field,
+            first.logged,
+            first.replayed
+        ),
+    }
+    if let Some(b) = baseline {
+        let d = |a: usize, b: usize| a as i64 - b as i64;
+        let cs = &s.corrections;
+        let cb = &b.corrections;
+        println!(
+            "  against the log's configuration: corrections {:+} heading, {:+} heading+lateral, {:+} full; notches {:+} accepted, {:+} identified; final estimate moved by {:.4} m",
+            d(cs.heading, cb.heading),
+            d(cs.heading_and_lateral, cb.heading_and_lateral),
+            d(cs.full, cb.full),
+            d(s.notches.accepted, b.notches.accepted),
+            d(s.notches.identified, b.notches.identified),
+            agv_replay::PoseError::between(s.final_estimate, b.final_estimate).distance_m()
+        );
+    }
+    for w in &s.read_issues {
+        println!("  log issue: {w}");
+    }
+}

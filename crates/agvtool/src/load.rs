@@ -1,0 +1,60 @@
+//! Loading the project's files for the CLI: each error names the file.
+//! Parsing and validation live in the libraries; this adds the file I/O.
+
+use std::path::{Path, PathBuf};
+
+use agv_replay::Calibration;
+use agv_types::{BoardMap, VehicleConfig};
+use anyhow::{Context, Result};
+
+use crate::exit::Invalid;
+use crate::io::read_text;
+
+/// A vehicle configuration file, validated.
+pub fn vehicle(path: &Path) -> Result<VehicleConfig> {
+    let text = read_text(path)?;
+    VehicleConfig::from_toml_str(&text, &path.display().to_string())
+        .map_err(|e| Invalid(e.to_string()).into())
+}
+
+/// A board map file, validated.
+pub fn boards(path: &Path) -> Result<BoardMap> {
+    let text = read_text(path)?;
+    BoardMap::from_toml_str(&text, &path.display().to_string())
+        .map_err(|e| Invalid(e.to_string()).into())
+}
+
+/// A calibration directory: `mean_range_cm.csv`, `std_range_cm.csv` and
+/// `notch_threshold.csv` (the shipped threshold table when absent).
+pub fn calibration(dir: &Path) -> Result<Calibration> {
+    let file = |name: &str| -> PathBuf { dir.join(name) };
+    let mean = read_text(&file("mean_range_cm.csv"))?;
+    let std = read_text(&file("std_range_cm.csv"))?;
+    let thresholds_path = file("notch_threshold.csv");
+    let thresholds = if thresholds_path.exists() {
+        read_text(&thresholds_path)?
+    } else {
+        agv_guidance::sonar::notch::SHIPPED_THRESHOLD_CSV.to_string()
+    };
+    let name = dir.display().to_string();
+    Calibration::from_texts(&name, &mean, &std, &thresholds)
+        .map_err(|e| anyhow::Error::new(Invalid(e)))
+        .with_context(|| format!("calibration directory {}", dir.display()))
+}
+
+/// The calibration to use: a directory, or the shipped default.
+pub fn calibration_or_shipped(dir: Option<&Path>) -> Result<Calibration> {
+    match dir {
+        Some(d) => calibration(d),
+        None => Calibration::shipped().map_err(|e| anyhow::anyhow!("shipped calibration: {e}")),
+    }
+}
+
+/// Resolve a path named inside a file relative to that file's directory.
+pub fn relative_to(file: &Path, named: &str) -> PathBuf {
+    let named = Path::new(named);
+    if named.is_absolute() {
+        return named.to_path_buf();
+    }
+    file.parent().map_or_else(|| named.to_path_buf(), |d| d.join(named))
+}
