@@ -1,0 +1,169 @@
+//! The CLI end to end: exit codes, messages that name the file and the
+//! problem, and the simulate → replay round trip.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use agv_log::{LogReader, LogRecord, LogWriter};
+
+fn agvtool(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_agvtool"))
+        .args(args)
+        .current_dir(root())
+        .env("AGVTOOL_NO_PROGRESS", "1")
+        .output()
+        .expect("run agvtool")
+}
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn text(o: &Output) -> (String, String) {
+    (String::from_utf8_lossy(&o.stdout).into(), String::from_utf8_lossy(&o.stderr).into())
+}
+
+fn code(o: &Output) -> i32 {
+    o.status.code().unwrap_or(-1)
+}
+
+const SCENARIO: &str = r#"
+seed = 3
+duration_s = 40.0
+corrections = true
+boards_file = "BOARDS"
+queue = ["LF,F,0.2,0.0,5.0,0.0", "ST,0"]
+[initial_pose]
+x_m = 0.0
+y_m = 0.0
+heading_rad = 0.0
+[initial_estimate_error]
+y_m = 0.02
+"#;
+
+fn scenario(dir: &Path) -> PathBuf {
+    let boards = root().join("data/boards/section-8.10.1.toml");
+    let path = dir.join("s.toml");
+    std::fs::write(&path, SCENARIO.replace("BOARDS", &boards.display().to_string())).unwrap();
+    path
+}
+
+#[test]
+fn help_lists_examples_and_exit_codes() {
+    let o = agvtool(&["--help"]);
+    let (out, _) = text(&o);
+    assert_eq!(code(&o), 0);
+    assert!(out.contains("Examples:") && out.contains("Exit codes:") && out.contains("replay"));
+}
+
+#[test]
+fn queue_check_prints_the_thesis_format_and_board_search() {
+    let o = agvtool(&[
+        "queue",
+        "check",
+        "data/queues/section-8.10.3-complex.txt",
+        "--boards",
+        "data/boards/section-8.10.3.toml",
+    ]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(out.contains("CF,F,0.1,0.9,90.0,2.9,0.9"), "{out}");
+    assert!(out.contains("board first-line"), "{out}");
+    assert!(out.contains("valid, 4 commands"), "{out}");
+}
+
+#[test]
+fn invalid_queue_names_line_and_rule_with_exit_3() {
+    let dir = tempfile::tempdir().unwrap();
+    let q = dir.path().join("bad.txt");
+    std::fs::write(&q, "LF,F,0.2,0.0,2.0,0.0\nLF,R,0.2,0.0,1.0,0.0\nST,0\n").unwrap();
+    let o = agvtool(&["queue", "check", q.to_str().unwrap()]);
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 3, "{err}");
+    assert!(err.contains("bad.txt") && err.contains("line 2"), "{err}");
+    assert!(err.to_lowercase().contains("direction"), "{err}");
+}
+
+#[test]
+fn unknown_config_key_exits_3_naming_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let c = dir.path().join("v.toml");
+    std::fs::write(&c, "[geometry]\nwheelbase_mm = 723.6\n").unwrap();
+    let o = agvtool(&["config", "check", c.to_str().unwrap()]);
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 3);
+    assert!(err.contains("v.toml") && err.contains("wheelbase_mm"), "{err}");
+}
+
+#[test]
+fn missing_log_exits_1_naming_the_path() {
+    let o = agvtool(&["replay", "no/such/log.mcap"]);
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 1);
+    assert!(err.contains("no/such/log.mcap"), "{err}");
+}
+
+#[test]
+fn simulate_then_replay_is_identical_and_overrides_are_reported() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("run.mcap");
+    let o = agvtool(&["simulate", scenario(dir.path()).to_str().unwrap(), "-o", log.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let o = agvtool(&["replay", log.to_str().unwrap(), "--json", "-"]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(out.contains("identical to the log's on-board state"), "{out}");
+    assert!(out.contains("\"result\": \"identical\""), "{out}");
+
+    let o = agvtool(&["replay", log.to_str().unwrap(), "--set", "correction.enabled=false"]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(out.contains("not checked") && out.contains("against the log's configuration"), "{out}");
+
+    let o = agvtool(&["replay", log.to_str().unwrap(), "--set", "sonar.filter_alfa=0.3"]);
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 3, "{err}");
+    assert!(err.contains("filter_alfa") && err.contains("filter_alpha"), "{err}");
+}
+
+#[test]
+fn a_log_whose_state_disagrees_exits_4_naming_frame_and_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("run.mcap");
+    let o = agvtool(&["simulate", scenario(dir.path()).to_str().unwrap(), "-o", log.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    // Rewrite the log with a different recorded configuration: the on-board
+    // state no longer follows from it.
+    let contents = LogReader::default().read_path(&log).unwrap();
+    let tampered = dir.path().join("tampered.mcap");
+    let mut w = LogWriter::create(&tampered).unwrap();
+    for r in &contents.records {
+        let mut rec = r.record.clone();
+        if let LogRecord::Vehicle(v) = &mut rec {
+            v.config.sonar.filter_alpha = 0.3;
+        }
+        w.write_at(r.log_time_ns, &rec).unwrap();
+    }
+    w.finish().unwrap();
+    let o = agvtool(&["replay", tampered.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 4, "{out}{err}");
+    assert!(out.contains("DIFFERS") && out.contains("field `"), "{out}");
+}
+
+#[test]
+fn truncated_log_is_replayed_as_far_as_it_goes() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("run.mcap");
+    let o = agvtool(&["simulate", scenario(dir.path()).to_str().unwrap(), "-o", log.to_str().unwrap()]);
+    assert_eq!(code(&o), 0);
+    let bytes = std::fs::read(&log).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let o = agvtool(&["replay", cut.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    // Recoverable: a warning names the file, the rest is replayed.
+    assert!(code(&o) == 0 || code(&o) == 4, "{out}{err}");
+    assert!(err.contains("cut.mcap") && err.contains("warning"), "{err}");
+    assert!(out.contains("frames"), "{out}");
+}
