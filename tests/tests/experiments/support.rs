@@ -1,0 +1,132 @@
+//! Load a scenario from `data/scenarios/`, resolve its files (relative to
+//! the scenario's directory, as the CLI does), and run it in closed loop
+//! on the simulated rig, recording per frame the core's output and the
+//! simulator's ground truth.
+
+use std::path::{Path, PathBuf};
+
+use agv_guidance::guidance::{GuidanceEvent, StepOutput};
+use agv_guidance::sonar::notch::GradientThresholdTable;
+use agv_sim::Scenario;
+use agv_sim::closed_loop::{ClosedLoop, Prepared, SimSummary, Tables, prepare};
+use agv_sim::scenario::{BoardsSource, VehicleSource};
+use agv_types::calibration::SonarCharacterisation;
+use agv_types::{BoardMap, Pose, VehicleConfig};
+
+pub fn scenario_path(name: &str) -> PathBuf {
+    agv_system_tests::workspace_root().join("data/scenarios").join(name)
+}
+
+pub fn tables() -> Tables {
+    let table = SonarCharacterisation::pears1989().unwrap();
+    let thresholds = GradientThresholdTable::from_csv_str(include_str!(
+        "../../../calibration/notch_threshold/gradient_threshold.csv"
+    ))
+    .unwrap();
+    Tables { truth: table.clone(), calibration: table, thresholds }
+}
+
+/// Parse, resolve and prepare a scenario given as text; every error names
+/// `source` and the problem.
+pub fn prepare_text(text: &str, source: &str, dir: &Path) -> Result<Prepared, String> {
+    let scenario = Scenario::from_toml_str(text, source).map_err(|e| e.to_string())?;
+    let read = |p: &str| {
+        let path = dir.join(p);
+        std::fs::read_to_string(&path)
+            .map_err(|e| format!("{source}: cannot read {}: {e}", path.display()))
+            .map(|t| (t, path.display().to_string()))
+    };
+    let vehicle = match scenario.vehicle_source() {
+        VehicleSource::Inline(v) => v.clone(),
+        VehicleSource::File(p) => {
+            let (t, name) = read(p)?;
+            VehicleConfig::from_toml_str(&t, &name).map_err(|e| format!("{source}: {e}"))?
+        }
+        VehicleSource::Default => VehicleConfig::default(),
+    };
+    let boards = match scenario.boards_source() {
+        BoardsSource::Inline(b) => BoardMap { boards: b.to_vec() },
+        BoardsSource::File(p) => {
+            let (t, name) = read(p)?;
+            BoardMap::from_toml_str(&t, &name).map_err(|e| format!("{source}: {e}"))?
+        }
+        BoardsSource::None => BoardMap::default(),
+    };
+    prepare(&scenario, source, vehicle, boards, &tables()).map_err(|e| format!("{source}: {e}"))
+}
+
+pub fn prepare_file(name: &str) -> Result<Prepared, String> {
+    let path = scenario_path(name);
+    let text = std::fs::read_to_string(&path).map_err(|e| format!("{name}: {e}"))?;
+    prepare_text(&text, &path.display().to_string(), path.parent().unwrap())
+}
+
+/// One frame of a run.
+#[derive(Debug, Clone)]
+pub struct Frame {
+    pub t_s: f64,
+    pub truth: Pose,
+    pub output: StepOutput,
+}
+
+#[derive(Debug)]
+pub struct Run {
+    pub frames: Vec<Frame>,
+    pub summary: SimSummary,
+}
+
+impl Run {
+    /// Time at which command `index` started (its CommandStarted event; 0
+    /// for the first command).
+    pub fn command_start_s(&self, index: usize) -> f64 {
+        if index == 0 {
+            return 0.0;
+        }
+        self.frames
+            .iter()
+            .find(|f| {
+                f.output
+                    .events
+                    .iter()
+                    .any(|e| matches!(e, GuidanceEvent::CommandStarted { index: i, .. } if *i == index))
+            })
+            .map(|f| f.t_s)
+            .unwrap_or_else(|| panic!("command {index} never started"))
+    }
+
+    pub fn last(&self) -> &Frame {
+        self.frames.last().unwrap()
+    }
+
+    pub fn corrections(&self) -> usize {
+        self.frames
+            .iter()
+            .flat_map(|f| &f.output.events)
+            .filter(|e| matches!(e, GuidanceEvent::Corrected { .. }))
+            .count()
+    }
+}
+
+pub fn run_prepared(prepared: &Prepared) -> Run {
+    let mut cl = ClosedLoop::new(prepared, tables().truth).unwrap();
+    let mut frames = Vec::with_capacity(prepared.max_frames);
+    let summary = cl.run(prepared.max_frames, |s| {
+        frames.push(Frame {
+            t_s: s.truth.stamp_ns as f64 * 1e-9,
+            truth: s.truth.pose,
+            output: s.output.clone(),
+        })
+    });
+    Run { frames, summary }
+}
+
+pub fn run_file(name: &str) -> Run {
+    let prepared = prepare_file(name).unwrap_or_else(|e| panic!("{e}"));
+    run_prepared(&prepared)
+}
+
+/// Signed angle a − b wrapped to (−π, π].
+pub fn angle_diff(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(std::f64::consts::TAU);
+    if d > std::f64::consts::PI { d - std::f64::consts::TAU } else { d }
+}
