@@ -81,8 +81,10 @@ pub fn prepare(
     let mut q = parse_queue(&scenario.queue.join("\n"), &format!("{source}: queue"))
         .map_err(|e| PrepareError::Queue(e.to_string()))?;
     let appended_stop = matches!(queue::stpchk(&mut q), Stpchk::AppendedStop);
-    let mut prepared = queue::validate(&q, scenario.initial_pose(), &vehicle)
-        .map_err(|e| PrepareError::Queue(e.to_string()))?;
+    // The AGV validates its queue from where it believes it starts (its
+    // estimate), not from the true pose it cannot see (8.10.2, 8.10.3).
+    let mut prepared = queue::validate(&q, scenario.initial_estimate(), &vehicle)
+        .map_err(|e| PrepareError::Queue(format!("{source}: queue: {e}")))?;
     if scenario.corrections {
         board_search(&mut prepared, &boards, &vehicle.geometry)
             .map_err(|e| PrepareError::Boards(format!("{source}: {e}")))?;
@@ -162,5 +164,46 @@ impl ClosedLoop {
             (frame, truth) = self.rig.step(output.state.wheels);
         }
         SimSummary { frames: max_frames, terminal: self.guidance.status().is_terminal() }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use agv_guidance::sonar::notch::GradientThresholdTable;
+
+    fn tables() -> Tables {
+        let table = SonarCharacterisation::pears1989().unwrap();
+        let thresholds = GradientThresholdTable::from_csv_str(include_str!(
+            "../../../calibration/notch_threshold/gradient_threshold.csv"
+        ))
+        .unwrap();
+        Tables { truth: table.clone(), calibration: table, thresholds }
+    }
+
+    /// The vehicle placed 20 cm and 3° off the start of its queue while
+    /// its estimate says it is on it (8.10.2, 8.10.3).
+    const MISPLACED: &str = r#"
+seed = 1
+duration_s = 5.0
+corrections = false
+queue = ["LF,F,0.2,0.0,5.0,0.0", "ST,0"]
+[initial_pose]
+x_m = 0.0
+y_m = -0.2
+heading_rad = -0.05
+[initial_estimate_error]
+y_m = 0.2
+heading_rad = 0.05
+"#;
+
+    /// The AGV knows only its estimate: the queue is validated (6.7) from
+    /// the estimated start, not from the true pose it cannot see.
+    #[test]
+    fn the_queue_is_validated_from_the_estimate_not_the_true_pose() {
+        let s = Scenario::from_toml_str(MISPLACED, "misplaced.toml").unwrap();
+        let prepared =
+            prepare(&s, "misplaced.toml", VehicleConfig::default(), BoardMap::default(), &tables());
+        assert!(prepared.is_ok(), "{}", prepared.unwrap_err());
     }
 }
