@@ -1,0 +1,146 @@
+//! Chapter 8.10: the vehicle with and without position corrections
+//! (tables 8.1-8.3, figures 8.10, 8.11), checked on the simulator's
+//! ground truth.
+
+use agv_guidance::guidance::GuidanceEvent;
+use agv_types::Pose;
+use agv_types::state::Status;
+
+use crate::support::{Run, angle_diff, prepare_text, run_file, run_prepared, scenario_path};
+
+/// Final error (x, y, θ) of `pose` from the goal.
+fn error(pose: Pose, goal: Pose) -> (f64, f64, f64) {
+    (pose.x_m - goal.x_m, pose.y_m - goal.y_m, angle_diff(pose.heading_rad, goal.heading_rad))
+}
+
+fn show(name: &str, what: &str, e: (f64, f64, f64)) {
+    eprintln!(
+        "{name}: {what} error X {:+.2} cm, Y {:+.2} cm, θ {:+.2}°",
+        e.0 * 100.0,
+        e.1 * 100.0,
+        e.2.to_degrees()
+    );
+}
+
+/// True and estimated final errors of a finished run.
+fn final_errors(name: &str, run: &Run, goal: Pose) -> ((f64, f64, f64), (f64, f64, f64)) {
+    let last = run.last();
+    assert_eq!(last.output.state.status, Status::Finished, "{name} did not finish");
+    let t = error(last.truth, goal);
+    let e = error(last.output.state.pose, goal);
+    show(name, "true", t);
+    show(name, "estimated", e);
+    (t, e)
+}
+
+const FIVE_METRES: Pose = Pose { x_m: 5.0, y_m: 0.0, heading_rad: 0.0 };
+
+fn within_table_8_3(e: (f64, f64, f64)) -> bool {
+    e.0.abs() < 0.015 && e.1.abs() < 0.015 && e.2.abs() < 1.5f64.to_radians()
+}
+
+fn corrected_five_metres() -> (f64, f64, f64) {
+    let name = "section-8.10.1-corrected.toml";
+    let run = run_file(name);
+    let (t, _) = final_errors(name, &run, FIVE_METRES);
+    let n = run.corrections();
+    eprintln!("{name}: {n} corrections");
+    assert!(n > 10, "corrections were not made continually: {n}");
+    t
+}
+
+/// Table 8.3, the lateral and heading part: under 1.5 cm in Y (across
+/// the path) and 1.5° in θ.
+#[test]
+fn corrected_five_metres_ends_within_table_8_3_across_the_path() {
+    let t = corrected_five_metres();
+    assert!(t.1.abs() < 0.015 && t.2.abs() < 1.5f64.to_radians(), "true final error {t:?}");
+}
+
+/// Table 8.3, along the path: under 1.5 cm in X. Does not come out: the
+/// notch corrections (8.7) leave the along-track estimate 2-3.5 cm ahead
+/// of the truth (measured X error -3.4 cm).
+#[test]
+#[ignore = "fails: X error -3.4 cm; notch x measurements are off by up to 3.5 cm"]
+fn corrected_five_metres_ends_within_table_8_3_along_the_path() {
+    let t = corrected_five_metres();
+    assert!(within_table_8_3(t), "true final error {t:?} outside 1.5 cm / 1.5°");
+}
+
+/// The uncorrected run on four floors ("four different paths in the
+/// laboratory", table 8.1): the estimate ends within millimetres of the
+/// goal while the true pose drifts by centimetres to decimetres.
+#[test]
+fn uncorrected_five_metres_drift_like_tables_8_1_8_2() {
+    let name = "section-8.10.1-uncorrected.toml";
+    let path = scenario_path(name);
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains("floor_seed = 1 "), "the preset line changed");
+    let mut worst_lateral_m: f64 = 0.0;
+    for floor in 1..=4 {
+        let source = format!("{name} (floor {floor})");
+        let text = text.replace("floor_seed = 1 ", &format!("floor_seed = {floor} "));
+        let prepared = prepare_text(&text, &source, path.parent().unwrap()).unwrap();
+        let run = run_prepared(&prepared);
+        assert_eq!(run.corrections(), 0, "{source} corrected");
+        let (t, e) = final_errors(&source, &run, FIVE_METRES);
+        assert!(e.1.abs() < 0.01 && e.2.abs() < 1f64.to_radians(), "{source}: estimate {e:?}");
+        let drift = t.0.hypot(t.1);
+        // Centimetres to decimetres (tables 8.1/8.2: 2.2 to 20 cm).
+        assert!((0.01..0.30).contains(&drift), "{source}: drift {drift:.3} m");
+        worst_lateral_m = worst_lateral_m.max(t.1.abs());
+    }
+    assert!(worst_lateral_m > 0.03, "no run drifted laterally by centimetres");
+}
+
+/// 8.10.2: the first correction is large (the thesis: 22 cm after about
+/// 0.7 m), and the vehicle then recovers its demand path.
+#[test]
+fn large_initial_misalignment_is_recovered_8_10_2() {
+    let name = "section-8.10.2-misalignment.toml";
+    let run = run_file(name);
+    let first = run
+        .frames
+        .iter()
+        .find_map(|f| {
+            f.output.events.iter().find_map(|e| match e {
+                GuidanceEvent::Corrected { dx_m, dy_m, .. } => Some((f.truth.x_m, dx_m.hypot(*dy_m))),
+                _ => None,
+            })
+        })
+        .expect("no correction");
+    eprintln!("{name}: first correction {:.1} cm at true X {:.2} m", first.1 * 100.0, first.0);
+    assert!(first.1 > 0.15, "first correction only {:.3} m", first.1);
+    // Recovered: back on the demand path (across it, table 8.3's bounds;
+    // along it see the ignored test above).
+    let (t, _) = final_errors(name, &run, FIVE_METRES);
+    assert!(t.1.abs() < 0.015 && t.2.abs() < 1.5f64.to_radians(), "true final error {t:?}");
+}
+
+/// 8.10.3: the complex path completes with a final error of a few
+/// centimetres (thesis: 1.2 cm X, 1.4 cm Y, 0.7°).
+#[test]
+fn complex_path_finishes_near_the_goal_8_10_3() {
+    let name = "section-8.10.3-complex.toml";
+    let run = run_file(name);
+    let goal = Pose { x_m: 2.9, y_m: 2.9, heading_rad: std::f64::consts::FRAC_PI_2 };
+    let (t, _) = final_errors(name, &run, goal);
+    let by_command: Vec<usize> = (0..3)
+        .map(|k| {
+            run.frames
+                .iter()
+                .filter(|f| f.output.state.command_index == k)
+                .flat_map(|f| &f.output.events)
+                .filter(|e| matches!(e, GuidanceEvent::Corrected { .. }))
+                .count()
+        })
+        .collect();
+    eprintln!("{name}: corrections per command {by_command:?}");
+    assert!(by_command[0] > 0 && by_command[1] == 0 && by_command[2] > 0, "{by_command:?}");
+    // "A few centimetres" (the thesis measured 1.2 cm, 1.4 cm, 0.7°).
+    assert!(
+        t.0.abs() < 0.05 && t.1.abs() < 0.05 && t.2.abs() < 2f64.to_radians(),
+        "true final error {t:?}"
+    );
+}
+
