@@ -66,6 +66,8 @@ pub fn prepare_file(name: &str) -> Result<Prepared, String> {
 pub struct Frame {
     pub t_s: f64,
     pub truth: Pose,
+    /// The echoes of the frame the core stepped on.
+    pub echoes: Vec<agv_types::SonarEcho>,
     pub output: StepOutput,
 }
 
@@ -114,6 +116,7 @@ pub fn run_prepared(prepared: &Prepared) -> Run {
         frames.push(Frame {
             t_s: s.truth.stamp_ns as f64 * 1e-9,
             truth: s.truth.pose,
+            echoes: s.frame.echoes.clone(),
             output: s.output.clone(),
         })
     });
