@@ -25,6 +25,7 @@ fn show(name: &str, what: &str, e: (f64, f64, f64)) {
 /// True and estimated final errors of a finished run.
 fn final_errors(name: &str, run: &Run, goal: Pose) -> ((f64, f64, f64), (f64, f64, f64)) {
     let last = run.last();
+    assert!(run.summary.terminal, "{name} ran out of time");
     assert_eq!(last.output.state.status, Status::Finished, "{name} did not finish");
     let t = error(last.truth, goal);
     let e = error(last.output.state.pose, goal);
@@ -104,7 +105,9 @@ fn large_initial_misalignment_is_recovered_8_10_2() {
         .iter()
         .find_map(|f| {
             f.output.events.iter().find_map(|e| match e {
-                GuidanceEvent::Corrected { dx_m, dy_m, .. } => Some((f.truth.x_m, dx_m.hypot(*dy_m))),
+                GuidanceEvent::Corrected { dx_m, dy_m, .. } => {
+                    Some((f.truth.x_m, dx_m.hypot(*dy_m)))
+                }
                 _ => None,
             })
         })
@@ -143,4 +146,3 @@ fn complex_path_finishes_near_the_goal_8_10_3() {
         "true final error {t:?}"
     );
 }
-

@@ -9,7 +9,7 @@ use agv_guidance::sonar::ranging::Ranger;
 use agv_guidance::sound::speed_of_sound_m_s;
 use agv_types::{SensorId, VehicleConfig};
 
-use crate::support::{prepare_text, run_file, run_prepared, scenario_path, tables, Run};
+use crate::support::{Run, prepare_text, run_file, run_prepared, scenario_path, tables};
 
 const TEMPLATE: &str = "characterisation/cell-020cm-00deg.toml";
 

@@ -87,10 +87,9 @@ impl Run {
         self.frames
             .iter()
             .find(|f| {
-                f.output
-                    .events
-                    .iter()
-                    .any(|e| matches!(e, GuidanceEvent::CommandStarted { index: i, .. } if *i == index))
+                f.output.events.iter().any(
+                    |e| matches!(e, GuidanceEvent::CommandStarted { index: i, .. } if *i == index),
+                )
             })
             .map(|f| f.t_s)
             .unwrap_or_else(|| panic!("command {index} never started"))
