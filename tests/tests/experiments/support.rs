@@ -52,7 +52,11 @@ pub fn prepare_text(text: &str, source: &str, dir: &Path) -> Result<Prepared, St
         }
         BoardsSource::None => BoardMap::default(),
     };
-    prepare(&scenario, source, vehicle, boards, &tables()).map_err(|e| format!("{source}: {e}"))
+    prepare(&scenario, source, vehicle, boards, &tables()).map_err(|e| {
+        // Most of prepare's errors already name the source.
+        let e = e.to_string();
+        if e.starts_with(source) { e } else { format!("{source}: {e}") }
+    })
 }
 
 pub fn prepare_file(name: &str) -> Result<Prepared, String> {
