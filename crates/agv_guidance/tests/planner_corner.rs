@@ -314,6 +314,9 @@ mod property {
             let mut req = request(heading, if right { Turn::Right } else { Turn::Left }, (1.0, 2.0));
             req.aisle_m = aisle;
             req.clearance_m = clearance;
+            // Narrow aisles with a large clearance have no radius at all
+            // (the planner says NoRadius, tested above): not feasible.
+            prop_assume!(plan_corner(&req, &body(), &NewtonLimits::default()).is_ok());
             let [inside_wall, near_wall, far_wall] = sweep_clearances(&req);
             prop_assert!((inside_wall.min(near_wall) - clearance).abs() < 1e-5);
             prop_assert!((far_wall - clearance).abs() < 1e-5);

@@ -10,13 +10,15 @@ use agv_types::{BoardMap, VehicleConfig};
 
 const SCENARIO: &str = r#"
 seed = 11
-duration_s = 35.0
+duration_s = 45.0
 corrections = true
 queue = ["LF,F,0.2,0.0,5.0,0.0", "ST,0"]
+# The vehicle stands 3 cm and 0.01 rad off the start of its path, which
+# it believes it is on (the path starts at the estimate).
 [initial_pose]
 x_m = 0.0
-y_m = 0.0
-heading_rad = 0.0
+y_m = -0.03
+heading_rad = -0.01
 [initial_estimate_error]
 y_m = 0.03
 heading_rad = 0.01
@@ -69,7 +71,7 @@ fn simulated_log_replays_bit_for_bit_and_overrides_change_it() {
         other => panic!("not identical: {other:?}"),
     }
     assert!(base.corrections.heading_and_lateral > 10, "{:?}", base.corrections);
-    assert_eq!(base.final_status, agv_types::state::Status::Finished);
+    assert_eq!(base.final_status, agv_types::state::Status::Finished, "{base:#?}");
     // Twice: the same summary.
     let again = replay(&input, &Overrides::default(), Window::default(), &mut [], none).unwrap();
     assert_eq!(base, again);

@@ -35,7 +35,7 @@ boards_file = "BOARDS"
 queue = ["LF,F,0.2,0.0,5.0,0.0", "ST,0"]
 [initial_pose]
 x_m = 0.0
-y_m = 0.0
+y_m = -0.02
 heading_rad = 0.0
 [initial_estimate_error]
 y_m = 0.02
@@ -107,7 +107,8 @@ fn missing_log_exits_1_naming_the_path() {
 fn simulate_then_replay_is_identical_and_overrides_are_reported() {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("run.mcap");
-    let o = agvtool(&["simulate", scenario(dir.path()).to_str().unwrap(), "-o", log.to_str().unwrap()]);
+    let o =
+        agvtool(&["simulate", scenario(dir.path()).to_str().unwrap(), "-o", log.to_str().unwrap()]);
     assert_eq!(code(&o), 0, "{:?}", text(&o));
     let o = agvtool(&["replay", log.to_str().unwrap(), "--json", "-"]);
     let (out, err) = text(&o);
@@ -118,7 +119,10 @@ fn simulate_then_replay_is_identical_and_overrides_are_reported() {
     let o = agvtool(&["replay", log.to_str().unwrap(), "--set", "correction.enabled=false"]);
     let (out, err) = text(&o);
     assert_eq!(code(&o), 0, "{err}");
-    assert!(out.contains("not checked") && out.contains("against the log's configuration"), "{out}");
+    assert!(
+        out.contains("not checked") && out.contains("against the log's configuration"),
+        "{out}"
+    );
 
     let o = agvtool(&["replay", log.to_str().unwrap(), "--set", "sonar.filter_alfa=0.3"]);
     let (_, err) = text(&o);
@@ -130,7 +134,8 @@ fn simulate_then_replay_is_identical_and_overrides_are_reported() {
 fn a_log_whose_state_disagrees_exits_4_naming_frame_and_field() {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("run.mcap");
-    let o = agvtool(&["simulate", scenario(dir.path()).to_str().unwrap(), "-o", log.to_str().unwrap()]);
+    let o =
+        agvtool(&["simulate", scenario(dir.path()).to_str().unwrap(), "-o", log.to_str().unwrap()]);
     assert_eq!(code(&o), 0, "{:?}", text(&o));
     // Rewrite the log with a different recorded configuration: the on-board
     // state no longer follows from it.
@@ -155,7 +160,8 @@ fn a_log_whose_state_disagrees_exits_4_naming_frame_and_field() {
 fn truncated_log_is_replayed_as_far_as_it_goes() {
     let dir = tempfile::tempdir().unwrap();
     let log = dir.path().join("run.mcap");
-    let o = agvtool(&["simulate", scenario(dir.path()).to_str().unwrap(), "-o", log.to_str().unwrap()]);
+    let o =
+        agvtool(&["simulate", scenario(dir.path()).to_str().unwrap(), "-o", log.to_str().unwrap()]);
     assert_eq!(code(&o), 0);
     let bytes = std::fs::read(&log).unwrap();
     let cut = dir.path().join("cut.mcap");
