@@ -11,6 +11,7 @@
 pub mod analysis;
 pub mod bands;
 pub mod board_search;
+pub mod clearance;
 pub mod control;
 pub mod guidance;
 pub mod local_frame;

@@ -12,6 +12,7 @@
 //! Invariant: a run is a pure function of (scenario, seed, tables).
 
 use agv_guidance::board_search::board_search;
+use agv_guidance::clearance::obstructions;
 use agv_guidance::guidance::{Guidance, GuidanceSetup, SetupError, StepOutput};
 use agv_guidance::queue::{self, Stpchk};
 use agv_guidance::sonar::notch::GradientThresholdTable;
@@ -84,7 +85,11 @@ pub fn prepare(
     // The AGV validates its queue from where it believes it starts (its
     // estimate), not from the true pose it cannot see (8.10.2, 8.10.3).
     let mut prepared = queue::validate(&q, scenario.initial_estimate(), &vehicle)
-        .map_err(|e| PrepareError::Queue(format!("{source}: queue: {e}")))?;
+        .map_err(|e| PrepareError::Queue(e.to_string()))?;
+    // A board in the vehicle's way is a broken scenario, corrections or not.
+    if let Some(o) = obstructions(&prepared, &boards, &vehicle.geometry).first() {
+        return Err(PrepareError::Boards(format!("{source}: {o}")));
+    }
     if scenario.corrections {
         board_search(&mut prepared, &boards, &vehicle.geometry)
             .map_err(|e| PrepareError::Boards(format!("{source}: {e}")))?;

@@ -47,10 +47,8 @@ fn with_board(t: &str, board: &str) -> String {
 }
 
 /// A board lying along the path itself (the vehicle would drive over
-/// it). Not refused: board search (6.9) skips a board it cannot use, and
-/// nothing checks boards against the path.
+/// it): refused by the clearance check.
 #[test]
-#[ignore = "prepare accepts a board lying on the path (no board/path overlap check)"]
 fn a_board_on_the_path_is_refused() {
     let on_path = ACROSS.replace(
         "start_x_m = 2.0\nstart_y_m = -1.0\nheading_rad = 1.5707963",
@@ -60,11 +58,10 @@ fn a_board_on_the_path_is_refused() {
     assert!(e.contains("across"), "{e}");
 }
 
-/// A board standing across the path (the vehicle would drive into it).
-/// Not refused: board search ignores boards that are not parallel (6.9)
-/// and nothing else checks boards against the path.
+/// A board standing across the path (the vehicle would drive into it):
+/// refused by the clearance check (board search alone would just ignore
+/// it, as it is not parallel, 6.9).
 #[test]
-#[ignore = "prepare accepts a board across the path (no board/path overlap check)"]
 fn a_board_across_the_path_is_refused() {
     let e = error_of(|t| with_board(t, ACROSS));
     assert!(e.contains("across"), "{e}");

@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 
 use agv_guidance::board_search::board_search;
+use agv_guidance::clearance::obstructions;
 use agv_guidance::queue::{self, Stpchk};
 use agv_types::angle::rad_to_deg;
 use agv_types::command::parse_queue;
@@ -68,6 +69,9 @@ pub fn run(cmd: QueueCommand) -> Result<Outcome> {
     let mut prepared = queue::validate(&q, start, &cfg).map_err(|e| Invalid(e.to_string()))?;
     if let Some(b) = &boards {
         let map = load::boards(b)?;
+        if let Some(o) = obstructions(&prepared, &map, &cfg.geometry).first() {
+            bail!(Invalid(format!("{name} with {}: {o}", b.display())));
+        }
         board_search(&mut prepared, &map, &cfg.geometry)
             .map_err(|e| Invalid(format!("{}: {e}", b.display())))?;
     }
