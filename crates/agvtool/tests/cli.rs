@@ -173,3 +173,30 @@ fn truncated_log_is_replayed_as_far_as_it_goes() {
     assert!(err.contains("cut.mcap") && err.contains("warning"), "{err}");
     assert!(out.contains("frames"), "{out}");
 }
+
+#[test]
+fn sample_logs_replay_bit_for_bit() {
+    let o = agvtool(&["replay", "data/sample-8.10.3.mcap"]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{out}{err}");
+    assert!(out.contains("identical to the log's on-board state"), "{out}");
+    assert!(out.contains("final status Finished"), "{out}");
+}
+
+#[test]
+fn sample_logs_are_regenerated_byte_for_byte_by_data_generate_sh() {
+    // data/generate.sh runs exactly this; a difference means the core or
+    // the simulator changed and the samples must be regenerated.
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("sample.mcap");
+    let o = agvtool(&[
+        "simulate",
+        "data/scenarios/section-8.10.3-complex.toml",
+        "-o",
+        log.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let fresh = std::fs::read(&log).unwrap();
+    let committed = std::fs::read(root().join("data/sample-8.10.3.mcap")).unwrap();
+    assert!(fresh == committed, "data/sample-8.10.3.mcap is stale: run data/generate.sh");
+}
