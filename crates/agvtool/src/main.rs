@@ -43,6 +43,9 @@ enum Command {
     Simulate(cmd::simulate::SimulateArgs),
     /// Show what a log holds.
     Info(cmd::info::InfoArgs),
+    /// Throughput figures measured on this machine.
+    #[command(subcommand)]
+    Bench(cmd::bench::BenchCommand),
     /// Command queues in the thesis' text format (5.2, 6.7).
     #[command(subcommand)]
     Queue(cmd::queue::QueueCommand),
@@ -57,6 +60,7 @@ fn main() -> std::process::ExitCode {
         Command::Replay(a) => cmd::replay::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
         Command::Info(a) => cmd::info::run(a),
+        Command::Bench(c) => cmd::bench::run(c),
         Command::Queue(c) => cmd::queue::run(c),
         Command::Config(c) => cmd::config::run(c),
     };
