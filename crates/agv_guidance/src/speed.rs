@@ -149,6 +149,13 @@ impl SpeedState {
 /// The front "soft bumper" flag (6.17): set when the obstacle sensor reads
 /// below `obstacle_stop_m`, cleared `obstacle_clear_s` after the obstacle
 /// has gone.
+///
+/// Between readings (a dropped echo, or an obstacle closer than the 10 cm
+/// reading floor) the range to stop for is dead-reckoned: the last range
+/// minus the distance travelled since. The thesis ramps down on "the
+/// measured range to the obstacle" (6.13); holding a stale range would let
+/// the vehicle roll on at the deceleration computed for a farther
+/// obstacle.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ObstacleMonitor {
     range_m: Option<f64>,
@@ -157,21 +164,25 @@ pub struct ObstacleMonitor {
 
 impl ObstacleMonitor {
     /// Update with the shortest obstacle-sensor range of the interval
-    /// (`None`: no echo or no reading). Returns the range to stop for while
-    /// the flag is set (the last range seen below the threshold).
+    /// (`None`: no echo or no reading) and the distance travelled since the
+    /// previous update (≥ 0). Returns the range to stop for while the flag
+    /// is set.
     pub fn update(
         &mut self,
         shortest_range_m: Option<f64>,
+        travelled_m: f64,
         cfg: &SpeedConfig,
         interval_s: f64,
     ) -> Option<f64> {
         let close = shortest_range_m.filter(|r| r.is_finite() && *r < cfg.obstacle_stop_m);
+        let travelled_m = if travelled_m.is_finite() { travelled_m.max(0.0) } else { 0.0 };
         match (close, self.range_m) {
             (Some(r), _) => {
                 self.range_m = Some(r);
                 self.clear_for_s = 0.0;
             }
-            (None, Some(_)) => {
+            (None, Some(last)) => {
+                self.range_m = Some((last - travelled_m).max(0.0));
                 if interval_s.is_finite() && interval_s > 0.0 {
                     self.clear_for_s += interval_s;
                 }
@@ -305,7 +316,7 @@ mod tests {
         let mut gap = 2.0;
         for _ in 0..400 {
             let seen = (gap < 1.5).then_some(gap);
-            let flag = mon.update(seen, &cfg, TS);
+            let flag = mon.update(seen, s.base_m_s() * TS, &cfg, TS);
             let st = s
                 .step(&SpeedInput { obstacle_range_m: flag, ..input(0.2, 0.2, 10.0) }, &cfg, TS)
                 .unwrap();
@@ -316,7 +327,7 @@ mod tests {
         // Obstacle removed: flag holds one second, then the vehicle goes.
         let mut resumed_after = None;
         for i in 0..30 {
-            let flag = mon.update(None, &cfg, TS);
+            let flag = mon.update(None, s.base_m_s() * TS, &cfg, TS);
             let st = s
                 .step(&SpeedInput { obstacle_range_m: flag, ..input(0.2, 0.2, 10.0) }, &cfg, TS)
                 .unwrap();
@@ -325,6 +336,27 @@ mod tests {
             }
         }
         assert_eq!(resumed_after, Some(10));
+    }
+
+    #[test]
+    fn an_obstacle_lost_from_view_is_still_stopped_for() {
+        // Two echoes in three are lost: between readings the range is
+        // dead-reckoned, and the vehicle still stops short of the obstacle
+        // (holding the last range, it would stop past the standoff).
+        let cfg = SpeedConfig::default();
+        let mut s = SpeedState::new(0.2);
+        let mut mon = ObstacleMonitor::default();
+        let mut gap: f64 = 0.45;
+        for i in 0..100 {
+            let seen = (gap >= 0.1 && i % 3 == 0).then_some(gap);
+            let flag = mon.update(seen, s.base_m_s() * TS, &cfg, TS);
+            let st = s
+                .step(&SpeedInput { obstacle_range_m: flag, ..input(0.2, 0.2, 10.0) }, &cfg, TS)
+                .unwrap();
+            gap -= st.base_m_s * TS;
+        }
+        assert_eq!(s.base_m_s(), 0.0);
+        assert!(gap > 0.05, "too close to the obstacle: gap {gap}");
     }
 
     #[test]

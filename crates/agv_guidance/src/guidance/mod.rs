@@ -294,8 +294,9 @@ impl Guidance {
             .filter_map(|e| self.ranger.range_m(e, self.speed_of_sound_m_s).ok())
             .reduce(f64::min);
         let was_set = self.obstacle.is_set();
+        let travelled_m = self.speed.base_m_s() * self.interval_s;
         let obstacle_range =
-            self.obstacle.update(nearest_obstacle_m, &self.cfg.speed, self.interval_s);
+            self.obstacle.update(nearest_obstacle_m, travelled_m, &self.cfg.speed, self.interval_s);
         if was_set != self.obstacle.is_set() {
             events.push(GuidanceEvent::Obstacle { set: !was_set, range_m: obstacle_range });
         }
