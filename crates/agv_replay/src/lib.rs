@@ -16,6 +16,7 @@ pub mod record;
 pub mod replay;
 pub mod sink;
 pub mod summary;
+pub mod table;
 
 pub use overrides::{OverrideError, apply_set};
 pub use replay::{Calibration, LogInput, Overrides, ReplayError, Window, goal, replay, setup};

@@ -3,6 +3,7 @@
 
 use agv_log::{LogReader, LogWriter, TimedRecord};
 use agv_replay::record::{frame_records, header_records};
+use agv_replay::table::{ColumnData, TableSink};
 use agv_replay::{Calibration, Determinism, LogInput, Overrides, Window, replay};
 use agv_sim::Scenario;
 use agv_sim::closed_loop::{ClosedLoop, Tables, prepare};
@@ -89,4 +90,26 @@ fn simulated_log_replays_bit_for_bit_and_overrides_change_it() {
     let s = replay(&input, &Overrides::default(), w, &mut [], none).unwrap();
     assert_eq!(s.frames, 51);
     assert!(s.corrections.heading_and_lateral < base.corrections.heading_and_lateral);
+}
+
+#[test]
+fn frame_table_rows_match_the_summary() {
+    let records = simulate();
+    let input = LogInput::from_records("run", &records, None).unwrap();
+    let mut sink = TableSink::default();
+    let s =
+        replay(&input, &Overrides::default(), Window::default(), &mut [&mut sink], &mut |_, _| {})
+            .unwrap();
+    let t = &sink.table;
+    assert_eq!(t.rows(), s.frames);
+    assert!(t.columns().iter().all(|c| c.data.len() == s.frames), "ragged columns");
+    let col = |name: &str| t.columns().iter().find(|c| c.name == name).unwrap().data.clone();
+    let ColumnData::Str(kinds) = col("correction") else { panic!("correction is text") };
+    let count = |k: &str| kinds.iter().filter(|x| x.as_str() == k).count();
+    assert_eq!(count("heading_and_lateral"), s.corrections.heading_and_lateral);
+    assert_eq!(count("full"), s.corrections.full);
+    let ColumnData::F64(truth_x) = col("truth_x_m") else { panic!("truth is numeric") };
+    assert!(truth_x.iter().all(Option::is_some));
+    let ColumnData::F64(x) = col("x_m") else { panic!() };
+    assert_eq!(x.last().copied().flatten(), Some(s.final_estimate.x_m));
 }

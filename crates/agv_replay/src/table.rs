@@ -1,0 +1,248 @@
+//! One row per replayed frame, held column by column (for `--out`: the
+//! table crate writes it as CSV or Parquet).
+//!
+//! Invariant: every column has exactly one value per frame pushed; values
+//! absent in a frame (no truth, no measurement) are `None`, never a
+//! sentinel number.
+
+use agv_guidance::guidance::{CorrectionKind, GuidanceEvent};
+use agv_types::state::Status;
+
+use crate::sink::{FrameRecord, Scene, Sink, SinkError};
+use crate::summary::Summary;
+
+/// The values of one column.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ColumnData {
+    F64(Vec<Option<f64>>),
+    U64(Vec<u64>),
+    Bool(Vec<bool>),
+    Str(Vec<String>),
+}
+
+impl ColumnData {
+    pub fn len(&self) -> usize {
+        match self {
+            ColumnData::F64(v) => v.len(),
+            ColumnData::U64(v) => v.len(),
+            ColumnData::Bool(v) => v.len(),
+            ColumnData::Str(v) => v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// A named column.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Column {
+    pub name: &'static str,
+    pub data: ColumnData,
+}
+
+/// The frame table being built.
+#[derive(Debug, Clone, Default)]
+pub struct FrameTable {
+    columns: Vec<Column>,
+    rows: usize,
+}
+
+fn status_name(s: &Status) -> &'static str {
+    match s {
+        Status::Running => "running",
+        Status::Stopped => "stopped",
+        Status::Finished => "finished",
+        Status::Aborted { .. } => "aborted",
+        Status::Lost { .. } => "lost",
+    }
+}
+
+impl FrameTable {
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    pub fn columns(&self) -> &[Column] {
+        &self.columns
+    }
+
+    fn f64(&mut self, i: &mut usize, name: &'static str, v: Option<f64>) {
+        self.put(
+            i,
+            name,
+            || ColumnData::F64(Vec::new()),
+            |c| {
+                if let ColumnData::F64(x) = c {
+                    x.push(v)
+                }
+            },
+        );
+    }
+
+    fn u64(&mut self, i: &mut usize, name: &'static str, v: u64) {
+        self.put(
+            i,
+            name,
+            || ColumnData::U64(Vec::new()),
+            |c| {
+                if let ColumnData::U64(x) = c {
+                    x.push(v)
+                }
+            },
+        );
+    }
+
+    fn bool(&mut self, i: &mut usize, name: &'static str, v: bool) {
+        self.put(
+            i,
+            name,
+            || ColumnData::Bool(Vec::new()),
+            |c| {
+                if let ColumnData::Bool(x) = c {
+                    x.push(v)
+                }
+            },
+        );
+    }
+
+    fn str(&mut self, i: &mut usize, name: &'static str, v: String) {
+        self.put(
+            i,
+            name,
+            || ColumnData::Str(Vec::new()),
+            |c| {
+                if let ColumnData::Str(x) = c {
+                    x.push(v)
+                }
+            },
+        );
+    }
+
+    /// Push into column `*i` (creating it on the first row), then advance.
+    fn put(
+        &mut self,
+        i: &mut usize,
+        name: &'static str,
+        new: impl FnOnce() -> ColumnData,
+        push: impl FnOnce(&mut ColumnData),
+    ) {
+        if self.columns.len() == *i {
+            self.columns.push(Column { name, data: new() });
+        }
+        if let Some(c) = self.columns.get_mut(*i) {
+            push(&mut c.data);
+        }
+        *i += 1;
+    }
+
+    /// Append the row of one frame.
+    pub fn push(&mut self, r: &FrameRecord<'_>) {
+        let s = &r.output.state;
+        let mut i = 0;
+        self.u64(&mut i, "frame", r.index as u64);
+        self.u64(&mut i, "stamp_ns", s.stamp_ns);
+        self.str(&mut i, "status", status_name(&s.status).to_string());
+        self.u64(&mut i, "command_index", s.command_index as u64);
+        self.f64(&mut i, "x_m", Some(s.pose.x_m));
+        self.f64(&mut i, "y_m", Some(s.pose.y_m));
+        self.f64(&mut i, "heading_rad", Some(s.pose.heading_rad));
+        self.f64(&mut i, "band_x_lo_m", Some(s.bands.x_lo_m));
+        self.f64(&mut i, "band_x_hi_m", Some(s.bands.x_hi_m));
+        self.f64(&mut i, "band_y_lo_m", Some(s.bands.y_lo_m));
+        self.f64(&mut i, "band_y_hi_m", Some(s.bands.y_hi_m));
+        self.f64(&mut i, "band_heading_lo_rad", Some(s.bands.heading_lo_rad));
+        self.f64(&mut i, "band_heading_hi_rad", Some(s.bands.heading_hi_rad));
+        self.f64(&mut i, "local_x_m", Some(s.local.x_m));
+        self.f64(&mut i, "local_y_m", Some(s.local.y_m));
+        self.f64(&mut i, "local_heading_rad", Some(s.local.heading_rad));
+        self.f64(&mut i, "remaining_m", Some(s.remaining_m));
+        self.f64(&mut i, "demand_speed_m_s", Some(s.demand_speed_m_s));
+        self.f64(&mut i, "base_speed_m_s", Some(s.base_speed_m_s));
+        self.f64(&mut i, "k_p", Some(s.k_p));
+        self.f64(&mut i, "k_pd", Some(s.k_pd));
+        self.f64(&mut i, "curvature_segment_per_m", Some(s.curvature.segment_per_m));
+        self.f64(&mut i, "curvature_local_per_m", Some(s.curvature.local_position_per_m));
+        self.f64(&mut i, "curvature_demand_per_m", Some(s.curvature.demand_per_m));
+        self.f64(&mut i, "curvature_applied_per_m", Some(s.curvature.applied_per_m));
+        self.f64(&mut i, "wheel_left_steps_per_s", Some(s.wheels.left_steps_per_s));
+        self.f64(&mut i, "wheel_right_steps_per_s", Some(s.wheels.right_steps_per_s));
+        self.bool(&mut i, "obstacle", s.obstacle);
+        let d = r.output.datproc.as_ref();
+        let sensor = |k: usize| d.and_then(|d| d.sensors.get(k));
+        self.str(&mut i, "board_side", d.map_or(String::new(), |d| format!("{:?}", d.side)));
+        for (k, name) in [(0, "rear"), (1, "front")] {
+            let sr = sensor(k);
+            let end = sr.and_then(|s| s.line).map(|l| l.end_y_m());
+            let grad = sr.and_then(|s| s.line).map(|l| l.b1);
+            let (end_name, grad_name, readings_name, notch_name) = match name {
+                "rear" => {
+                    ("rear_line_end_m", "rear_line_gradient", "rear_readings", "rear_in_notch")
+                }
+                _ => {
+                    ("front_line_end_m", "front_line_gradient", "front_readings", "front_in_notch")
+                }
+            };
+            self.f64(&mut i, end_name, end);
+            self.f64(&mut i, grad_name, grad);
+            self.u64(&mut i, readings_name, sr.map_or(0, |s| s.readings as u64));
+            self.bool(&mut i, notch_name, sr.is_some_and(|s| s.in_notch));
+        }
+        let m = d.and_then(|d| d.measurement);
+        self.f64(&mut i, "measured_y_m", m.map(|m| m.y_m));
+        self.f64(&mut i, "measured_heading_rad", m.map(|m| m.heading_rad));
+        self.f64(&mut i, "measured_half_y_m", m.map(|m| m.half_y_m));
+        self.f64(&mut i, "measured_half_heading_rad", m.map(|m| m.half_heading_rad));
+        let correction = r.output.events.iter().find_map(|e| match e {
+            GuidanceEvent::Corrected { kind, dx_m, dy_m, dheading_rad } => {
+                Some((*kind, *dx_m, *dy_m, *dheading_rad))
+            }
+            _ => None,
+        });
+        let kind = correction.map_or("", |c| match c.0 {
+            CorrectionKind::Heading => "heading",
+            CorrectionKind::HeadingAndLateral => "heading_and_lateral",
+            CorrectionKind::Full => "full",
+        });
+        self.str(&mut i, "correction", kind.to_string());
+        self.f64(&mut i, "correction_dx_m", correction.map(|c| c.1));
+        self.f64(&mut i, "correction_dy_m", correction.map(|c| c.2));
+        self.f64(&mut i, "correction_dheading_rad", correction.map(|c| c.3));
+        let notch = r.output.events.iter().find_map(|e| match e {
+            GuidanceEvent::NotchIdentified { true_x_m, measured_x_m, .. } => {
+                Some((*true_x_m, *measured_x_m))
+            }
+            _ => None,
+        });
+        self.f64(&mut i, "notch_true_x_m", notch.map(|n| n.0));
+        self.f64(&mut i, "notch_measured_x_m", notch.map(|n| n.1));
+        self.u64(&mut i, "events", r.output.events.len() as u64);
+        let t = r.truth.map(|t| t.pose);
+        self.f64(&mut i, "truth_x_m", t.map(|p| p.x_m));
+        self.f64(&mut i, "truth_y_m", t.map(|p| p.y_m));
+        self.f64(&mut i, "truth_heading_rad", t.map(|p| p.heading_rad));
+        self.rows += 1;
+    }
+}
+
+/// A sink that builds the [`FrameTable`].
+#[derive(Debug, Default)]
+pub struct TableSink {
+    pub table: FrameTable,
+}
+
+impl Sink for TableSink {
+    fn begin(&mut self, _scene: &Scene<'_>) -> Result<(), SinkError> {
+        Ok(())
+    }
+
+    fn frame(&mut self, record: &FrameRecord<'_>) -> Result<(), SinkError> {
+        self.table.push(record);
+        Ok(())
+    }
+
+    fn end(&mut self, _summary: &Summary) -> Result<(), SinkError> {
+        Ok(())
+    }
+}
