@@ -121,26 +121,13 @@ pub enum BoardsSource<'a> {
     None,
 }
 
-/// Validate one board (4.2, 6.9); shared by inline boards and the CLI's
-/// board files.
+/// Validate one board with the board-map rules (`Board::check_into`,
+/// 4.2, 6.9), for boards inlined in a scenario or a rig setup.
 pub fn validate_board(board: &Board, i: &mut Issues) {
-    if board.name.trim().is_empty() {
-        i.push("name", "must not be empty");
-    }
-    i.finite("start_x_m", board.start_x_m);
-    i.finite("start_y_m", board.start_y_m);
-    i.finite("heading_rad", board.heading_rad);
-    i.positive("length_m", board.length_m);
-    i.positive("notch_length_m", board.notch_length_m);
-    i.positive("notch_depth_m", board.notch_depth_m);
-    for (k, &c) in board.notch_centres_m.iter().enumerate() {
-        let key = format!("notch_centres_m[{k}]");
-        if i.finite(&key, c) && board.length_m.is_finite() && !(0.0..=board.length_m).contains(&c) {
-            i.push(
-                &key,
-                format!("notch centre {c} m lies off the board (length {} m)", board.length_m),
-            );
-        }
+    let mut found = Vec::new();
+    board.check_into(&mut found);
+    for (key, problem) in found {
+        i.push(&key, problem);
     }
 }
 
@@ -413,7 +400,7 @@ end_s = 8.0
         for key in [
             "duration_s",
             "odometry.left_diameter_scale",
-            "boards[0].notch_centres_m[1]",
+            "boards[0].notch_centres_m",
             "faults.crossings[0].end_s",
             "queue",
             "sonar.enabled",

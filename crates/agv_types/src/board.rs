@@ -115,7 +115,9 @@ impl Board {
         (0..count).map(|i| first_notch_m + (k_lo + i as f64) * spacing_m).collect()
     }
 
-    fn check_into(&self, issues: &mut Vec<(String, String)>) {
+    /// Every problem with this board as `(key, problem)`, the rules of the
+    /// board-map loader (also used for boards inlined in other files).
+    pub fn check_into(&self, issues: &mut Vec<(String, String)>) {
         let mut push = |key: &str, problem: String| issues.push((key.to_string(), problem));
         if self.name.trim().is_empty() {
             push("name", "must not be empty".into());
