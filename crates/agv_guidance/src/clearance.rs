@@ -13,8 +13,7 @@ use agv_types::config::Geometry;
 use agv_types::{BoardMap, LocalPose};
 use serde::{Deserialize, Serialize};
 
-use crate::local_frame::{CurvePath, LinePath, PathSegment};
-use crate::queue::{PreparedCommand, PreparedQueue, SegmentGeometry};
+use crate::queue::PreparedQueue;
 
 /// Sampling step along the path.
 const STEP_M: f64 = 0.01;
@@ -49,35 +48,6 @@ impl std::fmt::Display for Obstruction {
     }
 }
 
-fn segment_of(cmd: &PreparedCommand) -> Option<PathSegment> {
-    Some(match cmd.geometry? {
-        SegmentGeometry::Line { start_x_m, start_y_m, heading_rad, length_m } => {
-            PathSegment::Line(LinePath {
-                start_x_m,
-                start_y_m,
-                heading_rad,
-                length_m,
-                direction: cmd.direction,
-            })
-        }
-        SegmentGeometry::Curve {
-            start_x_m,
-            start_y_m,
-            start_heading_rad,
-            radius_m,
-            angle_rad,
-            ..
-        } => PathSegment::Curve(CurvePath {
-            start_x_m,
-            start_y_m,
-            start_heading_rad,
-            radius_m,
-            angle_rad,
-            direction: cmd.direction,
-        }),
-    })
-}
-
 /// Distance from point `p` to the segment `a`–`b`.
 fn point_segment_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
     let (dx, dy) = (b.0 - a.0, b.1 - a.1);
@@ -100,7 +70,7 @@ pub fn obstructions(
     let half_width_m = 0.5 * geometry.width_m;
     let mut found = Vec::new();
     for cmd in &queue.commands {
-        let Some(path) = segment_of(cmd) else { continue };
+        let Some(path) = cmd.path() else { continue };
         let length_m = cmd.length_m();
         if !(length_m.is_finite() && length_m >= 0.0) {
             continue;

@@ -143,6 +143,38 @@ impl PreparedCommand {
         }
     }
 
+    /// The segment as the local-frame code takes it (5.7); `None` for a
+    /// stop.
+    pub fn path(&self) -> Option<crate::local_frame::PathSegment> {
+        use crate::local_frame::{CurvePath, LinePath, PathSegment};
+        Some(match self.geometry? {
+            SegmentGeometry::Line { start_x_m, start_y_m, heading_rad, length_m } => {
+                PathSegment::Line(LinePath {
+                    start_x_m,
+                    start_y_m,
+                    heading_rad,
+                    length_m,
+                    direction: self.direction,
+                })
+            }
+            SegmentGeometry::Curve {
+                start_x_m,
+                start_y_m,
+                start_heading_rad,
+                radius_m,
+                angle_rad,
+                ..
+            } => PathSegment::Curve(CurvePath {
+                start_x_m,
+                start_y_m,
+                start_heading_rad,
+                radius_m,
+                angle_rad,
+                direction: self.direction,
+            }),
+        })
+    }
+
     /// The thesis' printed form of the command.
     pub fn text(&self) -> String {
         format_command(&self.command)

@@ -31,9 +31,9 @@ use agv_types::{Command, ControlFrame, EncoderSample, LocalPose, Pose, SensorId}
 
 use crate::bands::ErrorBands;
 use crate::control::{ControlInput, Controller, SteeringScale};
-use crate::local_frame::{CurvePath, LinePath, PathSegment};
+use crate::local_frame::PathSegment;
 use crate::odometry::counts_delta;
-use crate::queue::{PreparedCommand, PreparedQueue, SegmentGeometry};
+use crate::queue::{PreparedCommand, PreparedQueue};
 use crate::sonar::notch::GradientThresholdTable;
 use crate::sonar::ranging::Ranger;
 use crate::sound::speed_of_sound_m_s;
@@ -105,35 +105,6 @@ pub struct Guidance {
     last_wheels: agv_types::WheelOutput,
 }
 
-fn path_of(cmd: &PreparedCommand) -> Option<PathSegment> {
-    match cmd.geometry? {
-        SegmentGeometry::Line { start_x_m, start_y_m, heading_rad, length_m } => {
-            Some(PathSegment::Line(LinePath {
-                start_x_m,
-                start_y_m,
-                heading_rad,
-                length_m,
-                direction: cmd.direction,
-            }))
-        }
-        SegmentGeometry::Curve {
-            start_x_m,
-            start_y_m,
-            start_heading_rad,
-            radius_m,
-            angle_rad,
-            ..
-        } => Some(PathSegment::Curve(CurvePath {
-            start_x_m,
-            start_y_m,
-            start_heading_rad,
-            radius_m,
-            angle_rad,
-            direction: cmd.direction,
-        })),
-    }
-}
-
 /// The straight local frame of a line segment.
 fn line_frame(path: &PathSegment) -> Option<LocalFrame> {
     match path {
@@ -168,7 +139,7 @@ impl Guidance {
             wheelbase_m: config.geometry.wheelbase_m,
             steps_per_metre: steps_per_metre(&config.geometry, &config.drive),
         };
-        let first_path = queue.commands.first().and_then(path_of);
+        let first_path = queue.commands.first().and_then(PreparedCommand::path);
         Ok(Self {
             controller: Controller::new(config.control.clone(), scale),
             ranger: Ranger::from_config(&config.sonar),
@@ -219,7 +190,7 @@ impl Guidance {
         self.prev_local_x_m = None;
         match self.queue.commands.get(self.exec.index) {
             Some(cmd) => {
-                if let Some(p) = path_of(cmd) {
+                if let Some(p) = cmd.path() {
                     self.exec.path = Some(p);
                 }
                 events.push(GuidanceEvent::CommandStarted { index: cmd.index, text: cmd.text() });
