@@ -38,7 +38,27 @@
 //! the depth check holds on a slanted course.
 //!
 //! **Local x** (8.7): the vehicle x at the notch centre is the mean of the
-//! vehicle x at the two edges; the notch's own x along the path is that
+//! vehicle x at the two edges, "symmetrical around the true centre" (8.7)
+//! so that the apparent shifts of the two edges cancel. *Choice*: the
+//! line junctions of 8.6 decide *whether* there is a notch (gradient
+//! changes, the 8–12 cm length), but they are not symmetric about the
+//! centre: both are taken where a spike *starts* to rise, i.e. at the
+//! outer end of the front spike and the inner end of the rear one, and
+//! are quantised to the line ends (≈ 2 cm at 0.2 m/s). The centre is
+//! therefore measured on the same filtered readings at the two
+//! **mid-depth crossings** (the level half-way between the level outside
+//! and the accepted depth, carried along the board gradient), each
+//! interpolated between its two readings. The raw notch shape of 8.4 is
+//! symmetric, so these crossings are too, up to the filter: eq. 8.1 lags
+//! slowly varying input by its group delay of `(1 − α)/α` readings (eq.
+//! 8.10 divided by the per-reading ramp step), 4 readings = 8 mm at
+//! 0.2 m/s with α = 0.2, in the direction of travel. That lag is
+//! subtracted (signed by the reading spacing, so it holds in reverse).
+//! If the rear crossing has not been read yet when the rear edge is
+//! found, acceptance waits for it (at most [`NotchLimits::length_max_m`]
+//! of further travel).
+//!
+//! The notch's own x along the path is the centre's vehicle x
 //! plus the sensor's offset rotated by θ' at the front edge:
 //! `x_notch = x̄_edges + a cos θ' − b sin θ'` with `a` the sensor's
 //! offset ahead of the reference point and `b` its offset to the right.
@@ -232,6 +252,8 @@ pub struct NotchLimits {
     pub length_max_m: f64,
     pub depth_min_m: f64,
     pub depth_max_m: f64,
+    /// The recursive filter's constant α (8.1), for its group delay.
+    pub filter_alpha: f64,
 }
 
 impl NotchLimits {
@@ -242,14 +264,23 @@ impl NotchLimits {
             length_max_m: cfg.notch_length_max_m,
             depth_min_m: cfg.notch_depth_min_m,
             depth_max_m: cfg.notch_depth_max_m,
+            filter_alpha: cfg.filter_alpha,
         }
+    }
+
+    /// Group delay of eq. 8.1 in readings, `(1 − α)/α`; 0 for an α
+    /// outside (0, 1].
+    pub fn filter_lag_readings(&self) -> f64 {
+        let a = self.filter_alpha;
+        if a.is_finite() && a > 0.0 && a <= 1.0 { (1.0 - a) / a } else { 0.0 }
     }
 }
 
 /// An accepted notch (8.7).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct NotchObservation {
-    /// Vehicle reference x when the sensor was at the front / rear edge.
+    /// Vehicle reference x when the sensor was at the front / rear edge,
+    /// as the line junctions of 8.6 give them (used for the length test).
     pub front_edge_x_m: f64,
     pub rear_edge_x_m: f64,
     /// |rear − front|.
@@ -257,7 +288,8 @@ pub struct NotchObservation {
     pub depth_m: f64,
     /// θ' as the sensor entered INNOTCH.
     pub theta_local_rad: f64,
-    /// Vehicle reference x when the sensor was opposite the notch centre.
+    /// Vehicle reference x when the sensor was opposite the notch centre:
+    /// the mean of the two mid-depth crossings less the filter lag.
     pub vehicle_x_at_centre_m: f64,
     /// The notch centre's local x as measured (vehicle x + sensor offset).
     pub notch_x_m: f64,
@@ -271,7 +303,17 @@ struct InNotch {
     outside_level_m: f64,
     outside_x_m: f64,
     depth_m: Option<f64>,
+    /// The rear edge's junction x and the measured length, once found,
+    /// while the rear mid-depth crossing is still to be read.
+    rear: Option<(f64, f64)>,
 }
+
+/// Filtered readings kept while OUTNOTCH (8.1: the rig keeps 0.5 s, 50
+/// readings, per sensor); the front edge lies within the last interval.
+const KEEP_OUTSIDE: usize = 50;
+/// Bound on the readings kept while INNOTCH (12 cm of travel plus a
+/// pending rear crossing at ≥ 0.5 mm per reading).
+const KEEP_INSIDE: usize = 600;
 
 /// The per-sensor notch detector.
 #[derive(Debug, Clone, PartialEq)]
@@ -280,11 +322,13 @@ pub struct NotchDetector {
     mount: SensorMount,
     state: Option<InNotch>,
     prev_line: Option<LineFit>,
+    /// Recent filtered readings `(x_m, range_m)` in time order.
+    readings: Vec<(f64, f64)>,
 }
 
 impl NotchDetector {
     pub fn new(limits: NotchLimits, mount: SensorMount) -> Self {
-        Self { limits, mount, state: None, prev_line: None }
+        Self { limits, mount, state: None, prev_line: None, readings: Vec::new() }
     }
 
     /// INNOTCH?
@@ -300,6 +344,16 @@ impl NotchDetector {
     pub fn reset(&mut self) {
         self.state = None;
         self.prev_line = None;
+        self.readings.clear();
+    }
+
+    /// Record the interval's filtered readings (time order) before
+    /// [`Self::step`]; the centre is measured on them.
+    pub fn record(&mut self, filtered: &[(f64, f64)]) {
+        self.readings.extend_from_slice(filtered);
+        let keep = if self.state.is_some() { KEEP_INSIDE } else { KEEP_OUTSIDE };
+        let excess = self.readings.len().saturating_sub(keep);
+        self.readings.drain(..excess);
     }
 
     /// One step with the current interval's line (figure 8.6).
@@ -322,6 +376,7 @@ impl NotchDetector {
                     outside_level_m: prev.predict_m(prev.x_first_m),
                     outside_x_m: prev.x_first_m,
                     depth_m: None,
+                    rear: None,
                 });
                 events.push(SonarEvent::FrontEdge {
                     x_m: edge_x_m,
@@ -331,6 +386,9 @@ impl NotchDetector {
             }
             return None;
         };
+        if let (Some(depth_m), Some((rear_x_m, length_m))) = (s.depth_m, s.rear) {
+            return self.try_accept(&s, depth_m, rear_x_m, length_m, edge_x_m, events);
+        }
         let travel_m = (edge_x_m - s.front_x_m).abs();
         if travel_m > self.limits.max_travel_m {
             return self.reject(edge_x_m, NotchRejection::TravelExceeded { travel_m }, events);
@@ -342,10 +400,8 @@ impl NotchDetector {
                 // the x-gradients change sign.
                 let dir = if line.x_last_m >= line.x_first_m { 1.0 } else { -1.0 };
                 if dir * prev.b1 < 0.0 && dir * line.b1 > 0.0 {
-                    let outside_here = s.outside_level_m
-                        + self.mount.board_gradient(s.theta_local_rad) * (edge_x_m - s.outside_x_m);
                     let face_m = 0.5 * (prev.end_y_m() + line.predict_m(edge_x_m));
-                    let depth_m = outside_here - face_m;
+                    let depth_m = self.outside_at(&s, edge_x_m) - face_m;
                     if (self.limits.depth_min_m..=self.limits.depth_max_m).contains(&depth_m) {
                         s.depth_m = Some(depth_m);
                         self.state = Some(s);
@@ -369,22 +425,82 @@ impl NotchDetector {
                         events,
                     );
                 }
-                self.state = None;
-                let vehicle_x_at_centre_m = 0.5 * (s.front_x_m + edge_x_m);
-                let observation = NotchObservation {
-                    front_edge_x_m: s.front_x_m,
-                    rear_edge_x_m: edge_x_m,
-                    length_m,
-                    depth_m,
-                    theta_local_rad: s.theta_local_rad,
-                    vehicle_x_at_centre_m,
-                    notch_x_m: vehicle_x_at_centre_m + self.mount.x_offset_m(s.theta_local_rad),
-                };
-                events.push(SonarEvent::NotchAccepted { observation });
-                Some(observation)
+                self.try_accept(&s, depth_m, edge_x_m, length_m, edge_x_m, events)
             }
             Some(_) => None,
         }
+    }
+
+    /// The level outside the notch carried to `x_m` along the board.
+    fn outside_at(&self, s: &InNotch, x_m: f64) -> f64 {
+        s.outside_level_m + self.mount.board_gradient(s.theta_local_rad) * (x_m - s.outside_x_m)
+    }
+
+    /// Accept the notch with its centre from the mid-depth crossings, or
+    /// wait for the rear crossing (at most `length_max_m` past the rear
+    /// edge, then reject).
+    fn try_accept(
+        &mut self,
+        s: &InNotch,
+        depth_m: f64,
+        rear_x_m: f64,
+        length_m: f64,
+        now_x_m: f64,
+        events: &mut Vec<SonarEvent>,
+    ) -> Option<NotchObservation> {
+        let Some(centre_m) = self.mid_depth_centre(s, depth_m, rear_x_m) else {
+            let waited_m = (now_x_m - rear_x_m).abs();
+            if waited_m > self.limits.length_max_m {
+                return self.reject(now_x_m, NotchRejection::NoRearCrossing { waited_m }, events);
+            }
+            self.state = Some(InNotch { rear: Some((rear_x_m, length_m)), ..*s });
+            return None;
+        };
+        self.state = None;
+        let observation = NotchObservation {
+            front_edge_x_m: s.front_x_m,
+            rear_edge_x_m: rear_x_m,
+            length_m,
+            depth_m,
+            theta_local_rad: s.theta_local_rad,
+            vehicle_x_at_centre_m: centre_m,
+            notch_x_m: centre_m + self.mount.x_offset_m(s.theta_local_rad),
+        };
+        events.push(SonarEvent::NotchAccepted { observation });
+        Some(observation)
+    }
+
+    /// The vehicle x at the notch centre: the mean of the down- and
+    /// up-crossings of the mid-depth level by the filtered readings after
+    /// the front edge, less the filter's group delay (module doc).
+    fn mid_depth_centre(&self, s: &InNotch, depth_m: f64, rear_x_m: f64) -> Option<f64> {
+        let dir = if rear_x_m >= s.front_x_m { 1.0 } else { -1.0 };
+        // Height above the mid-depth level; the search starts at the
+        // front edge.
+        let above = |&(x, y): &(f64, f64)| (x, y - (self.outside_at(s, x) - 0.5 * depth_m));
+        let pts: Vec<(f64, f64)> = self
+            .readings
+            .iter()
+            .skip_while(|(x, _)| dir * (x - s.front_x_m) < 0.0)
+            .map(above)
+            .collect();
+        let crossing = |a: (f64, f64), b: (f64, f64)| a.0 + (b.0 - a.0) * a.1 / (a.1 - b.1);
+        // (index, x of the reading before the crossing, crossing x)
+        let mut front: Option<(usize, f64, f64)> = None;
+        for (i, w) in pts.windows(2).enumerate() {
+            let &[a, b] = w else { continue };
+            match front {
+                None if a.1 >= 0.0 && b.1 < 0.0 => front = Some((i, a.0, crossing(a, b))),
+                Some((i0, x0, fx)) if a.1 < 0.0 && b.1 >= 0.0 => {
+                    let rx = crossing(a, b);
+                    let spacing_m = (a.0 - x0) / (i - i0).max(1) as f64;
+                    let lag_m = self.limits.filter_lag_readings() * spacing_m;
+                    return Some(0.5 * (fx + rx) - lag_m);
+                }
+                _ => {}
+            }
+        }
+        None
     }
 
     fn reject(

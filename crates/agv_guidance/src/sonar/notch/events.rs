@@ -17,6 +17,9 @@ pub enum NotchRejection {
     DepthOutOfBounds { depth_m: f64 },
     /// Front-to-rear edge distance not within 8–12 cm.
     LengthOutOfBounds { length_m: f64 },
+    /// The readings did not rise back through the mid-depth level within
+    /// the maximum notch length after the rear edge (8.7, see `notch`).
+    NoRearCrossing { waited_m: f64 },
 }
 
 /// One thing that happened while processing a sensor's interval.

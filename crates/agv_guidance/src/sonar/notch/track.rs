@@ -110,6 +110,8 @@ impl SensorTrack {
                 FilterVerdict::Initial | FilterVerdict::Normal => {}
             }
         }
+        let readings: Vec<(f64, f64)> = filtered.iter().map(|f| (f.x_m, f.filtered_m)).collect();
+        self.detector.record(&readings);
         if self.filter.has_held_reading() {
             events.push(SonarEvent::ReadingHeld);
         }
@@ -138,7 +140,7 @@ impl SensorTrack {
         }
 
         let mut points = std::mem::take(&mut self.carried);
-        points.extend(filtered.iter().map(|f| (f.x_m, f.filtered_m)));
+        points.extend_from_slice(&readings);
         match fit_interval(&points, &self.fit_limits) {
             Ok(fit) => {
                 self.report_fit(&fit, &mut events);
