@@ -89,10 +89,11 @@ fn one_notch_per_notch_at_the_right_x() {
         if d <= 0.5 {
             assert_eq!(found, 20, "d={d}");
         }
-        // The edges are taken at line junctions (8.6): both edges are seen
-        // at the onset of their spike, so the centre lags the notch by up
-        // to the spike width minus the filter lag; see the report.
-        assert!(worst < 0.02, "d={d}: worst {worst}");
+        // The centre from the mid-depth crossings less the filter lag
+        // (8.7, see `notch`): the thesis' ±1 cm, here a few millimetres
+        // and no bias (the junction edges gave −1.1 cm on average).
+        assert!(mean.abs() < 0.003, "d={d}: mean {mean}");
+        assert!(worst < 0.005, "d={d}: worst {worst}");
     }
 }
 
@@ -127,7 +128,7 @@ fn notch_x_at_a_heading() {
     assert!(!r.notches.is_empty(), "{:?}", r.events);
     for n in &r.notches {
         let c = n.notch_x_m.round();
-        assert!((n.notch_x_m - c).abs() < 0.015, "{} vs {c}", n.notch_x_m);
+        assert!((n.notch_x_m - c).abs() < 0.005, "{} vs {c}", n.notch_x_m);
         assert!((n.notch_x_m - n.vehicle_x_at_centre_m - off).abs() < 1e-12);
     }
 }
@@ -145,7 +146,9 @@ fn reverse_pass_finds_the_notches() {
     let r = run(&mut track(left(0.0)), &rev, 0.0);
     assert_eq!(r.notches.len(), 2, "{:?}", r.events);
     for (n, c) in r.notches.iter().zip([2.0, 1.0]) {
-        assert!((n.notch_x_m - c).abs() < 0.015, "{} vs {c}", n.notch_x_m);
+        println!("reverse: notch {c} measured at {:.4}", n.notch_x_m);
+        // The filter lag is subtracted along the direction of travel.
+        assert!((n.notch_x_m - c).abs() < 0.005, "{} vs {c}", n.notch_x_m);
     }
 }
 
@@ -221,7 +224,8 @@ fn oscillation_before_a_notch_is_rejected_then_the_notch_accepted() {
     let rejected = count(&r.events, |e| matches!(e, SonarEvent::NotchRejected { .. }));
     println!("front edges {edges}, rejected {rejected}");
     assert_eq!(r.notches.len(), 1, "{:?}", r.events);
-    assert!((r.notches[0].notch_x_m - 1.0).abs() < 0.015);
+    println!("notch at {:.4}", r.notches[0].notch_x_m);
+    assert!((r.notches[0].notch_x_m - 1.0).abs() < 0.005);
     assert!(rejected >= 1 && edges >= 2, "{:?}", r.events);
 }
 

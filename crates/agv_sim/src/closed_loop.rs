@@ -26,14 +26,58 @@ use crate::world::{Rig, RigSetup, Truth};
 
 /// The thesis' tables as the simulator's ground truth (4.6.3): offset =
 /// Table 4.1 − true distance, σ_filtered = Table 4.2.
+///
+/// The query is first put onto the table's measured region
+/// ([`table_query`]): a distance or angle within [`TABLE_SNAP`] of a grid
+/// line is taken *on* it, so floating rounding in the geometry (a sensor
+/// exactly on a cell) never turns a measured cell into "no echo". *Our
+/// extrapolation, for the simulator only*: below the table's first row
+/// (20 cm) and down to the sonar's 10 cm floor (8.3: shorter readings
+/// are ignored) the sensor behaves like the first row, same offset and
+/// spread; below 10 cm there is no echo. The core's tables
+/// (`agv_types::calibration`) still refuse to extrapolate.
 impl Characterisation for SonarCharacterisation {
     fn offset_m(&self, true_range_m: f64, incidence_rad: f64) -> Option<f64> {
-        SonarCharacterisation::offset_m(self, true_range_m, incidence_rad.abs())
+        let (d, a) = table_query(self, true_range_m, incidence_rad)?;
+        SonarCharacterisation::offset_m(self, d, a)
     }
 
     fn sigma_filtered_m(&self, true_range_m: f64, incidence_rad: f64) -> Option<f64> {
-        self.std_range_m(true_range_m, incidence_rad.abs())
+        let (d, a) = table_query(self, true_range_m, incidence_rad)?;
+        self.std_range_m(d, a)
     }
+}
+
+/// Distances and angles this close to a grid line are taken on it
+/// (metres and radians; far below the timer's 0.2 mm and any geometry
+/// the scenarios set).
+pub const TABLE_SNAP: f64 = 1e-6;
+
+/// The simulator's sonar floor (8.3: readings below 10 cm are ignored).
+pub const SIM_RANGE_FLOOR_M: f64 = 0.10;
+
+/// Where the simulator looks up `(range, |incidence|)` in `table` (see
+/// the impl above): snapped onto a grid line within [`TABLE_SNAP`], the
+/// first row below it down to [`SIM_RANGE_FLOOR_M`]; `None` below the
+/// floor or for non-finite input.
+pub fn table_query(
+    table: &SonarCharacterisation,
+    true_range_m: f64,
+    incidence_rad: f64,
+) -> Option<(f64, f64)> {
+    if !(true_range_m.is_finite() && incidence_rad.is_finite()) {
+        return None;
+    }
+    let snap = |v: f64, grid: &[f64]| {
+        grid.iter().copied().find(|g| (v - g).abs() <= TABLE_SNAP).unwrap_or(v)
+    };
+    let first_row_m = table.distances_m().first().copied()?;
+    let d = snap(true_range_m, table.distances_m());
+    let d = if (SIM_RANGE_FLOOR_M..first_row_m).contains(&d) { first_row_m } else { d };
+    if d < SIM_RANGE_FLOOR_M {
+        return None;
+    }
+    Some((d, snap(incidence_rad.abs(), table.angles_rad())))
 }
 
 /// Why a scenario cannot be run.
@@ -205,5 +249,39 @@ heading_rad = 0.05
         let prepared =
             prepare(&s, "misplaced.toml", VehicleConfig::default(), BoardMap::default(), &tables());
         assert!(prepared.is_ok(), "{}", prepared.unwrap_err());
+    }
+
+    /// Queries on a grid line (up to rounding) are taken on it; below the
+    /// first row down to the 10 cm floor the first row is used; the
+    /// core's table itself still refuses both.
+    #[test]
+    fn the_simulated_sonar_sees_the_whole_measured_region() {
+        let t = SonarCharacterisation::pears1989().unwrap();
+        let c: &dyn Characterisation = &t;
+        let d0 = t.distances_m()[0];
+        let a0 = t.angles_rad()[0];
+        let on = c.offset_m(d0, a0).unwrap();
+        assert_eq!(c.offset_m(d0 - 1e-9, a0), Some(on));
+        assert_eq!(t.offset_m(d0 - 1e-9, a0), None, "the core must not extrapolate");
+        assert_eq!(c.offset_m(0.15, a0), Some(on));
+        assert_eq!(c.sigma_filtered_m(0.15, a0), c.sigma_filtered_m(d0, a0));
+        assert_eq!(t.offset_m(0.15, a0), None);
+        assert_eq!(c.offset_m(0.0999, a0), None);
+        assert_eq!(c.offset_m(f64::NAN, a0), None);
+        // The widest visible angle of every row, and a hair beyond it.
+        for (i, &d) in t.distances_m().iter().enumerate() {
+            let widest = (0..t.angles_rad().len()).rev().find(|&j| t.mean_cell_m(i, j).is_some());
+            let Some(j) = widest else { continue };
+            let a = t.angles_rad()[j];
+            let want = t.offset_m(d, a).unwrap();
+            assert_eq!(c.offset_m(d * (1.0 + 1e-12), a + 1e-9), Some(want), "row {i}");
+            assert_eq!(c.offset_m(d, -a), Some(want), "row {i}, negative incidence");
+            if let Some(&next) = t.angles_rad().get(j + 1) {
+                assert_eq!(c.offset_m(d, 0.5 * (a + next)), None, "row {i} beyond the beam");
+            }
+        }
+        let last = *t.distances_m().last().unwrap();
+        assert!(c.offset_m(last + 1e-9, a0).is_some());
+        assert_eq!(c.offset_m(last + 0.01, a0), None);
     }
 }

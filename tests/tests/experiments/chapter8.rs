@@ -58,11 +58,9 @@ fn corrected_five_metres_ends_within_table_8_3_across_the_path() {
     assert!(t.1.abs() < 0.015 && t.2.abs() < 1.5f64.to_radians(), "true final error {t:?}");
 }
 
-/// Table 8.3, along the path: under 1.5 cm in X. Does not come out: the
-/// notch corrections (8.7) leave the along-track estimate 2-3.5 cm ahead
-/// of the truth (measured X error -3.4 cm).
+/// Table 8.3, along the path: under 1.5 cm in X (the notch corrections
+/// of 8.7; what is left is the odometric drift after the last notch).
 #[test]
-#[ignore = "fails: X error -3.4 cm; notch x measurements are off by up to 3.5 cm"]
 fn corrected_five_metres_ends_within_table_8_3_along_the_path() {
     let t = corrected_five_metres();
     assert!(within_table_8_3(t), "true final error {t:?} outside 1.5 cm / 1.5°");
@@ -114,14 +112,14 @@ fn large_initial_misalignment_is_recovered_8_10_2() {
         .expect("no correction");
     eprintln!("{name}: first correction {:.1} cm at true X {:.2} m", first.1 * 100.0, first.0);
     assert!(first.1 > 0.15, "first correction only {:.3} m", first.1);
-    // Recovered: back on the demand path (across it, table 8.3's bounds;
-    // along it see the ignored test above).
+    // Recovered: back on the demand path and at the goal (table 8.3's
+    // bounds; 8.10.2 quotes no final error of its own).
     let (t, _) = final_errors(name, &run, FIVE_METRES);
-    assert!(t.1.abs() < 0.015 && t.2.abs() < 1.5f64.to_radians(), "true final error {t:?}");
+    assert!(within_table_8_3(t), "true final error {t:?}");
 }
 
-/// 8.10.3: the complex path completes with a final error of a few
-/// centimetres (thesis: 1.2 cm X, 1.4 cm Y, 0.7°).
+/// 8.10.3: the complex path completes near the goal (thesis: 1.2 cm X,
+/// 1.4 cm Y, 0.7°, i.e. within table 8.3's 1.5 cm / 1.5°).
 #[test]
 fn complex_path_finishes_near_the_goal_8_10_3() {
     let name = "section-8.10.3-complex.toml";
@@ -140,9 +138,51 @@ fn complex_path_finishes_near_the_goal_8_10_3() {
         .collect();
     eprintln!("{name}: corrections per command {by_command:?}");
     assert!(by_command[0] > 0 && by_command[1] == 0 && by_command[2] > 0, "{by_command:?}");
-    // "A few centimetres" (the thesis measured 1.2 cm, 1.4 cm, 0.7°).
-    assert!(
-        t.0.abs() < 0.05 && t.1.abs() < 0.05 && t.2.abs() < 2f64.to_radians(),
-        "true final error {t:?}"
-    );
+    assert!(within_table_8_3(t), "true final error {t:?}");
+}
+
+/// Error of each notch's measured local x (8.7): the measured notch x
+/// less the board's, less the along-path error of the estimate before
+/// the correction (taken one frame earlier, along the estimated heading).
+fn notch_x_errors(run: &Run) -> Vec<(agv_types::SensorId, f64, f64)> {
+    run.frames
+        .windows(2)
+        .flat_map(|w| {
+            let (before, now) = (&w[0], &w[1]);
+            let est = before.output.state.pose;
+            let (s, c) = est.heading_rad.sin_cos();
+            let along_err = (est.x_m - before.truth.x_m) * c + (est.y_m - before.truth.y_m) * s;
+            now.output.events.iter().filter_map(move |e| match e {
+                GuidanceEvent::NotchIdentified { sensor, measured_x_m, true_x_m } => {
+                    Some((*sensor, *true_x_m, measured_x_m - true_x_m - along_err))
+                }
+                _ => None,
+            })
+        })
+        .collect()
+}
+
+/// 8.7: "the local x coordinate can be measured to about ±1 cm", on
+/// every notch of the three runs of 8.10.
+#[test]
+fn notch_x_is_measured_to_about_a_centimetre_8_7() {
+    let mut all = Vec::new();
+    for name in [
+        "section-8.10.1-corrected.toml",
+        "section-8.10.2-misalignment.toml",
+        "section-8.10.3-complex.toml",
+    ] {
+        let errs = notch_x_errors(&run_file(name));
+        for (sensor, x, e) in &errs {
+            eprintln!("{name}: {sensor:?} notch at {x:.2} m: x error {:+.2} cm", e * 100.0);
+        }
+        assert!(!errs.is_empty(), "{name}: no notch identified");
+        all.extend(errs.into_iter().map(|e| e.2));
+    }
+    let n = all.len() as f64;
+    let mean = all.iter().sum::<f64>() / n;
+    let worst = all.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+    eprintln!("{n} notches: mean {:+.2} cm, worst {:.2} cm", mean * 100.0, worst * 100.0);
+    assert!(mean.abs() < 0.005, "notch x bias {mean:+.4} m");
+    assert!(worst < 0.015, "worst notch x error {worst:.4} m");
 }

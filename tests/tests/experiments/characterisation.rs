@@ -106,16 +106,12 @@ fn generated_grid_reproduces_table_4_1() {
             let label = format!("{TEMPLATE} at {:.0} cm, {:.1}°", d * 100.0, a.to_degrees());
             let prepared = prepare_text(&text, &label, path.parent().unwrap()).unwrap();
             let (want, sigma_f) = (t.mean_cell_m(i, j).unwrap(), t.std_cell_m(i, j).unwrap());
+            // The simulator takes a query on a grid line on it (the
+            // Characterisation impl of agv_sim's closed loop): every
+            // measured cell, edges included, must echo.
             match check_cell(&label, &run_prepared(&prepared), want, sigma_f) {
                 Some(r) => ratios.push(r),
-                None => {
-                    // Only a cell on the table's edge (the 20 cm row, or
-                    // the widest visible angle of its row) may round
-                    // outside it in the simulator and give no echo.
-                    let edge = i == 0 || t.mean_cell_m(i, j + 1).is_none();
-                    assert!(edge, "{label}: no echo inside the table");
-                    silent.push(label)
-                }
+                None => silent.push(label),
             }
             cells += 1;
         }
@@ -123,7 +119,7 @@ fn generated_grid_reproduces_table_4_1() {
     let mean_ratio = ratios.iter().sum::<f64>() / ratios.len() as f64;
     eprintln!("{cells} cells; mean raw σ / Table 4.2 σ = {mean_ratio:.2}; silent: {silent:?}");
     assert!(cells >= 40, "only {cells} cells");
-    assert!(ratios.len() >= 30, "only {} cells echoed", ratios.len());
+    assert!(silent.is_empty(), "measured cells without an echo: {silent:?}");
     // 4.6.3: raw σ about four times the filtered σ of Table 4.2.
     assert!((3.5..4.5).contains(&mean_ratio), "raw/filtered σ ratio {mean_ratio:.2}");
 }
