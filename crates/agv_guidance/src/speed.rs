@@ -9,7 +9,10 @@
 //!   segment's demand once the distance remaining has fallen to the
 //!   ramp-down distance `x_r = (V_d1² − V_d2²)/(2 r_0)` (6.6) and that
 //!   demand is lower; else the current segment's demand. A higher next
-//!   demand is taken at the start of the next segment (6.10.1).
+//!   demand is taken at the start of the next segment (6.10.1). Inside
+//!   `x_r` a vehicle slower than `√(V_d2² + 2 r_0 x)` (the speed from which
+//!   the nominal ramp still ends at `V_d2`) accelerates toward it, so a
+//!   segment started from rest inside its ramp-down zone is still driven.
 //! * Accelerating: `V += r_0·T_s` (6.13).
 //! * Decelerating: `V −= r_d·T_s` with `r_d = (V² − V_d²)/(2 x)` (6.7),
 //!   `x` the distance remaining in the segment, or for an obstacle the
@@ -129,7 +132,21 @@ impl SpeedState {
         let (phase, demand, distance) = if let Some(range) = input.obstacle_range_m {
             (SpeedPhase::Obstacle, 0.0, range - cfg.obstacle_standoff_m)
         } else if input.next_demand_m_s < input.demand_m_s && input.remaining_m <= x_r {
-            (SpeedPhase::EndRampDown, input.next_demand_m_s, input.remaining_m)
+            // Inside the ramp-down distance. Slower than the speed from
+            // which the nominal ramp still arrives at V_d2 at the end (a
+            // segment begun from rest, or resumed after an obstacle), the
+            // vehicle may accelerate toward that speed; faster, it ramps
+            // down by 6.7. Without this a short segment after a stop, or
+            // one resumed in its ramp-down zone, would never be driven.
+            let profile_m_s = (input.next_demand_m_s.powi(2)
+                + 2.0 * cfg.ramp_m_s2 * input.remaining_m.max(0.0))
+            .sqrt()
+            .clamp(input.next_demand_m_s, input.demand_m_s);
+            if v < profile_m_s {
+                (SpeedPhase::EndRampDown, profile_m_s, input.remaining_m)
+            } else {
+                (SpeedPhase::EndRampDown, input.next_demand_m_s, input.remaining_m)
+            }
         } else {
             (SpeedPhase::Segment, input.demand_m_s, input.remaining_m)
         };
@@ -336,6 +353,26 @@ mod tests {
             }
         }
         assert_eq!(resumed_after, Some(10));
+    }
+
+    #[test]
+    fn a_short_segment_from_rest_is_driven_to_its_end() {
+        // 10 cm to go from rest, a stop next: x_r = 0.2 m > 0.1 m, yet the
+        // vehicle must move and arrive (nearly) at rest.
+        let cfg = SpeedConfig::default();
+        let mut s = SpeedState::new(0.0);
+        let mut remaining = 0.10;
+        let mut moved = 0.0;
+        for _ in 0..200 {
+            let st = s.step(&input(0.2, 0.0, remaining), &cfg, TS).unwrap();
+            remaining -= st.base_m_s * TS;
+            moved += st.base_m_s * TS;
+            if remaining <= 0.0 {
+                break;
+            }
+        }
+        assert!(moved > 0.09, "moved only {moved} m");
+        assert!(remaining.abs() < 0.02, "remaining {remaining}");
     }
 
     #[test]

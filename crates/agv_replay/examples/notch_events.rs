@@ -35,7 +35,8 @@ impl Sink for Print {
             }
         }
         for e in &r.output.events {
-            if format!("{e:?}").contains("Notch") {
+            let text = format!("{e:?}");
+            if text.contains("Notch") || text.contains("Refused") || text.contains("Corrected") {
                 println!("{t:6.1}   {e:?}");
             }
         }

@@ -18,7 +18,7 @@ use agv_types::{LocalPose, Pose, SensorId, SonarEcho};
 use crate::queue::BoardView;
 use crate::sonar::confidence::{LineStats, position_interval};
 use crate::sonar::notch::track::{IntervalResult, SensorTrack};
-use crate::sonar::notch::{GradientThresholdTable, NotchObservation, SensorMount};
+use crate::sonar::notch::{GradientThresholdTable, SensorMount};
 use crate::sonar::offset::{OffsetCompensation, compensate_offsets, position_from_ranges};
 use crate::sonar::ranging::Ranger;
 
@@ -102,6 +102,11 @@ pub struct Interval<'a> {
     pub t_now_ns: u64,
     /// θ' at this tick (odometric).
     pub heading_local_rad: f64,
+    /// Sum of the local-x shifts of full corrections in this segment: the
+    /// tracks keep working in the uncorrected odometric x (track x = local
+    /// x − offset), so that a correction does not tear the lines and notch
+    /// edges they hold apart.
+    pub track_offset_m: f64,
 }
 
 impl Interval<'_> {
@@ -118,13 +123,21 @@ impl Interval<'_> {
         self.x_prev_m + f * (self.x_now_m - self.x_prev_m)
     }
 
+    /// The sensor's valid ranges with their x (in the tracks' frame, see
+    /// [`Interval::track_offset_m`]); readings taken while the reference
+    /// point was outside the board window `x0..x1` are dropped (a sensor
+    /// off the board's end sees its edge, not the board).
     fn samples(&self, echoes: &[SonarEcho], sensor: SensorId) -> Vec<(f64, f64)> {
         echoes
             .iter()
             .filter(|e| e.sensor == sensor)
             .filter_map(|e| {
+                let x = self.x_at(e.stamp_ns);
+                if x < self.board.x0_m || x > self.board.x1_m {
+                    return None;
+                }
                 let r = self.ranger.range_m(e, self.speed_of_sound_m_s).ok()?;
-                Some((self.x_at(e.stamp_ns), r))
+                Some((x - self.track_offset_m, r))
             })
             .collect()
     }
@@ -158,6 +171,23 @@ pub fn process(
     (DatprocReport { side: ctx.board.side, sensors, measurement: None }, results)
 }
 
+/// Whether either sensor of the pair faces one of the board's listed
+/// notches (± half a notch and 2 cm). The detector's INNOTCH state alone
+/// misses a notch whose detection was rejected (on depth or length) while
+/// the sensor is still on its face; 8.6: the vehicle must know when a
+/// sensor is opposite a notch "to prevent a false angle correction".
+fn opposite_listed_notch(ctx: &Interval<'_>) -> bool {
+    let g = &ctx.cfg.geometry;
+    let reach_m = 0.5 * NOTCH_LENGTH_M + 0.02;
+    let x = ctx.x_now_m;
+    [x - g.rear_sensor_offset_m, x + g.front_sensor_offset_m]
+        .iter()
+        .any(|s| ctx.board.notch_x_m.iter().any(|n| (s - n).abs() <= reach_m))
+}
+
+/// Notch length along the board (4.2: 10 cm).
+const NOTCH_LENGTH_M: f64 = 0.10;
+
 /// (y, θ') with confidence intervals from the two lines (4.1, 4.2, 8.8,
 /// 8.9), in the command's local frame.
 pub fn measure(
@@ -167,7 +197,7 @@ pub fn measure(
     let [Some(rear), Some(front)] = results else {
         return Err(CorrectionRefusal::MissingLine);
     };
-    if rear.in_notch || front.in_notch {
+    if rear.in_notch || front.in_notch || opposite_listed_notch(ctx) {
         return Err(CorrectionRefusal::InNotch);
     }
     let (Some(rear_line), Some(front_line)) = (rear.line, front.line) else {
@@ -342,17 +372,17 @@ pub enum NotchMatch {
 }
 
 /// 8.7, 6.12: the board notch whose local x lies within the current x
-/// band of the measured one. The measured notch position carries the
-/// odometric x error; the true notch lies in
-/// `[measured − (x_hi − x), measured + (x − x_lo)]`.
+/// band of the measured one. The measured notch position `m` carries the
+/// odometric x error `e = x̂ − x_true ∈ [x̂ − x_hi, x̂ − x_lo]`, so the true
+/// notch `m − e` lies in `[m − (x̂ − x_lo), m + (x_hi − x̂)]`.
 pub fn match_notch(
-    observation: &NotchObservation,
+    measured_notch_x_m: f64,
     estimate_x_m: f64,
     lb: &LocalBands,
     notch_x_m: &[f64],
 ) -> NotchMatch {
-    let lo = observation.notch_x_m - (lb.x.1 - estimate_x_m);
-    let hi = observation.notch_x_m + (estimate_x_m - lb.x.0);
+    let lo = measured_notch_x_m - (estimate_x_m - lb.x.0);
+    let hi = measured_notch_x_m + (lb.x.1 - estimate_x_m);
     let mut found = notch_x_m.iter().copied().filter(|n| *n >= lo && *n <= hi);
     match (found.next(), found.count()) {
         (None, _) => NotchMatch::Spurious,
@@ -361,32 +391,46 @@ pub fn match_notch(
     }
 }
 
-/// The full correction after a notch (8.7): local x moves by the notch's
-/// error; y and θ' are those of the estimate (corrected just before the
-/// notch). The new X/Y bands are the local ±1 cm in x and the current
-/// local y band, rotated into the global frame.
+/// The lateral state a full correction uses (8.7: "y and θ' would have
+/// been corrected immediately before the notch"): the last measurement of
+/// the segment, or the estimate with its current local band when there is
+/// none yet.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Lateral {
+    pub y_m: f64,
+    pub heading_rad: f64,
+    pub half_y_m: f64,
+    pub half_heading_rad: f64,
+}
+
+/// The full correction after a notch (8.7, eq. 4.3): the pose is
+/// `(x̂ + dx, y, θ')` in the segment frame; the new bands are ±1 cm along
+/// the path (8.7) and the lateral half-widths across it, rotated into the
+/// global frame — never wider than the bands before.
 pub fn correct_full(
     frame: &LocalFrame,
     estimate: Pose,
     bands: &PoseBands,
     dx_m: f64,
+    lateral: Lateral,
 ) -> Correction {
-    let lb = local_bands(frame, estimate, bands);
     let local = frame.to_local(estimate);
-    let pose = frame.to_global(LocalPose { x_m: local.x_m + dx_m, ..local });
-    let half_y = 0.5 * (lb.y.1 - lb.y.0);
+    let pose = frame.to_global(LocalPose {
+        x_m: local.x_m + dx_m,
+        y_m: lateral.y_m,
+        heading_rad: lateral.heading_rad,
+    });
     let (s, c) = frame.heading_rad.sin_cos();
-    let half_x_global = c.abs() * NOTCH_X_HALF_WIDTH_M + s.abs() * half_y;
-    let half_y_global = s.abs() * NOTCH_X_HALF_WIDTH_M + c.abs() * half_y;
-    let bands = PoseBands {
-        x_lo_m: pose.x_m - half_x_global,
-        x_hi_m: pose.x_m + half_x_global,
-        y_lo_m: pose.y_m - half_y_global,
-        y_hi_m: pose.y_m + half_y_global,
-        heading_lo_rad: pose.heading_rad - (estimate.heading_rad - bands.heading_lo_rad),
-        heading_hi_rad: pose.heading_rad + (bands.heading_hi_rad - estimate.heading_rad),
-    };
-    Correction { pose, bands, kind: CorrectionKind::Full }
+    let half_x =
+        (c.abs() * NOTCH_X_HALF_WIDTH_M + s.abs() * lateral.half_y_m).min(0.5 * bands.width_x_m());
+    let half_y =
+        (s.abs() * NOTCH_X_HALF_WIDTH_M + c.abs() * lateral.half_y_m).min(0.5 * bands.width_y_m());
+    let half_h = lateral.half_heading_rad.min(0.5 * bands.width_heading_rad());
+    Correction {
+        pose,
+        bands: PoseBands::around(pose, half_x, half_y, half_h),
+        kind: CorrectionKind::Full,
+    }
 }
 
 /// The events of a correction that moved the estimate.
@@ -457,38 +501,46 @@ mod tests {
     #[test]
     fn notch_matching_uses_the_x_band() {
         let lb = LocalBands { x: (0.9, 1.2), y: (0.0, 0.0), heading: (0.0, 0.0) };
-        let obs = |x: f64| NotchObservation {
-            front_edge_x_m: 0.0,
-            rear_edge_x_m: 0.0,
-            length_m: 0.1,
-            depth_m: 0.04,
-            theta_local_rad: 0.0,
-            vehicle_x_at_centre_m: 0.0,
-            notch_x_m: x,
-        };
+        let obs = |x: f64| x;
         let notches = [0.5, 1.5, 2.5];
-        // Estimate x = 1.0, band [0.9, 1.2]: the true notch lies in
-        // [measured − 0.2, measured + 0.1].
+        // Estimate x = 1.0, band [0.9, 1.2]: the vehicle may be up to 0.1 m
+        // behind or 0.2 m ahead of its estimate, so the true notch lies in
+        // [measured − 0.1, measured + 0.2].
         assert_eq!(
-            match_notch(&obs(1.6), 1.0, &lb, &notches),
+            match_notch(obs(1.35), 1.0, &lb, &notches),
             NotchMatch::Identified { true_x_m: 1.5 }
         );
-        assert_eq!(match_notch(&obs(1.75), 1.0, &lb, &notches), NotchMatch::Spurious);
+        assert_eq!(
+            match_notch(obs(1.6), 1.0, &lb, &notches),
+            NotchMatch::Identified { true_x_m: 1.5 }
+        );
+        assert_eq!(match_notch(obs(1.65), 1.0, &lb, &notches), NotchMatch::Spurious);
+        assert_eq!(match_notch(obs(1.25), 1.0, &lb, &notches), NotchMatch::Spurious);
         let wide = LocalBands { x: (0.0, 2.0), ..lb };
         assert_eq!(
-            match_notch(&obs(1.6), 1.0, &wide, &notches),
+            match_notch(obs(1.6), 1.0, &wide, &notches),
             NotchMatch::Ambiguous { candidates: 2 }
         );
     }
 
     #[test]
-    fn full_correction_moves_along_the_path() {
+    fn full_correction_uses_the_measured_lateral_state_and_never_widens() {
+        // Along +Y: local x is global Y, local y (right) is global −X.
         let frame = LocalFrame { origin_x_m: 0.0, origin_y_m: 0.0, heading_rad: FRAC_PI_2 };
         let est = Pose::new(0.0, 1.0, FRAC_PI_2);
         let bands = PoseBands::around(est, 0.02, 0.3, 0.01);
-        let c = correct_full(&frame, est, &bands, -0.1);
-        assert!((c.pose.y_m - 0.9).abs() < 1e-12 && c.pose.x_m.abs() < 1e-12);
+        let lat =
+            Lateral { y_m: 0.005, heading_rad: 0.002, half_y_m: 0.003, half_heading_rad: 0.004 };
+        let c = correct_full(&frame, est, &bands, -0.1, lat);
+        assert!((c.pose.y_m - 0.9).abs() < 1e-12 && (c.pose.x_m + 0.005).abs() < 1e-12);
+        assert!((c.pose.heading_rad - (FRAC_PI_2 + 0.002)).abs() < 1e-12);
         assert!((c.bands.width_y_m() - 2.0 * NOTCH_X_HALF_WIDTH_M).abs() < 1e-9);
-        assert!((c.bands.width_x_m() - 0.04).abs() < 1e-9);
+        assert!((c.bands.width_x_m() - 0.006).abs() < 1e-9);
+        // At 45°, the rotated bands are capped by the bands before.
+        let frame = LocalFrame { heading_rad: FRAC_PI_2 / 2.0, ..frame };
+        let tight = PoseBands::around(est, 0.005, 0.005, 0.01);
+        let c = correct_full(&frame, est, &tight, 0.0, Lateral { half_y_m: 0.01, ..lat });
+        assert!(c.bands.width_x_m() <= tight.width_x_m() + 1e-12);
+        assert!(c.bands.width_y_m() <= tight.width_y_m() + 1e-12);
     }
 }

@@ -12,7 +12,15 @@
 //!   does not increase are reported as events and the frame's bad part is
 //!   skipped;
 //! * once the status is terminal (finished, aborted, lost) the wheels stay
-//!   at zero.
+//!   at zero;
+//! * a correction moves the estimate only inside its error bands (or to
+//!   the one board notch inside the x band) and never widens a band.
+//!
+//! Sequencing (6.10): a line or curve ends when the distance remaining
+//! reaches zero, or — with a stop next — when the ramp-down of 6.13 has
+//! brought the vehicle to rest within [`END_TOLERANCE_M`] of the end. A
+//! stop entered at speed keeps steering along the last path while the
+//! base speed ramps to zero; its wait starts at rest.
 
 mod datproc;
 pub mod report;
@@ -27,10 +35,10 @@ use agv_types::calibration::SonarCharacterisation;
 use agv_types::config::VehicleConfig;
 use agv_types::frame::LocalFrame;
 use agv_types::state::{PoseBands, Status, StepState};
-use agv_types::{Command, ControlFrame, EncoderSample, LocalPose, Pose, SensorId};
+use agv_types::{Command, ControlFrame, EncoderSample, LocalPose, Pose, SensorId, WheelOutput};
 
 use crate::bands::ErrorBands;
-use crate::control::{ControlInput, Controller, SteeringScale};
+use crate::control::{ControlInput, ControlOutput, Controller, SteeringScale};
 use crate::local_frame::PathSegment;
 use crate::odometry::counts_delta;
 use crate::queue::{PreparedCommand, PreparedQueue};
@@ -68,16 +76,55 @@ pub enum SetupError {
     SpeedOfSound(String),
 }
 
+/// A segment followed by a stop is done once the vehicle has come to rest
+/// this close to its end (the ramp of 6.13 ends at zero speed, possibly a
+/// little short of the end, since `r_d` has a lower limit).
+pub const END_TOLERANCE_M: f64 = 0.02;
+
+/// How far a WF command may travel on its last sonar measurement before
+/// the control falls back to odometry (5.2, 6.12: notches are "filtered as
+/// far as the control is concerned").
+const WALL_FOLLOW_HOLD_M: f64 = 0.15;
+
 /// The state of the executing command.
 #[derive(Debug, Clone)]
 struct Execution {
     index: usize,
     /// The path of the current (or, in a stop, the last moving) segment.
     path: Option<PathSegment>,
+    /// Index of the command that path belongs to.
+    path_command: usize,
     /// Curve swept-angle hint (local_frame::CurvePath::to_local).
     swept_hint_rad: f64,
-    /// Time spent stopped in a stop command.
+    /// Time spent at rest in a stop command.
     stopped_for_s: f64,
+    /// Sum of the local-x shifts of full corrections in this segment (see
+    /// `datproc::Interval::track_offset_m`).
+    track_offset_m: f64,
+    /// The last position measurement of the segment and the local x where
+    /// it was made (wall-follow feedback).
+    last_measurement: Option<(Measurement, f64)>,
+    /// The last measurement the error bands accepted, with the estimate's
+    /// local y just after it (the lateral state of a full correction).
+    last_accepted: Option<(Measurement, f64)>,
+    /// `CorrectionRefused { Disabled }` reported for this segment.
+    disabled_reported: bool,
+}
+
+impl Execution {
+    fn new(index: usize, path: Option<PathSegment>) -> Self {
+        Self {
+            index,
+            path,
+            path_command: index,
+            swept_hint_rad: 0.0,
+            stopped_for_s: 0.0,
+            track_offset_m: 0.0,
+            last_measurement: None,
+            last_accepted: None,
+            disabled_reported: false,
+        }
+    }
 }
 
 /// The guidance core of one run.
@@ -101,8 +148,8 @@ pub struct Guidance {
     /// Local x at the previous tick (for the x association of datproc),
     /// in the current segment.
     prev_local_x_m: Option<f64>,
-    /// Curvature applied in the last interval (for the state record).
-    last_wheels: agv_types::WheelOutput,
+    /// Wheel outputs of the last interval.
+    last_wheels: WheelOutput,
 }
 
 /// The straight local frame of a line segment.
@@ -115,6 +162,17 @@ fn line_frame(path: &PathSegment) -> Option<LocalFrame> {
         }),
         PathSegment::Curve(_) => None,
     }
+}
+
+/// What one interval produced, gathered for the output.
+#[derive(Debug, Default)]
+struct Tick {
+    local: LocalPose,
+    remaining_m: f64,
+    speeds: Option<(f64, f64)>,
+    control: Option<ControlOutput>,
+    datproc: Option<DatprocReport>,
+    events: Vec<GuidanceEvent>,
 }
 
 impl Guidance {
@@ -147,12 +205,12 @@ impl Guidance {
             interval_s: config.timing.control_interval_s,
             speed: SpeedState::new(0.0),
             obstacle: ObstacleMonitor::default(),
-            exec: Execution { index: 0, path: first_path, swept_hint_rad: 0.0, stopped_for_s: 0.0 },
+            exec: Execution::new(0, first_path),
             status: Status::Running,
             frame: 0,
             last: None,
             prev_local_x_m: None,
-            last_wheels: agv_types::WheelOutput::default(),
+            last_wheels: WheelOutput::default(),
             speed_of_sound_m_s,
             cfg: config,
             queue,
@@ -181,83 +239,127 @@ impl Guidance {
         self.queue.commands.get(self.exec.index)
     }
 
-    /// Move to the next command (6.10 *execute*).
+    /// Move to the next command (6.10 *execute*). A stop keeps the last
+    /// moving path (and its curve hint) so that the vehicle can be steered
+    /// to rest along it.
     fn advance(&mut self, events: &mut Vec<GuidanceEvent>) {
-        self.exec.index += 1;
-        self.exec.swept_hint_rad = 0.0;
-        self.exec.stopped_for_s = 0.0;
-        self.tracks.reset();
-        self.prev_local_x_m = None;
-        match self.queue.commands.get(self.exec.index) {
+        let index = self.exec.index + 1;
+        match self.queue.commands.get(index) {
             Some(cmd) => {
-                if let Some(p) = cmd.path() {
-                    self.exec.path = Some(p);
+                match cmd.path() {
+                    Some(p) => self.exec = Execution::new(index, Some(p)),
+                    None => {
+                        let kept = Execution { index, stopped_for_s: 0.0, ..self.exec.clone() };
+                        self.exec =
+                            Execution { last_measurement: None, last_accepted: None, ..kept };
+                    }
                 }
                 events.push(GuidanceEvent::CommandStarted { index: cmd.index, text: cmd.text() });
             }
             None => {
+                self.exec.index = index;
                 self.status = Status::Finished;
                 events.push(GuidanceEvent::Finished);
             }
         }
+        self.tracks.reset();
+        self.prev_local_x_m = None;
     }
 
     /// Local pose and signed remaining distance in the current path.
-    fn localise(&mut self) -> (LocalPose, f64) {
+    fn localise(&mut self, events: &mut Vec<GuidanceEvent>) -> (LocalPose, f64) {
         let pose = self.estimate.pose();
         match self.exec.path.map(|p| p.to_local(pose, self.exec.swept_hint_rad)) {
             Some(Ok(seg)) => {
                 self.exec.swept_hint_rad = seg.swept_rad;
                 (seg.local, seg.remaining_m)
             }
-            _ => (LocalPose::default(), 0.0),
+            Some(Err(e)) => {
+                events.push(GuidanceEvent::LocalisationFailed { detail: e.to_string() });
+                (LocalPose::default(), 0.0)
+            }
+            None => (LocalPose::default(), 0.0),
         }
     }
 
     /// One control interval.
     pub fn step(&mut self, frame: &ControlFrame) -> StepOutput {
-        let mut events = Vec::new();
+        let mut t = Tick::default();
+        self.run(frame, &mut t);
+        if self.status.is_terminal() {
+            self.speed.halt();
+            self.last_wheels = WheelOutput::default();
+        }
+        let (demand, base) = t.speeds.unwrap_or((0.0, self.speed.base_m_s()));
+        let mut state = StepState {
+            stamp_ns: frame.stamp_ns,
+            frame: self.frame,
+            status: self.status.clone(),
+            command_index: self.exec.index.min(self.queue.commands.len().saturating_sub(1)),
+            pose: self.estimate.pose(),
+            bands: self.estimate.bands(),
+            local: t.local,
+            remaining_m: t.remaining_m,
+            demand_speed_m_s: demand,
+            base_speed_m_s: base,
+            wheels: self.last_wheels,
+            obstacle: self.obstacle.is_set(),
+            ..StepState::default()
+        };
+        if let Some(c) = t.control {
+            state.k_p = c.k_p;
+            state.k_pd = c.k_pd;
+            state.curvature = c.curvature;
+        }
+        self.frame += 1;
+        StepOutput { state, datproc: t.datproc, events: t.events }
+    }
+
+    /// The body of [`Guidance::step`]; returns early where the interval
+    /// ends (a fault, a stop, a terminal status).
+    fn run(&mut self, frame: &ControlFrame, t: &mut Tick) {
         if let Some((prev_ns, _)) = self.last
             && frame.stamp_ns <= prev_ns
         {
-            events.push(GuidanceEvent::TimeNotIncreasing {
+            t.events.push(GuidanceEvent::TimeNotIncreasing {
                 stamp_ns: frame.stamp_ns,
                 previous_ns: prev_ns,
             });
-            return self.output(frame.stamp_ns, LocalPose::default(), 0.0, None, events, None);
+            (t.local, t.remaining_m) = self.localise(&mut t.events);
+            return;
         }
         let prev = self.last.replace((frame.stamp_ns, frame.encoders));
-        let prev_ns = prev.map_or(frame.stamp_ns, |(t, _)| t);
+        let prev_ns = prev.map_or(frame.stamp_ns, |(p, _)| p);
 
         // odom (6.11): pose and error bands from the counts.
         if let Some((_, prev_enc)) = prev {
-            match counts_delta(&prev_enc, &frame.encoders, self.cfg.geometry.counter_bits) {
-                Ok((n1, n2)) => {
-                    if let Err(e) =
-                        self.estimate.expand(n1, n2, &self.cfg.geometry, &self.cfg.bands)
-                    {
-                        events.push(GuidanceEvent::EncoderFault { detail: e.to_string() });
-                    }
-                }
-                Err(e) => events.push(GuidanceEvent::EncoderFault { detail: e.to_string() }),
+            let counts = counts_delta(&prev_enc, &frame.encoders, self.cfg.geometry.counter_bits);
+            let expanded = counts.map_err(|e| e.to_string()).and_then(|(n1, n2)| {
+                self.estimate
+                    .expand(n1, n2, &self.cfg.geometry, &self.cfg.bands)
+                    .map_err(|e| e.to_string())
+            });
+            if let Err(detail) = expanded {
+                t.events.push(GuidanceEvent::EncoderFault { detail });
             }
         }
 
+        // localpos (5.7) and the end of a segment (dmon, 6.10.2).
+        (t.local, t.remaining_m) = self.localise(&mut t.events);
         if self.status.is_terminal() {
-            self.last_wheels = agv_types::WheelOutput::default();
-            let (local, remaining) = self.localise();
-            return self.output(frame.stamp_ns, local, remaining, None, events, None);
+            return;
         }
-
-        // localpos (5.7) and the end of segment (dmon, 6.10.2).
-        let (mut local, mut remaining) = self.localise();
         let moving = self.command().is_some_and(|c| c.geometry.is_some());
-        if moving && remaining <= 0.0 {
-            self.advance(&mut events);
-            (local, remaining) = self.localise();
+        if moving && t.remaining_m <= 0.0 {
+            self.advance(&mut t.events);
+            (t.local, t.remaining_m) = self.localise(&mut t.events);
+            if self.status.is_terminal() {
+                return;
+            }
         }
+        let Some(cmd) = self.command().cloned() else { return };
 
-        // The obstacle sensor (6.17).
+        // The obstacle sensor (6.17) looks forward: it guards forward travel.
         let nearest_obstacle_m = frame
             .echoes
             .iter()
@@ -269,145 +371,101 @@ impl Guidance {
         let obstacle_range =
             self.obstacle.update(nearest_obstacle_m, travelled_m, &self.cfg.speed, self.interval_s);
         if was_set != self.obstacle.is_set() {
-            events.push(GuidanceEvent::Obstacle { set: !was_set, range_m: obstacle_range });
+            t.events.push(GuidanceEvent::Obstacle { set: !was_set, range_m: obstacle_range });
         }
+        let obstacle_range = match cmd.direction {
+            agv_types::Direction::Forward => obstacle_range,
+            agv_types::Direction::Reverse => None,
+        };
 
         // datproc / correct (6.12).
-        let mut feedback = (local.y_m, local.heading_rad);
-        let datproc = self.datproc(frame, prev_ns, local, &mut events);
-        if let Some((report, corrected)) = &datproc {
-            if *corrected {
-                (local, remaining) = self.localise();
-                feedback = (local.y_m, local.heading_rad);
+        let mut feedback = (t.local.y_m, t.local.heading_rad);
+        if let Some((report, corrected)) = self.datproc(frame, prev_ns, t.local, &mut t.events) {
+            if corrected {
+                (t.local, t.remaining_m) = self.localise(&mut t.events);
+                feedback = (t.local.y_m, t.local.heading_rad);
             }
-            // Wall following takes (y, θ') from the sonar directly (5.2).
-            if let (Some(m), Some(Command::WallFollow { .. })) =
-                (&report.measurement, self.command().map(|c| &c.command))
-            {
-                feedback = (m.y_m, m.heading_rad);
-            }
+            t.datproc = Some(report);
         }
-        self.prev_local_x_m = Some(local.x_m);
+        self.prev_local_x_m = Some(t.local.x_m);
+        // Wall following takes (y, θ') from the sonar directly (5.2), held
+        // over a notch for a short distance.
+        if let (Command::WallFollow { .. }, Some((m, x))) =
+            (&cmd.command, self.exec.last_measurement)
+            && (t.local.x_m - x).abs() <= WALL_FOLLOW_HOLD_M
+        {
+            feedback = (m.y_m, m.heading_rad);
+        }
         if self.status.is_terminal() {
-            self.speed.halt();
-            self.last_wheels = agv_types::WheelOutput::default();
-            return self.output(
-                frame.stamp_ns,
-                local,
-                remaining,
-                None,
-                events,
-                datproc.map(|d| d.0),
-            );
+            return;
         }
 
-        // ramp (6.13), with the stop-command wait of 6.10.
-        let Some(cmd) = self.command().cloned() else {
-            return self.output(frame.stamp_ns, local, remaining, None, events, None);
-        };
+        // ramp (6.13).
         let next_demand_m_s =
             self.queue.commands.get(self.exec.index + 1).map_or(0.0, |c| c.speed_m_s);
         let speed_in = SpeedInput {
             demand_m_s: cmd.speed_m_s,
-            next_demand_m_s: if cmd.geometry.is_some() { next_demand_m_s } else { 0.0 },
-            remaining_m: remaining.max(0.0),
+            next_demand_m_s: if moving_command(&cmd) { next_demand_m_s } else { 0.0 },
+            remaining_m: t.remaining_m.max(0.0),
             obstacle_range_m: obstacle_range,
         };
         let speed = match self.speed.step(&speed_in, &self.cfg.speed, self.interval_s) {
             Ok(s) => s,
-            Err(e) => {
-                self.abort(format!("speed control: {e}"), &mut events);
-                return self.output(
-                    frame.stamp_ns,
-                    local,
-                    remaining,
-                    None,
-                    events,
-                    datproc.map(|d| d.0),
-                );
-            }
+            Err(e) => return self.abort(format!("speed control: {e}"), &mut t.events),
         };
-        // dmon (6.10.2) with a stop ahead: the ramp-down of 6.13 ends at
-        // zero speed, possibly a few millimetres short of the end (r_d has
-        // a lower limit); the segment is then done.
-        if cmd.geometry.is_some()
+        t.speeds = Some((speed.demand_m_s, speed.base_m_s));
+        // dmon with a stop ahead: at rest within the tolerance of the end.
+        if moving_command(&cmd)
             && next_demand_m_s <= 0.0
             && speed.phase == SpeedPhase::EndRampDown
             && speed.base_m_s <= 0.0
+            && t.remaining_m <= END_TOLERANCE_M
         {
-            self.advance(&mut events);
-            self.last_wheels = agv_types::WheelOutput::default();
-            return self.output(
-                frame.stamp_ns,
-                local,
-                remaining,
-                Some((speed.demand_m_s, speed.base_m_s)),
-                events,
-                datproc.map(|d| d.0),
-            );
+            self.last_wheels = WheelOutput::default();
+            return self.advance(&mut t.events);
         }
-        if let Command::Stop { wait_s } = cmd.command {
-            if self.speed.base_m_s() <= 0.0 {
-                if self.exec.stopped_for_s + 1e-9 >= wait_s {
-                    self.advance(&mut events);
-                } else {
-                    self.exec.stopped_for_s += self.interval_s;
-                }
-            }
-            self.last_wheels = agv_types::WheelOutput::default();
+        if let Command::Stop { wait_s } = cmd.command
+            && speed.base_m_s <= 0.0
+        {
+            // At rest: the wait of 6.10 (stopmon).
+            self.last_wheels = WheelOutput::default();
             self.controller.reset();
-            let demand = Some((speed.demand_m_s, speed.base_m_s));
-            return self.output(
-                frame.stamp_ns,
-                local,
-                remaining,
-                demand,
-                events,
-                datproc.map(|d| d.0),
-            );
+            if self.exec.stopped_for_s + 1e-9 >= wait_s {
+                self.advance(&mut t.events);
+            } else {
+                self.exec.stopped_for_s += self.interval_s;
+            }
+            return;
         }
 
-        // controller (6.14, 7.1–7.6) and transform (6.15).
-        let y_offset_m = match cmd.command {
-            Command::LineFollow { .. } => cmd.offset_m,
+        // controller (6.14, 7.1–7.6) and transform (6.15), along the
+        // command's path — or, in a stop still rolling, the last path.
+        let Some(path_cmd) = self.queue.commands.get(self.exec.path_command).cloned() else {
+            return;
+        };
+        let y_offset_m = match path_cmd.command {
+            Command::LineFollow { .. } => path_cmd.offset_m,
             _ => 0.0,
         };
         let control = self.controller.step(&ControlInput {
             y_m: feedback.0,
             heading_rad: feedback.1,
             y_offset_m,
-            segment_curvature_per_m: cmd.curvature_per_m,
+            segment_curvature_per_m: path_cmd.curvature_per_m,
             speed_m_s: speed.base_m_s,
-            direction: cmd.direction,
+            direction: path_cmd.direction,
         });
         let control = match control {
             Ok(c) => c,
-            Err(e) => {
-                self.abort(format!("controller: {e}"), &mut events);
-                return self.output(
-                    frame.stamp_ns,
-                    local,
-                    remaining,
-                    None,
-                    events,
-                    datproc.map(|d| d.0),
-                );
-            }
+            Err(e) => return self.abort(format!("controller: {e}"), &mut t.events),
         };
+        t.control = Some(control);
         if let Some(reason) = control.abort {
-            self.abort(format!("{reason:?}"), &mut events);
-            return self.output(
-                frame.stamp_ns,
-                local,
-                remaining,
-                None,
-                events,
-                datproc.map(|d| d.0),
-            );
+            return self.abort(format!("{reason:?}"), &mut t.events);
         }
 
         // wspout (5.8, 6.16).
-        let signed_speed = cmd.direction.sign() * speed.base_m_s;
+        let signed_speed = path_cmd.direction.sign() * speed.base_m_s;
         match wheel_outputs(
             signed_speed,
             control.curvature.applied_per_m,
@@ -415,42 +473,16 @@ impl Guidance {
             &self.cfg.drive,
         ) {
             Ok(w) => self.last_wheels = w.output,
-            Err(e) => {
-                self.abort(format!("wheel speeds: {e}"), &mut events);
-                return self.output(
-                    frame.stamp_ns,
-                    local,
-                    remaining,
-                    None,
-                    events,
-                    datproc.map(|d| d.0),
-                );
-            }
+            Err(e) => self.abort(format!("wheel speeds: {e}"), &mut t.events),
         }
-        let mut out = self.output(
-            frame.stamp_ns,
-            local,
-            remaining,
-            Some((speed.demand_m_s, speed.base_m_s)),
-            events,
-            datproc.map(|d| d.0),
-        );
-        out.state.k_p = control.k_p;
-        out.state.k_pd = control.k_pd;
-        out.state.curvature = control.curvature;
-        out
     }
 
     fn abort(&mut self, reason: String, events: &mut Vec<GuidanceEvent>) {
-        self.speed.halt();
-        self.last_wheels = agv_types::WheelOutput::default();
         events.push(GuidanceEvent::Aborted { reason: reason.clone() });
         self.status = Status::Aborted { reason };
     }
 
     fn lose(&mut self, reason: String, events: &mut Vec<GuidanceEvent>) {
-        self.speed.halt();
-        self.last_wheels = agv_types::WheelOutput::default();
         events.push(GuidanceEvent::Lost { reason: reason.clone() });
         self.status = Status::Lost { reason };
     }
@@ -466,93 +498,132 @@ impl Guidance {
     ) -> Option<(DatprocReport, bool)> {
         let cmd = self.command()?.clone();
         let board = cmd.board.as_ref()?;
-        let path = self.exec.path?;
-        let lframe = line_frame(&path)?;
+        let lframe = line_frame(&cmd.path()?)?;
+        let enabled = self.cfg.correction.enabled;
         // Lost (4.4.2 (2)): the band along the board spans two notches.
-        if self.estimate.is_lost_along(lframe.heading_rad, &self.cfg.bands) {
+        if enabled
+            && board.notch_x_m.len() >= 2
+            && self.estimate.is_lost_along(lframe.heading_rad, &self.cfg.bands)
+        {
             self.lose("odometric error band along the board reached ±0.5 m".into(), events);
             return None;
         }
         if local.x_m < board.x0_m || local.x_m > board.x1_m {
             return None;
         }
-        let x_prev_m = self.prev_local_x_m.unwrap_or(local.x_m);
         let ctx = Interval {
             cfg: &self.cfg,
             characterisation: &self.characterisation,
             ranger: self.ranger,
             speed_of_sound_m_s: self.speed_of_sound_m_s,
             board,
-            x_prev_m,
+            x_prev_m: self.prev_local_x_m.unwrap_or(local.x_m),
             x_now_m: local.x_m,
             t_prev_ns: prev_ns,
             t_now_ns: frame.stamp_ns,
             heading_local_rad: local.heading_rad,
+            track_offset_m: self.exec.track_offset_m,
         };
         let (mut report, results) = datproc::process(&mut self.tracks, &ctx, &frame.echoes);
         let measurement = datproc::measure(&ctx, &results);
-        let before = self.estimate.pose();
-        let bands = self.estimate.bands();
         let mut corrected = false;
-
-        // A notch: full correction from the board's notch list (8.7).
-        let notch = results
-            .iter()
-            .zip(&report.sensors)
-            .find_map(|(r, s)| r.as_ref().and_then(|r| r.notch).map(|obs| (obs, s.sensor)));
-        if let Some((obs, sensor)) = notch {
-            let lb = datproc::local_bands(&lframe, before, &bands);
-            match datproc::match_notch(&obs, local.x_m, &lb, &board.notch_x_m) {
-                NotchMatch::Identified { true_x_m } => {
-                    events.push(GuidanceEvent::NotchIdentified {
-                        sensor,
-                        measured_x_m: obs.notch_x_m,
-                        true_x_m,
-                    });
-                    if self.cfg.correction.enabled {
-                        let c = datproc::correct_full(
-                            &lframe,
-                            before,
-                            &bands,
-                            true_x_m - obs.notch_x_m,
-                        );
-                        corrected |= self.apply(before, c, events);
-                    }
-                }
-                NotchMatch::Spurious => events
-                    .push(GuidanceEvent::SpuriousNotch { sensor, measured_x_m: obs.notch_x_m }),
-                NotchMatch::Ambiguous { candidates } => {
-                    events.push(GuidanceEvent::AmbiguousNotch {
-                        sensor,
-                        measured_x_m: obs.notch_x_m,
-                        candidates,
-                    });
-                    self.lose("notch ambiguous within the x error band".into(), events);
-                    return Some((report, corrected));
-                }
-            }
-        }
 
         // (y, θ') from both lines, and the lateral correction (4.3, 6.12).
         match measurement {
             Ok(m) => {
                 report.measurement = Some(m);
-                if !self.cfg.correction.enabled {
-                    events.push(GuidanceEvent::CorrectionRefused {
-                        refusal: CorrectionRefusal::Disabled,
-                    });
-                } else if !corrected {
+                self.exec.last_measurement = Some((m, local.x_m));
+                if !enabled {
+                    if !self.exec.disabled_reported {
+                        self.exec.disabled_reported = true;
+                        events.push(GuidanceEvent::CorrectionRefused {
+                            refusal: CorrectionRefusal::Disabled,
+                        });
+                    }
+                } else {
                     let est = self.estimate.pose();
-                    let bands = self.estimate.bands();
-                    match datproc::correct_lateral(&lframe, est, &bands, &m) {
-                        Ok(c) => corrected |= self.apply(est, c, events),
+                    match datproc::correct_lateral(&lframe, est, &self.estimate.bands(), &m) {
+                        Ok(c) => {
+                            if self.apply(est, c, events) {
+                                let y_after = lframe.to_local(self.estimate.pose()).y_m;
+                                self.exec.last_accepted = Some((m, y_after));
+                                corrected = true;
+                            }
+                        }
                         Err(refusal) => events.push(GuidanceEvent::CorrectionRefused { refusal }),
                     }
                 }
             }
             Err(refusal) => events.push(GuidanceEvent::CorrectionRefused { refusal }),
         }
+
+        // A notch: local x from the board's notch list (8.7), then the full
+        // correction of eq. 4.3. Both sensors' observations are matched.
+        let offset_m = self.exec.track_offset_m;
+        let observations: Vec<(SensorId, f64)> = results
+            .iter()
+            .zip(&report.sensors)
+            .filter_map(|(r, s)| {
+                r.as_ref().and_then(|r| r.notch).map(|o| (s.sensor, o.notch_x_m + offset_m))
+            })
+            .collect();
+        for (sensor, measured_x_m) in observations {
+            let before = self.estimate.pose();
+            let bands = self.estimate.bands();
+            let lb = datproc::local_bands(&lframe, before, &bands);
+            let estimate_x_m = lframe.to_local(before).x_m;
+            match datproc::match_notch(measured_x_m, estimate_x_m, &lb, &board.notch_x_m) {
+                NotchMatch::Identified { true_x_m } => {
+                    events.push(GuidanceEvent::NotchIdentified { sensor, measured_x_m, true_x_m });
+                    if enabled {
+                        let lateral = self.lateral(&lframe, before, &lb);
+                        let dx_m = true_x_m - measured_x_m;
+                        let c = datproc::correct_full(&lframe, before, &bands, dx_m, lateral);
+                        if self.apply(before, c, events) {
+                            self.exec.track_offset_m += dx_m;
+                            corrected = true;
+                        }
+                    }
+                }
+                NotchMatch::Spurious => {
+                    events.push(GuidanceEvent::SpuriousNotch { sensor, measured_x_m })
+                }
+                NotchMatch::Ambiguous { candidates } => {
+                    events.push(GuidanceEvent::AmbiguousNotch { sensor, measured_x_m, candidates });
+                    if enabled {
+                        self.lose("notch ambiguous within the x error band".into(), events);
+                        break;
+                    }
+                }
+            }
+        }
         Some((report, corrected))
+    }
+
+    /// The lateral state for a full correction (8.7: "y and θ' would have
+    /// been corrected immediately before the notch"): θ' of the estimate
+    /// (corrected at every accepted measurement) and y of the last accepted
+    /// measurement carried forward by the odometric change in y since — on
+    /// an axis-parallel path that is the estimate's own y, on an oblique one
+    /// it puts the measured y into the global pose. Half-widths: the
+    /// measurement's δy and the current heading band.
+    fn lateral(&self, frame: &LocalFrame, estimate: Pose, lb: &LocalBands) -> datproc::Lateral {
+        let local = frame.to_local(estimate);
+        let half_heading_rad = 0.5 * (lb.heading.1 - lb.heading.0);
+        match self.exec.last_accepted {
+            Some((m, y_after)) => datproc::Lateral {
+                y_m: m.y_m + (local.y_m - y_after),
+                heading_rad: local.heading_rad,
+                half_y_m: m.half_y_m,
+                half_heading_rad,
+            },
+            None => datproc::Lateral {
+                y_m: local.y_m,
+                heading_rad: local.heading_rad,
+                half_y_m: 0.5 * (lb.y.1 - lb.y.0),
+                half_heading_rad,
+            },
+        }
     }
 
     /// Apply a correction unless it is implausibly large (lost, 6.12).
@@ -580,35 +651,9 @@ impl Guidance {
             }
         }
     }
+}
 
-    fn output(
-        &mut self,
-        stamp_ns: u64,
-        local: LocalPose,
-        remaining_m: f64,
-        speeds: Option<(f64, f64)>,
-        events: Vec<GuidanceEvent>,
-        datproc: Option<DatprocReport>,
-    ) -> StepOutput {
-        let (demand, base) = speeds.unwrap_or((0.0, self.speed.base_m_s()));
-        let state = StepState {
-            stamp_ns,
-            frame: self.frame,
-            status: self.status.clone(),
-            command_index: self.exec.index.min(self.queue.commands.len().saturating_sub(1)),
-            pose: self.estimate.pose(),
-            bands: self.estimate.bands(),
-            local,
-            remaining_m,
-            demand_speed_m_s: demand,
-            base_speed_m_s: base,
-            k_p: 0.0,
-            k_pd: 0.0,
-            curvature: Default::default(),
-            wheels: self.last_wheels,
-            obstacle: self.obstacle.is_set(),
-        };
-        self.frame += 1;
-        StepOutput { state, datproc, events }
-    }
+/// A line, curve or wall follow (not a stop).
+fn moving_command(cmd: &PreparedCommand) -> bool {
+    cmd.geometry.is_some()
 }

@@ -110,6 +110,9 @@ pub enum GuidanceEvent {
     CommandStarted { index: usize, text: String },
     /// The encoder counters could not be differenced (odometry skipped).
     EncoderFault { detail: String },
+    /// The pose could not be put into the segment's local frame (e.g. at a
+    /// curve's centre); the interval used a zero local pose.
+    LocalisationFailed { detail: String },
     /// A frame's stamp did not increase; the frame was ignored.
     TimeNotIncreasing { stamp_ns: u64, previous_ns: u64 },
     /// A correction was applied: the change it made to the estimate.
