@@ -1,0 +1,683 @@
+//! [`RerunSink`]: an [`agv_replay::Sink`] that streams a replayed run to
+//! the Rerun viewer (spawned or already running) or to an `.rrd` file.
+//!
+//! What a recording holds (entity paths in [`crate::paths`]):
+//!
+//! * static: board faces with notches, notch centres, the demand path
+//!   sampled from the queue's segments; at `end` the estimated and true
+//!   tracks and every correction point;
+//! * per frame on the map: the estimated pose (vehicle outline through the
+//!   corner sensors, heading arrow), its X/Y error-band rectangle and
+//!   heading-band arrows (4.4.2), the true pose when the log has truth,
+//!   sensor rays to the last raw range of the interval and the fitted line
+//!   end points, the latest correction;
+//! * time series (columnar): y, θ', κ (segment, local position, demand,
+//!   applied), V (demand, base), per sensor raw ranges, fitted line ends,
+//!   compensated distances, gradient b1 and in_notch, estimate − truth;
+//! * a text log of every `GuidanceEvent` and `SonarEvent`, and the replay
+//!   summary as a text document.
+//!
+//! Timelines: `log_time` (duration, the frame stamps) and `frame`
+//! (sequence). The SDK's own wall-clock `log_time`/`log_tick` are switched
+//! off. Determinism: the sink only reads the records; nothing flows back
+//! into the replay (pacing sleeps, it does not skip).
+
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use agv_guidance::guidance::{GuidanceEvent, SensorReport, StepOutput};
+use agv_guidance::sonar::notch::events::SonarEvent;
+use agv_replay::{FrameRecord, Scene, Sink, SinkError, Summary};
+use agv_types::angle::angle_diff;
+use agv_types::config::Geometry;
+use agv_types::{Pose, SonarEcho};
+use rerun::{
+    Arrows2D, Boxes2D, LineStrips2D, Points2D, RecordingStream, RecordingStreamBuilder,
+    SeriesLines, SeriesPoints, TextDocument, TimeCell,
+};
+
+use rerun::datatypes::Rgba32;
+
+use crate::connect::{ConnectError, DEFAULT_URL, WatchedGrpc};
+use crate::geometry::{self, Point};
+use crate::paths::{self, CORNERS, SensorPaths};
+use crate::series::{FRAME, LOG_TIME, Level, SeriesBuffer, TextBuffer, time_value};
+
+const SINK: &str = "rerun";
+/// Length of the heading arrows on the map.
+const ARROW_M: f64 = 0.3;
+/// Largest step between demand-path samples on curves.
+const PATH_STEP_M: f64 = 0.02;
+/// In real-time mode, buffered series are sent at least this often.
+const LIVE_FLUSH: Duration = Duration::from_millis(200);
+
+const ESTIMATE: Rgba32 = Rgba32::from_rgb(0x1f, 0x77, 0xb4);
+const TRUTH: Rgba32 = Rgba32::from_rgb(0x2c, 0xa0, 0x2c);
+const BAND: Rgba32 = Rgba32::from_rgb(0x9e, 0xc9, 0xe8);
+const BOARD: Rgba32 = Rgba32::from_rgb(0x8c, 0x56, 0x4b);
+const PATH: Rgba32 = Rgba32::from_rgb(0x7f, 0x7f, 0x7f);
+const RAY: Rgba32 = Rgba32::from_rgb(0xff, 0x7f, 0x0e);
+const FIT: Rgba32 = Rgba32::from_rgb(0xd6, 0x27, 0x28);
+const CORRECTION: Rgba32 = Rgba32::from_rgb(0x94, 0x67, 0xbd);
+
+/// Where the recording goes.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Output {
+    /// Start a viewer (`rerun` on `PATH`) and stream to it.
+    Spawn,
+    /// Stream to a running viewer; `None` is [`DEFAULT_URL`].
+    Connect(Option<String>),
+    /// Write an `.rrd` file.
+    Save(PathBuf),
+}
+
+/// Options of a [`RerunSink`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RerunOptions {
+    /// Pace the replay so that log time advances at this many times wall
+    /// time (1.0 = real time); `None` = as fast as possible.
+    pub realtime: Option<f64>,
+    /// How long to wait for a viewer's gRPC connection.
+    pub connect_timeout: Duration,
+    /// How long `end` waits for the data to be written or sent.
+    pub flush_timeout: Duration,
+    /// Frames of time series buffered before they are sent as columns.
+    pub block_frames: usize,
+    /// Rerun application id (the viewer groups recordings by it).
+    pub application_id: String,
+}
+
+impl Default for RerunOptions {
+    fn default() -> Self {
+        Self {
+            realtime: None,
+            connect_timeout: Duration::from_secs(3),
+            flush_timeout: Duration::from_secs(60),
+            block_frames: 2000,
+            application_id: "agvtool".to_string(),
+        }
+    }
+}
+
+/// Why a [`RerunSink`] could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum VizError {
+    #[error("cannot start the Rerun viewer: {0} (install it with `pip install rerun-sdk==0.36.3`)")]
+    Spawn(String),
+    #[error(transparent)]
+    Connect(#[from] ConnectError),
+    #[error("cannot write the Rerun recording {path}: {detail}")]
+    Save { path: String, detail: String },
+    #[error("cannot create the Rerun recording: {0}")]
+    Stream(String),
+    #[error("invalid real-time factor {0}: must be finite and > 0")]
+    Realtime(f64),
+}
+
+/// Sleeps so that log time advances at `factor` × wall time.
+#[derive(Debug)]
+struct Pacer {
+    factor: f64,
+    origin: Option<(u64, Instant)>,
+}
+
+/// How long to wait before showing the frame stamped `stamp_ns`, given the
+/// first stamp, the factor and the wall time elapsed since the first frame.
+fn pace_delay(first_ns: u64, stamp_ns: u64, factor: f64, elapsed: Duration) -> Duration {
+    let log_s = stamp_ns.saturating_sub(first_ns) as f64 * 1e-9;
+    let due = Duration::try_from_secs_f64(log_s / factor).unwrap_or(Duration::MAX);
+    due.saturating_sub(elapsed)
+}
+
+impl Pacer {
+    fn wait(&mut self, stamp_ns: u64) {
+        let (first, start) = *self.origin.get_or_insert((stamp_ns, Instant::now()));
+        let delay = pace_delay(first, stamp_ns, self.factor, start.elapsed());
+        if !delay.is_zero() {
+            std::thread::sleep(delay);
+        }
+    }
+}
+
+/// What `begin` learns from the scene.
+#[derive(Debug, Clone)]
+struct Run {
+    geometry: Geometry,
+    sensors: Vec<(agv_types::SensorId, SensorPaths)>,
+}
+
+/// The Rerun replay sink. See the module docs for what it records.
+#[derive(Debug)]
+pub struct RerunSink {
+    rec: RecordingStream,
+    grpc: Option<WatchedGrpc>,
+    /// Where the data goes, for messages.
+    target: String,
+    save: bool,
+    options: RerunOptions,
+    pacer: Option<Pacer>,
+    run: Option<Run>,
+    series: SeriesBuffer,
+    events: TextBuffer,
+    frames_buffered: usize,
+    last_send: Instant,
+    previous_stamp_ns: Option<u64>,
+    estimate_track: Vec<[f32; 2]>,
+    truth_track: Vec<[f32; 2]>,
+    corrections: Vec<([f32; 2], String)>,
+}
+
+fn err(e: impl std::fmt::Display) -> SinkError {
+    SinkError::new(SINK, e)
+}
+
+fn f32x2(p: Point) -> [f32; 2] {
+    [p[0] as f32, p[1] as f32]
+}
+
+fn xy(pose: Pose) -> [f32; 2] {
+    [pose.x_m as f32, pose.y_m as f32]
+}
+
+fn heading_vector(heading_rad: f64, length_m: f64) -> [f32; 2] {
+    [(length_m * heading_rad.cos()) as f32, (length_m * heading_rad.sin()) as f32]
+}
+
+impl RerunSink {
+    /// Start a viewer and stream to it.
+    pub fn spawn(options: RerunOptions) -> Result<Self, VizError> {
+        Self::open(Output::Spawn, options)
+    }
+
+    /// Stream to a running viewer at `url` (default [`DEFAULT_URL`]).
+    /// Fails within `options.connect_timeout` when none answers.
+    pub fn connect(url: Option<&str>, options: RerunOptions) -> Result<Self, VizError> {
+        Self::open(Output::Connect(url.map(str::to_string)), options)
+    }
+
+    /// Write the recording to an `.rrd` file (complete when `end` returns).
+    pub fn save(path: impl Into<PathBuf>, options: RerunOptions) -> Result<Self, VizError> {
+        Self::open(Output::Save(path.into()), options)
+    }
+
+    pub fn open(output: Output, options: RerunOptions) -> Result<Self, VizError> {
+        let pacer = match options.realtime {
+            None => None,
+            Some(f) if f.is_finite() && f > 0.0 => Some(Pacer { factor: f, origin: None }),
+            Some(f) => return Err(VizError::Realtime(f)),
+        };
+        let builder = RecordingStreamBuilder::new(
+            rerun::ApplicationId::try_new(options.application_id.clone())
+                .map_err(|e| VizError::Stream(e.to_string()))?,
+        )
+        .with_blueprint(crate::blueprint::layout());
+        let (rec, grpc, target, save) = match output {
+            Output::Save(path) => {
+                let target = path.display().to_string();
+                let rec = builder
+                    .save(&path)
+                    .map_err(|e| VizError::Save { path: target.clone(), detail: e.to_string() })?;
+                (rec, None, target, true)
+            }
+            Output::Connect(url) => {
+                let url = url.unwrap_or_else(|| DEFAULT_URL.to_string());
+                let grpc = WatchedGrpc::connect(&url, options.connect_timeout)?;
+                (stream_to(builder, &grpc)?, Some(grpc), url, false)
+            }
+            Output::Spawn => {
+                let opts = rerun::SpawnOptions { wait_for_bind: true, ..Default::default() };
+                let info = rerun::spawn(&opts).map_err(|e| VizError::Spawn(e.to_string()))?;
+                let url = format!("rerun+http://127.0.0.1:{}/proxy", info.port);
+                let grpc = WatchedGrpc::connect(&url, options.connect_timeout)?;
+                (stream_to(builder, &grpc)?, Some(grpc), url, false)
+            }
+        };
+        rec.set_log_time_enabled(false);
+        rec.set_log_tick_enabled(false);
+        Ok(Self {
+            rec,
+            grpc,
+            target,
+            save,
+            options,
+            pacer,
+            run: None,
+            series: SeriesBuffer::default(),
+            events: TextBuffer::default(),
+            frames_buffered: 0,
+            last_send: Instant::now(),
+            previous_stamp_ns: None,
+            estimate_track: Vec::new(),
+            truth_track: Vec::new(),
+            corrections: Vec::new(),
+        })
+    }
+
+    /// Where the recording goes (file path or viewer URL).
+    pub fn target(&self) -> &str {
+        &self.target
+    }
+
+    fn check_connection(&self) -> Result<(), SinkError> {
+        match &self.grpc {
+            Some(g) => g.check().map_err(err),
+            None => Ok(()),
+        }
+    }
+
+    fn log_scene(&self, scene: &Scene<'_>) -> Result<(), SinkError> {
+        let rec = &self.rec;
+        rec.send_recording_name(scene.source).map_err(err)?;
+        let witness = [scene.queue.initial.x_m, scene.queue.initial.y_m];
+        let boards = &scene.boards.boards;
+        let strips: Vec<Vec<[f32; 2]>> = boards
+            .iter()
+            .map(|b| geometry::board_outline(b, witness).into_iter().map(f32x2).collect())
+            .collect();
+        rec.log_static(
+            paths::BOARDS,
+            &LineStrips2D::new(strips)
+                .with_colors([BOARD])
+                .with_radii([0.01])
+                .with_labels(boards.iter().map(|b| b.name.as_str())),
+        )
+        .map_err(err)?;
+        let notches: Vec<[f32; 2]> =
+            boards.iter().flat_map(geometry::notch_centres).map(f32x2).collect();
+        rec.log_static(
+            paths::NOTCHES,
+            &Points2D::new(notches).with_colors([BOARD]).with_radii([0.02]),
+        )
+        .map_err(err)?;
+        let mut labels = Vec::new();
+        let segments: Vec<Vec<[f32; 2]>> = scene
+            .queue
+            .commands
+            .iter()
+            .filter_map(|c| {
+                let pts = geometry::sample_segment(c, PATH_STEP_M);
+                (!pts.is_empty()).then(|| {
+                    labels.push(format!("{}: {}", c.index, c.text()));
+                    pts.into_iter().map(f32x2).collect()
+                })
+            })
+            .collect();
+        rec.log_static(
+            paths::DEMAND_PATH,
+            &LineStrips2D::new(segments)
+                .with_colors([PATH])
+                .with_radii([0.005])
+                .with_labels(labels),
+        )
+        .map_err(err)?;
+        self.log_series_styles(scene.has_truth)
+    }
+
+    fn log_series_styles(&self, has_truth: bool) -> Result<(), SinkError> {
+        let line = |path: &str, name: &str, color: Rgba32| {
+            self.rec
+                .log_static(path, &SeriesLines::new().with_names([name]).with_colors([color]))
+                .map_err(err)
+        };
+        let points = |path: &str, name: &str, color: Rgba32| {
+            self.rec
+                .log_static(
+                    path,
+                    &SeriesPoints::new()
+                        .with_names([name])
+                        .with_colors([color])
+                        .with_marker_sizes([2.0]),
+                )
+                .map_err(err)
+        };
+        line(paths::LATERAL_Y, "y (estimate)", ESTIMATE)?;
+        points(paths::LATERAL_MEASURED, "y (measured, 8.8)", CORRECTION)?;
+        line(paths::LATERAL_BAND, "band half-width normal to path", BAND)?;
+        line(paths::HEADING_REL, "θ' (estimate)", ESTIMATE)?;
+        points(paths::HEADING_MEASURED, "θ' (measured)", CORRECTION)?;
+        line(paths::KAPPA_SEGMENT, "κ_seg", PATH)?;
+        line(paths::KAPPA_LOCAL, "κ_lp", TRUTH)?;
+        line(paths::KAPPA_DEMAND, "κ_dem", RAY)?;
+        line(paths::KAPPA_APPLIED, "κ applied", ESTIMATE)?;
+        line(paths::SPEED_DEMAND, "V demand", PATH)?;
+        line(paths::SPEED_BASE, "V base", ESTIMATE)?;
+        if has_truth {
+            line(paths::ERROR_DX, "X estimate − truth [m]", FIT)?;
+            line(paths::ERROR_DY, "Y estimate − truth [m]", RAY)?;
+            line(paths::ERROR_DHEADING, "θ estimate − truth [deg]", CORRECTION)?;
+        }
+        for sensor in CORNERS {
+            let p = SensorPaths::new(sensor);
+            let n = sensor.name();
+            points(&p.raw, &format!("{n} raw"), RAY)?;
+            line(&p.fit, &format!("{n} fitted line ends"), FIT)?;
+            points(&p.compensated, &format!("{n} compensated"), CORRECTION)?;
+            line(&p.gradient, &format!("{n} b1"), ESTIMATE)?;
+            line(&p.in_notch, &format!("{n} in_notch"), BOARD)?;
+        }
+        Ok(())
+    }
+
+    fn log_map(&mut self, record: &FrameRecord<'_>, geometry: &Geometry) -> Result<(), SinkError> {
+        let st = &record.output.state;
+        let pose = st.pose;
+        let rec = &self.rec;
+        let outline = geometry::vehicle_outline(geometry, pose).map(f32x2);
+        rec.log(paths::ESTIMATE_OUTLINE, &LineStrips2D::new([outline]).with_colors([ESTIMATE]))
+            .map_err(err)?;
+        rec.log(
+            paths::ESTIMATE_HEADING,
+            &Arrows2D::from_vectors([heading_vector(pose.heading_rad, ARROW_M)])
+                .with_origins([xy(pose)])
+                .with_colors([ESTIMATE]),
+        )
+        .map_err(err)?;
+        let b = st.bands;
+        rec.log(
+            paths::ESTIMATE_BAND,
+            &Boxes2D::from_mins_and_sizes(
+                [[b.x_lo_m as f32, b.y_lo_m as f32]],
+                [[b.width_x_m() as f32, b.width_y_m() as f32]],
+            )
+            .with_colors([BAND]),
+        )
+        .map_err(err)?;
+        rec.log(
+            paths::ESTIMATE_HEADING_BAND,
+            &Arrows2D::from_vectors([
+                heading_vector(b.heading_lo_rad, ARROW_M),
+                heading_vector(b.heading_hi_rad, ARROW_M),
+            ])
+            .with_origins([xy(pose), xy(pose)])
+            .with_colors([BAND]),
+        )
+        .map_err(err)?;
+        if let Some(truth) = record.truth {
+            let outline = geometry::vehicle_outline(geometry, truth.pose).map(f32x2);
+            rec.log(paths::TRUTH_OUTLINE, &LineStrips2D::new([outline]).with_colors([TRUTH]))
+                .map_err(err)?;
+            rec.log(
+                paths::TRUTH_HEADING,
+                &Arrows2D::from_vectors([heading_vector(truth.pose.heading_rad, ARROW_M)])
+                    .with_origins([xy(truth.pose)])
+                    .with_colors([TRUTH]),
+            )
+            .map_err(err)?;
+            self.truth_track.push(xy(truth.pose));
+        }
+        self.estimate_track.push(xy(pose));
+        // Rays and line ends; empty when no datproc ran, so stale ones vanish.
+        let mut origins = Vec::new();
+        let mut vectors = Vec::new();
+        let mut ends = Vec::new();
+        for s in record.output.datproc.iter().flat_map(|d| &d.sensors) {
+            if let Some(&(_, range)) = s.samples.last()
+                && let Some((o, v)) = geometry::sensor_ray(geometry, pose, s.sensor, range)
+            {
+                origins.push(f32x2(o));
+                vectors.push(f32x2(v));
+            }
+            if let Some(line) = &s.line
+                && let Some((o, v)) = geometry::sensor_ray(geometry, pose, s.sensor, line.end_y_m())
+            {
+                ends.push(f32x2([o[0] + v[0], o[1] + v[1]]));
+            }
+        }
+        rec.log(
+            paths::SENSOR_RAYS,
+            &Arrows2D::from_vectors(vectors).with_origins(origins).with_colors([RAY]),
+        )
+        .map_err(err)?;
+        rec.log(paths::LINE_ENDS, &Points2D::new(ends).with_colors([FIT]).with_radii([0.015]))
+            .map_err(err)?;
+        for e in &record.output.events {
+            if let GuidanceEvent::Corrected { kind, .. } = e {
+                let label = format!("{kind:?}");
+                rec.log(
+                    paths::CORRECTION,
+                    &Points2D::new([xy(pose)])
+                        .with_colors([CORRECTION])
+                        .with_radii([0.02])
+                        .with_labels([label.as_str()]),
+                )
+                .map_err(err)?;
+                self.corrections.push((xy(pose), label));
+            }
+        }
+        Ok(())
+    }
+
+    fn buffer_series(&mut self, record: &FrameRecord<'_>, run: &Run) {
+        let out: &StepOutput = record.output;
+        let st = &out.state;
+        let (t, k) = (st.stamp_ns, record.index as u64);
+        let s = &mut self.series;
+        s.push(paths::LATERAL_Y, t, k, st.local.y_m);
+        // Support of the X/Y band rectangle along the path normal
+        // (−sin θ₀, cos θ₀), θ₀ = θ − θ'.
+        let path_heading = st.pose.heading_rad - st.local.heading_rad;
+        let normal_half = 0.5
+            * (st.bands.width_x_m() * path_heading.sin().abs()
+                + st.bands.width_y_m() * path_heading.cos().abs());
+        s.push(paths::LATERAL_BAND, t, k, normal_half);
+        s.push(paths::HEADING_REL, t, k, st.local.heading_rad.to_degrees());
+        let c = st.curvature;
+        s.push(paths::KAPPA_SEGMENT, t, k, c.segment_per_m);
+        s.push(paths::KAPPA_LOCAL, t, k, c.local_position_per_m);
+        s.push(paths::KAPPA_DEMAND, t, k, c.demand_per_m);
+        s.push(paths::KAPPA_APPLIED, t, k, c.applied_per_m);
+        s.push(paths::SPEED_DEMAND, t, k, st.demand_speed_m_s);
+        s.push(paths::SPEED_BASE, t, k, st.base_speed_m_s);
+        if let Some(truth) = record.truth {
+            s.push(paths::ERROR_DX, t, k, st.pose.x_m - truth.pose.x_m);
+            s.push(paths::ERROR_DY, t, k, st.pose.y_m - truth.pose.y_m);
+            let dh = angle_diff(st.pose.heading_rad, truth.pose.heading_rad);
+            s.push(paths::ERROR_DHEADING, t, k, dh.to_degrees());
+        }
+        let Some(d) = &out.datproc else { return };
+        if let Some(m) = &d.measurement {
+            s.push(paths::LATERAL_MEASURED, t, k, m.y_m);
+            s.push(paths::HEADING_MEASURED, t, k, m.heading_rad.to_degrees());
+        }
+        for (slot, report) in d.sensors.iter().enumerate() {
+            let Some((_, p)) = run.sensors.iter().find(|(id, _)| *id == report.sensor) else {
+                continue;
+            };
+            let stamps =
+                sample_stamps(report, record.frame.echoes.as_slice(), self.previous_stamp_ns, t);
+            for (&(_, range), &ts) in report.samples.iter().zip(&stamps) {
+                s.push(&p.raw, ts, k, range);
+            }
+            if let (Some(line), Some(&first), Some(&last)) =
+                (&report.line, stamps.first(), stamps.last())
+            {
+                s.push(&p.fit, first, k, line.predict_m(line.x_first_m));
+                s.push(&p.fit, last, k, line.end_y_m());
+                s.push(&p.gradient, t, k, line.b1);
+            }
+            s.push(&p.in_notch, t, k, if report.in_notch { 1.0 } else { 0.0 });
+            if let Some(m) = &d.measurement {
+                let compensated = if slot == 0 { m.rear_m } else { m.front_m };
+                s.push(&p.compensated, t, k, compensated);
+            }
+        }
+    }
+
+    fn buffer_events(&mut self, record: &FrameRecord<'_>) {
+        let out = record.output;
+        let (t, k) = (out.state.stamp_ns, record.index as u64);
+        for e in &out.events {
+            self.events.push(t, k, guidance_level(e), format!("{e:?}"));
+        }
+        for s in out.datproc.iter().flat_map(|d| &d.sensors) {
+            for e in &s.events {
+                self.events.push(t, k, sonar_level(e), format!("{}: {e:?}", s.sensor.name()));
+            }
+        }
+    }
+
+    fn send_buffers(&mut self) -> Result<(), SinkError> {
+        self.series.send(&self.rec).map_err(err)?;
+        self.events.send(&self.rec, paths::EVENTS).map_err(err)?;
+        self.frames_buffered = 0;
+        self.last_send = Instant::now();
+        Ok(())
+    }
+}
+
+/// Stamps for a sensor's raw samples. `datproc` keeps the echoes of the
+/// sensor that yielded a valid range, in order (6.12), so when the counts
+/// agree the echo stamps are the samples' stamps; otherwise (an echo was
+/// dropped by the range floor or limit) the samples are spread evenly over
+/// the interval, as 6.12 spreads their x.
+fn sample_stamps(
+    report: &SensorReport,
+    echoes: &[SonarEcho],
+    previous_ns: Option<u64>,
+    now_ns: u64,
+) -> Vec<u64> {
+    let own: Vec<u64> =
+        echoes.iter().filter(|e| e.sensor == report.sensor).map(|e| e.stamp_ns).collect();
+    let n = report.samples.len();
+    if own.len() == n {
+        return own;
+    }
+    let start = previous_ns.unwrap_or(now_ns).min(now_ns);
+    let span = (now_ns - start) as f64;
+    (1..=n).map(|i| start + (span * i as f64 / n as f64).round() as u64).collect()
+}
+
+fn guidance_level(e: &GuidanceEvent) -> Level {
+    match e {
+        GuidanceEvent::Lost { .. } | GuidanceEvent::Aborted { .. } => Level::Error,
+        GuidanceEvent::EncoderFault { .. }
+        | GuidanceEvent::TimeNotIncreasing { .. }
+        | GuidanceEvent::AmbiguousNotch { .. }
+        | GuidanceEvent::SpuriousNotch { .. }
+        | GuidanceEvent::Obstacle { .. } => Level::Warn,
+        GuidanceEvent::CorrectionRefused { .. } => Level::Debug,
+        GuidanceEvent::CommandStarted { .. }
+        | GuidanceEvent::Corrected { .. }
+        | GuidanceEvent::NotchIdentified { .. }
+        | GuidanceEvent::Finished => Level::Info,
+    }
+}
+
+fn sonar_level(e: &SonarEvent) -> Level {
+    match e {
+        SonarEvent::NotchAccepted { .. } => Level::Info,
+        SonarEvent::NonFiniteReadings { .. } | SonarEvent::FitFailed { .. } => Level::Warn,
+        _ => Level::Debug,
+    }
+}
+
+fn stream_to(
+    builder: RecordingStreamBuilder,
+    grpc: &WatchedGrpc,
+) -> Result<RecordingStream, VizError> {
+    let (_enabled, store_info, properties, batcher, hooks, blueprint) = builder.into_args();
+    let rec = RecordingStream::new(store_info, properties, batcher, hooks, grpc.log_sink())
+        .map_err(|e| VizError::Stream(e.to_string()))?;
+    if let Some(bp) = blueprint {
+        bp.send(&rec).map_err(|e| VizError::Stream(e.to_string()))?;
+    }
+    Ok(rec)
+}
+
+impl Sink for RerunSink {
+    fn begin(&mut self, scene: &Scene<'_>) -> Result<(), SinkError> {
+        self.check_connection()?;
+        self.log_scene(scene)?;
+        self.run = Some(Run {
+            geometry: scene.config.geometry.clone(),
+            sensors: CORNERS.iter().map(|&s| (s, SensorPaths::new(s))).collect(),
+        });
+        Ok(())
+    }
+
+    fn frame(&mut self, record: &FrameRecord<'_>) -> Result<(), SinkError> {
+        self.check_connection()?;
+        let Some(run) = self.run.take() else {
+            return Err(err("frame before begin"));
+        };
+        let stamp = record.output.state.stamp_ns;
+        if let Some(p) = &mut self.pacer {
+            p.wait(stamp);
+        }
+        self.rec.set_time(LOG_TIME, TimeCell::from_duration_nanos(time_value(stamp)));
+        self.rec.set_time_sequence(FRAME, time_value(record.index as u64));
+        let result = self.log_map(record, &run.geometry);
+        self.buffer_series(record, &run);
+        self.buffer_events(record);
+        self.run = Some(run);
+        result?;
+        self.previous_stamp_ns = Some(stamp);
+        self.frames_buffered += 1;
+        let live_due = self.pacer.is_some() && self.last_send.elapsed() >= LIVE_FLUSH;
+        if self.frames_buffered >= self.options.block_frames.max(1) || live_due {
+            self.send_buffers()?;
+        }
+        Ok(())
+    }
+
+    fn end(&mut self, summary: &Summary) -> Result<(), SinkError> {
+        self.send_buffers()?;
+        let rec = &self.rec;
+        rec.log_static(
+            paths::ESTIMATE_TRACK,
+            &LineStrips2D::new([self.estimate_track.clone()]).with_colors([ESTIMATE]),
+        )
+        .map_err(err)?;
+        if !self.truth_track.is_empty() {
+            rec.log_static(
+                paths::TRUTH_TRACK,
+                &LineStrips2D::new([self.truth_track.clone()]).with_colors([TRUTH]),
+            )
+            .map_err(err)?;
+        }
+        rec.log_static(
+            paths::CORRECTIONS,
+            &Points2D::new(self.corrections.iter().map(|(p, _)| *p))
+                .with_labels(self.corrections.iter().map(|(_, l)| l.as_str()))
+                .with_colors([CORRECTION])
+                .with_radii([0.015]),
+        )
+        .map_err(err)?;
+        let text = serde_json::to_string_pretty(summary).map_err(err)?;
+        rec.log_static(paths::SUMMARY, &TextDocument::new(text)).map_err(err)?;
+        rec.flush_with_timeout(self.options.flush_timeout)
+            .map_err(|e| err(format!("flushing to {}: {e}", self.target)))?;
+        self.check_connection()?;
+        if self.save {
+            // Dropping the file sink writes the .rrd footer.
+            rec.disconnect();
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pacing_waits_for_log_time_over_the_factor() {
+        let s = Duration::from_secs;
+        // 10 s of log at 2× real time is due after 5 s of wall time.
+        assert_eq!(pace_delay(0, 10_000_000_000, 2.0, s(3)), s(2));
+        assert_eq!(pace_delay(0, 10_000_000_000, 2.0, s(6)), Duration::ZERO);
+        assert_eq!(pace_delay(5, 5, 1.0, Duration::ZERO), Duration::ZERO);
+        // Stamps before the first do not wait.
+        assert_eq!(pace_delay(100, 50, 1.0, Duration::ZERO), Duration::ZERO);
+        assert_eq!(pace_delay(0, 1_000_000_000, 0.5, Duration::ZERO), s(2));
+    }
+
+    #[test]
+    fn invalid_realtime_factors_are_refused() {
+        for f in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+            let opts = RerunOptions { realtime: Some(f), ..RerunOptions::default() };
+            let dir = std::env::temp_dir().join("agv_viz_invalid_realtime.rrd");
+            assert!(matches!(RerunSink::save(dir, opts), Err(VizError::Realtime(_))));
+        }
+    }
+}
