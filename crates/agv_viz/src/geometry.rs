@@ -220,7 +220,7 @@ mod tests {
         // a right turn of r = 0.9 through 90° ends at (2.9, 0.9); then a
         // left turn back, and a reverse line.
         let q = prepared(
-            "LF,F,0.2,0.0,2.0,0.0\nCF,F,0.1,0.9,90.0,2.9,0.9\nCF,F,0.1,-0.9,90.0\nST,0\nLF,R,0.1,0.0,3.0,0.0",
+            "LF,F,0.2,0.0,2.0,0.0\nCF,F,0.1,0.9,90.0,2.9,0.9\nCF,F,0.1,-0.9,90.0\nST,0\nLF,R,0.1,0.0,3.0,1.8",
             pose(0.0, 0.0, 0.0),
         );
         let mut moving = 0;
@@ -258,7 +258,7 @@ mod tests {
 
     #[test]
     fn lf_offset_displaces_the_line_to_the_right() {
-        let q = prepared("LF,F,0.2,0.1,5.0,0.0", pose(0.0, 0.0, 0.0));
+        let q = prepared("LF,F,0.2,0.0,5.0,0.0,10", pose(0.0, 0.0, 0.0));
         let pts = sample_segment(&q.commands[0], 0.05);
         // Heading 0: right is +Y.
         assert_abs_diff_eq!(pts[0][1], 0.1, epsilon = 1e-12);
