@@ -13,6 +13,9 @@
 //!   otherwise ([`WatchedGrpc::connect`]);
 //! * is polled on every frame ([`WatchedGrpc::check`]), so a viewer that
 //!   went away stops the replay with an error instead of a hang;
+//! * after the final flush, probes the viewer with a fresh connection
+//!   ([`WatchedGrpc::probe`]): a flush completes once data is handed to the
+//!   HTTP/2 stream, even if the viewer has just died;
 //! * bounds the client's flush-on-drop wait: `connect_timeout_on_flush` is
 //!   the connect timeout, not the SDK's 5 s.
 
@@ -123,6 +126,22 @@ impl WatchedGrpc {
                 },
             }),
         }
+    }
+
+    /// A flush only means the messages were handed to the HTTP/2 stream,
+    /// not that a viewer got them, and a viewer that died is noticed only
+    /// when the stream errors. So after the final flush, check that a
+    /// viewer still answers at the URL with a fresh connection.
+    pub fn probe(&self, timeout: Duration) -> Result<(), ConnectError> {
+        self.check()?;
+        Self::connect(&self.url, timeout).map(drop).map_err(|e| match e {
+            ConnectError::NotConnected { url, .. } => ConnectError::Failed {
+                url,
+                detail: "the viewer no longer answers; data sent since it went may be lost"
+                    .to_string(),
+            },
+            other => other,
+        })
     }
 
     /// The log sink to hand to a `RecordingStream`.

@@ -647,7 +647,9 @@ impl Sink for RerunSink {
         rec.log_static(paths::SUMMARY, &TextDocument::new(text)).map_err(err)?;
         rec.flush_with_timeout(self.options.flush_timeout)
             .map_err(|e| err(format!("flushing to {}: {e}", self.target)))?;
-        self.check_connection()?;
+        if let Some(g) = &self.grpc {
+            g.probe(self.options.connect_timeout).map_err(err)?;
+        }
         if self.save {
             // Dropping the file sink writes the .rrd footer.
             rec.disconnect();

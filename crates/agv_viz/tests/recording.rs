@@ -5,6 +5,7 @@
 
 mod common;
 
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::mpsc;
@@ -162,4 +163,92 @@ fn bad_urls_are_refused() {
         RerunSink::connect(Some("not a url"), opts.clone()),
         Err(VizError::Connect(ConnectError::BadUrl { .. }))
     ));
+}
+
+/// A headless Rerun gRPC server (`rerun --serve-grpc`) on a free loopback
+/// port, killed on drop. PyPI's `rerun` is a Python wrapper that runs the
+/// real binary as a child, so the server gets its own process group and
+/// the whole group is killed.
+struct Server {
+    child: std::process::Child,
+    url: String,
+}
+
+impl Server {
+    fn start(cli: &str) -> Server {
+        let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+        let child = Command::new(cli)
+            .args(["--serve-grpc", "--bind", "127.0.0.1", "--port", &port.to_string()])
+            .env("RERUN_ANALYTICS", "0")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .process_group(0)
+            .spawn()
+            .unwrap();
+        Server { child, url: format!("rerun+http://127.0.0.1:{port}/proxy") }
+    }
+}
+
+impl Server {
+    fn kill(&mut self) {
+        if matches!(self.child.try_wait(), Ok(Some(_))) {
+            return;
+        }
+        let group = format!("-{}", self.child.id());
+        Command::new("kill").args(["-KILL", "--", &group]).status().ok();
+        self.child.wait().ok();
+    }
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// Runs `f` on a thread; a hang guard (not a timing assertion).
+fn bounded<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        tx.send(f()).ok();
+    });
+    rx.recv_timeout(Duration::from_secs(120)).expect("hung")
+}
+
+#[test]
+fn streams_a_run_to_a_live_rerun_server_and_fails_cleanly_when_it_goes() {
+    let Some(cli) = rerun_cli() else { return };
+    let run = std::sync::Arc::new(common::five_metre_run());
+    // Connected: the whole run streams and `end` flushes.
+    let server = Server::start(cli);
+    let url = server.url.clone();
+    let r = run.clone();
+    bounded(move || {
+        let opts =
+            RerunOptions { connect_timeout: Duration::from_secs(30), ..RerunOptions::default() };
+        let mut sink = RerunSink::connect(Some(&url), opts).unwrap();
+        assert_eq!(sink.target(), url);
+        r.replay_into(&mut sink).unwrap();
+    });
+    // The server goes away mid-run: the replay stops with an error
+    // instead of blocking.
+    let mut server = server;
+    let url = server.url.clone();
+    let opts = RerunOptions {
+        connect_timeout: Duration::from_secs(30),
+        flush_timeout: Duration::from_secs(5),
+        block_frames: 10,
+        ..RerunOptions::default()
+    };
+    let mut sink = RerunSink::connect(Some(&url), opts).unwrap();
+    server.kill();
+    let r = run.clone();
+    let result = bounded(move || {
+        let result = r.replay_into(&mut sink);
+        drop(sink);
+        result
+    });
+    let e = result.expect_err("replay into a dead viewer succeeded");
+    assert!(e.to_string().contains("rerun"), "{e}");
+    eprintln!("dead viewer: {e}");
 }

@@ -104,7 +104,7 @@ impl Run {
                 }
                 let mut o = o.clone();
                 o.state.stamp_ns += dt;
-                let mut t = t.clone();
+                let mut t = *t;
                 t.stamp_ns += dt;
                 long.frames.push(f);
                 long.outputs.push(o);
