@@ -18,6 +18,7 @@
 pub mod blueprint;
 pub mod connect;
 pub mod geometry;
+pub mod map;
 pub mod paths;
 pub mod series;
 pub mod sink;

@@ -21,19 +21,28 @@ pub fn time_value(v: u64) -> i64 {
     i64::try_from(v).unwrap_or(i64::MAX)
 }
 
+/// The two timelines of buffered rows.
 #[derive(Debug, Default)]
-struct Index {
+pub struct Index {
     times_ns: Vec<i64>,
     frames: Vec<i64>,
 }
 
 impl Index {
-    fn push(&mut self, stamp_ns: u64, frame: u64) {
+    pub fn push(&mut self, stamp_ns: u64, frame: u64) {
         self.times_ns.push(time_value(stamp_ns));
         self.frames.push(time_value(frame));
     }
 
-    fn take_columns(&mut self) -> [TimeColumn; 2] {
+    pub fn len(&self) -> usize {
+        self.frames.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+
+    pub fn take_columns(&mut self) -> [TimeColumn; 2] {
         [
             TimeColumn::new_duration_nanos(LOG_TIME, std::mem::take(&mut self.times_ns)),
             TimeColumn::new_sequence(FRAME, std::mem::take(&mut self.frames)),

@@ -32,14 +32,15 @@ use agv_types::angle::angle_diff;
 use agv_types::config::Geometry;
 use agv_types::{Pose, SonarEcho};
 use rerun::{
-    Arrows2D, Boxes2D, LineStrips2D, Points2D, RecordingStream, RecordingStreamBuilder,
-    SeriesLines, SeriesPoints, TextDocument, TimeCell,
+    LineStrips2D, Points2D, RecordingStream, RecordingStreamBuilder, SeriesLines, SeriesPoints,
+    TextDocument, TimeCell,
 };
 
 use rerun::datatypes::Rgba32;
 
 use crate::connect::{ConnectError, DEFAULT_URL, WatchedGrpc};
 use crate::geometry::{self, Point};
+use crate::map::{MapBuffer, MapFrame, MapStyle};
 use crate::paths::{self, CORNERS, SensorPaths};
 use crate::series::{FRAME, LOG_TIME, Level, SeriesBuffer, TextBuffer, time_value};
 
@@ -157,6 +158,7 @@ pub struct RerunSink {
     options: RerunOptions,
     pacer: Option<Pacer>,
     run: Option<Run>,
+    map: MapBuffer,
     series: SeriesBuffer,
     events: TextBuffer,
     frames_buffered: usize,
@@ -242,6 +244,7 @@ impl RerunSink {
             options,
             pacer,
             run: None,
+            map: MapBuffer::default(),
             series: SeriesBuffer::default(),
             events: TextBuffer::default(),
             frames_buffered: 0,
@@ -310,6 +313,8 @@ impl RerunSink {
                 .with_labels(labels),
         )
         .map_err(err)?;
+        let style = MapStyle { estimate: ESTIMATE, band: BAND, truth: TRUTH, ray: RAY, fit: FIT };
+        MapBuffer::log_styles(rec, style).map_err(err)?;
         self.log_series_styles(scene.has_truth)
     }
 
@@ -358,89 +363,70 @@ impl RerunSink {
         Ok(())
     }
 
-    fn log_map(&mut self, record: &FrameRecord<'_>, geometry: &Geometry) -> Result<(), SinkError> {
+    fn buffer_map(
+        &mut self,
+        record: &FrameRecord<'_>,
+        geometry: &Geometry,
+    ) -> Result<(), SinkError> {
         let st = &record.output.state;
         let pose = st.pose;
-        let rec = &self.rec;
-        let outline = geometry::vehicle_outline(geometry, pose).map(f32x2);
-        rec.log(paths::ESTIMATE_OUTLINE, &LineStrips2D::new([outline]).with_colors([ESTIMATE]))
-            .map_err(err)?;
-        rec.log(
-            paths::ESTIMATE_HEADING,
-            &Arrows2D::from_vectors([heading_vector(pose.heading_rad, ARROW_M)])
-                .with_origins([xy(pose)])
-                .with_colors([ESTIMATE]),
-        )
-        .map_err(err)?;
         let b = st.bands;
-        rec.log(
-            paths::ESTIMATE_BAND,
-            &Boxes2D::from_mins_and_sizes(
-                [[b.x_lo_m as f32, b.y_lo_m as f32]],
-                [[b.width_x_m() as f32, b.width_y_m() as f32]],
+        let truth = record.truth.map(|t| {
+            (
+                geometry::vehicle_outline(geometry, t.pose).map(f32x2),
+                xy(t.pose),
+                heading_vector(t.pose.heading_rad, ARROW_M),
             )
-            .with_colors([BAND]),
-        )
-        .map_err(err)?;
-        rec.log(
-            paths::ESTIMATE_HEADING_BAND,
-            &Arrows2D::from_vectors([
-                heading_vector(b.heading_lo_rad, ARROW_M),
-                heading_vector(b.heading_hi_rad, ARROW_M),
-            ])
-            .with_origins([xy(pose), xy(pose)])
-            .with_colors([BAND]),
-        )
-        .map_err(err)?;
-        if let Some(truth) = record.truth {
-            let outline = geometry::vehicle_outline(geometry, truth.pose).map(f32x2);
-            rec.log(paths::TRUTH_OUTLINE, &LineStrips2D::new([outline]).with_colors([TRUTH]))
-                .map_err(err)?;
-            rec.log(
-                paths::TRUTH_HEADING,
-                &Arrows2D::from_vectors([heading_vector(truth.pose.heading_rad, ARROW_M)])
-                    .with_origins([xy(truth.pose)])
-                    .with_colors([TRUTH]),
-            )
-            .map_err(err)?;
-            self.truth_track.push(xy(truth.pose));
-        }
-        self.estimate_track.push(xy(pose));
+        });
         // Rays and line ends; empty when no datproc ran, so stale ones vanish.
-        let mut origins = Vec::new();
-        let mut vectors = Vec::new();
-        let mut ends = Vec::new();
+        let mut rays = Vec::new();
+        let mut line_ends = Vec::new();
         for s in record.output.datproc.iter().flat_map(|d| &d.sensors) {
             if let Some(&(_, range)) = s.samples.last()
                 && let Some((o, v)) = geometry::sensor_ray(geometry, pose, s.sensor, range)
             {
-                origins.push(f32x2(o));
-                vectors.push(f32x2(v));
+                rays.push((f32x2(o), f32x2(v)));
             }
             if let Some(line) = &s.line
                 && let Some((o, v)) = geometry::sensor_ray(geometry, pose, s.sensor, line.end_y_m())
             {
-                ends.push(f32x2([o[0] + v[0], o[1] + v[1]]));
+                line_ends.push(f32x2([o[0] + v[0], o[1] + v[1]]));
             }
         }
-        rec.log(
-            paths::SENSOR_RAYS,
-            &Arrows2D::from_vectors(vectors).with_origins(origins).with_colors([RAY]),
-        )
-        .map_err(err)?;
-        rec.log(paths::LINE_ENDS, &Points2D::new(ends).with_colors([FIT]).with_radii([0.015]))
-            .map_err(err)?;
+        self.map.push(
+            st.stamp_ns,
+            record.index as u64,
+            MapFrame {
+                outline: geometry::vehicle_outline(geometry, pose).map(f32x2),
+                position: xy(pose),
+                heading: heading_vector(pose.heading_rad, ARROW_M),
+                band_min: [b.x_lo_m as f32, b.y_lo_m as f32],
+                band_size: [b.width_x_m() as f32, b.width_y_m() as f32],
+                heading_band: [
+                    heading_vector(b.heading_lo_rad, ARROW_M),
+                    heading_vector(b.heading_hi_rad, ARROW_M),
+                ],
+                truth,
+                rays,
+                line_ends,
+            },
+        );
+        if let Some(t) = record.truth {
+            self.truth_track.push(xy(t.pose));
+        }
+        self.estimate_track.push(xy(pose));
         for e in &record.output.events {
             if let GuidanceEvent::Corrected { kind, .. } = e {
                 let label = format!("{kind:?}");
-                rec.log(
-                    paths::CORRECTION,
-                    &Points2D::new([xy(pose)])
-                        .with_colors([CORRECTION])
-                        .with_radii([0.02])
-                        .with_labels([label.as_str()]),
-                )
-                .map_err(err)?;
+                self.rec
+                    .log(
+                        paths::CORRECTION,
+                        &Points2D::new([xy(pose)])
+                            .with_colors([CORRECTION])
+                            .with_radii([0.02])
+                            .with_labels([label.as_str()]),
+                    )
+                    .map_err(err)?;
                 self.corrections.push((xy(pose), label));
             }
         }
@@ -517,6 +503,7 @@ impl RerunSink {
     }
 
     fn send_buffers(&mut self) -> Result<(), SinkError> {
+        self.map.send(&self.rec).map_err(err)?;
         self.series.send(&self.rec).map_err(err)?;
         self.events.send(&self.rec, paths::EVENTS).map_err(err)?;
         self.frames_buffered = 0;
@@ -606,7 +593,7 @@ impl Sink for RerunSink {
         }
         self.rec.set_time(LOG_TIME, TimeCell::from_duration_nanos(time_value(stamp)));
         self.rec.set_time_sequence(FRAME, time_value(record.index as u64));
-        let result = self.log_map(record, &run.geometry);
+        let result = self.buffer_map(record, &run.geometry);
         self.buffer_series(record, &run);
         self.buffer_events(record);
         self.run = Some(run);
