@@ -15,6 +15,14 @@ use rerun::{Arrows2D, Boxes2D, LineStrips2D, Points2D, RecordingStream};
 use crate::paths;
 use crate::series::Index;
 
+/// A pose drawn as the vehicle outline and a heading arrow.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PoseMarker {
+    pub outline: [[f32; 2]; 5],
+    pub position: [f32; 2],
+    pub heading: [f32; 2],
+}
+
 /// One frame's map geometry (global frame, metres).
 #[derive(Debug, Clone, Default)]
 pub struct MapFrame {
@@ -25,7 +33,7 @@ pub struct MapFrame {
     pub band_size: [f32; 2],
     /// Heading-band arrows at θ_lo and θ_hi.
     pub heading_band: [[f32; 2]; 2],
-    pub truth: Option<([[f32; 2]; 5], [f32; 2], [f32; 2])>,
+    pub truth: Option<PoseMarker>,
     /// (origin, vector) of each sensor ray.
     pub rays: Vec<([f32; 2], [f32; 2])>,
     pub line_ends: Vec<[f32; 2]>,
@@ -112,11 +120,11 @@ impl MapBuffer {
         }
         self.line_end_counts.push(m.line_ends.len());
         self.line_ends.extend(m.line_ends);
-        if let Some((outline, position, heading)) = m.truth {
+        if let Some(t) = m.truth {
             self.truth.push(stamp_ns, frame);
-            self.truth_outlines.push(outline);
-            self.truth_positions.push(position);
-            self.truth_headings.push(heading);
+            self.truth_outlines.push(t.outline);
+            self.truth_positions.push(t.position);
+            self.truth_headings.push(t.heading);
         }
     }
 

@@ -40,7 +40,7 @@ use rerun::datatypes::Rgba32;
 
 use crate::connect::{ConnectError, DEFAULT_URL, WatchedGrpc};
 use crate::geometry::{self, Point};
-use crate::map::{MapBuffer, MapFrame, MapStyle};
+use crate::map::{MapBuffer, MapFrame, MapStyle, PoseMarker};
 use crate::paths::{self, CORNERS, SensorPaths};
 use crate::series::{FRAME, LOG_TIME, Level, SeriesBuffer, TextBuffer, time_value};
 
@@ -371,12 +371,10 @@ impl RerunSink {
         let st = &record.output.state;
         let pose = st.pose;
         let b = st.bands;
-        let truth = record.truth.map(|t| {
-            (
-                geometry::vehicle_outline(geometry, t.pose).map(f32x2),
-                xy(t.pose),
-                heading_vector(t.pose.heading_rad, ARROW_M),
-            )
+        let truth = record.truth.map(|t| PoseMarker {
+            outline: geometry::vehicle_outline(geometry, t.pose).map(f32x2),
+            position: xy(t.pose),
+            heading: heading_vector(t.pose.heading_rad, ARROW_M),
         });
         // Rays and line ends; empty when no datproc ran, so stale ones vanish.
         let mut rays = Vec::new();
