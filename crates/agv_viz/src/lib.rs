@@ -9,6 +9,10 @@
 //! rays, corrections), time series of the guidance state and the sonar
 //! data, and a text log of events, laid out by [`blueprint::layout`].
 //!
+//! `examples/save_five_metre.rs` writes the closed-loop 8.10.1 run to an
+//! `.rrd` to look at (`rerun FILE`); `benches/throughput.rs` measures the
+//! sink (`cargo bench -p agv_viz --bench throughput --profile dev`).
+//!
 //! Invariants: the sink only reads what the replay hands it (no feedback,
 //! replay stays deterministic); it never waits on a viewer without a
 //! bound: connecting times out, the connection is checked every frame,

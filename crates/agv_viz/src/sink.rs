@@ -50,7 +50,7 @@ const ARROW_M: f64 = 0.3;
 /// Largest step between demand-path samples on curves.
 const PATH_STEP_M: f64 = 0.02;
 /// In real-time mode, buffered series are sent at least this often.
-const LIVE_FLUSH: Duration = Duration::from_millis(200);
+const LIVE_FLUSH: Duration = Duration::from_millis(100);
 
 const ESTIMATE: Rgba32 = Rgba32::from_rgb(0x1f, 0x77, 0xb4);
 const TRUTH: Rgba32 = Rgba32::from_rgb(0x2c, 0xa0, 0x2c);
