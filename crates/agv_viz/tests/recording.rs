@@ -75,10 +75,15 @@ fn rerun_cli() -> Option<&'static str> {
             )
         }
         None => {
-            eprintln!(
+            // Written to the real stderr, not `eprintln!`, which libtest
+            // captures for passing tests: the skip must be visible.
+            use std::io::Write as _;
+            writeln!(
+                std::io::stderr(),
                 "NOTICE: skipping the Rerun CLI check: no `rerun` on PATH \
                  (pip install rerun-sdk=={RERUN_VERSION}; set AGVTOOL_REQUIRE_RERUN=1 to make this fail)"
-            );
+            )
+            .ok();
             None
         }
     }
