@@ -38,6 +38,8 @@ enum Command {
     /// Vehicle configuration files (TOML).
     #[command(subcommand)]
     Config(cmd::config::ConfigCommand),
+    /// Fit sonar calibration tables from characterisation logs (4.6.3, 8.6).
+    Calibrate(cmd::calibrate::CalibrateArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -45,6 +47,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Queue(c) => cmd::queue::run(c),
         Command::Config(c) => cmd::config::run(c),
+        Command::Calibrate(c) => cmd::calibrate::run(c),
     };
     exit::report(result)
 }
