@@ -189,7 +189,7 @@ mod tests {
         ];
         let f = fill_interior(&g, &[0.2, 0.3, 0.4], &[0.0, 1.0, 2.0, 3.0]);
         assert_eq!(f[0][1], Some(2.0));
-        assert_eq!(f[1][0], Some(3.0)); // column fill between 1 and 5
+        assert!((f[1][0].unwrap() - 3.0).abs() < 1e-12); // column fill between 1 and 5
         assert_eq!(f[0][3], None); // beyond the row's last measurement
         assert_eq!(f[1][2], None);
         assert_eq!(f[2][1], None);

@@ -237,7 +237,12 @@ mod tests {
             }
         }
         let diffs = compare(&tables, &t);
-        assert_eq!(diffs.len(), tables.present());
-        assert!(diffs.iter().all(|d| d.mean_diff_m().unwrap().abs() < 1e-12 && d.status() == "both"));
+        let both: Vec<_> = diffs.iter().filter(|d| d.status() == "both").collect();
+        assert_eq!(both.len(), tables.present());
+        assert!(both.iter().all(|d| d.mean_diff_m().unwrap().abs() < 1e-12));
+        // The rest are the interior gaps the reference bridges (15° at 20–90 cm).
+        let others: Vec<_> = diffs.iter().filter(|d| d.status() != "both").collect();
+        assert_eq!(others.len(), diffs.len() - both.len());
+        assert!(others.iter().all(|d| d.status() == "reference only"));
     }
 }

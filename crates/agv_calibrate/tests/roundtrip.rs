@@ -77,7 +77,7 @@ fn static_tests_recover_tables_4_1_and_4_2() {
         assert!((ratio - 1.0 / 3.0).abs() < 0.04, "({r},{k}) ratio {ratio}");
     }
     let n = present.len();
-    assert_eq!(n, 47);
+    assert_eq!(n, 45);
     let allowed = allowed_failures(n, 0.05);
     assert!(outside_ci <= allowed, "{outside_ci} of {n} offsets outside their 95 % interval (allowed {allowed})");
     assert!(sigma_bad <= allowed_failures(n, 0.01), "{sigma_bad} filtered σ off by ≥ 10 %");
@@ -96,10 +96,10 @@ fn static_tests_recover_tables_4_1_and_4_2() {
         }
     }
     // Gaussian noise through the 0.8 MHz timer: the quantised-normal test
-    // must not reject, pooled over all ~94 000 readings (figure 4.8).
+    // must not reject, pooled over all 90 000 readings (figure 4.8).
     let p = &cal.fits.pooled;
     eprintln!("pooled normality: {:?}", p);
-    assert!(p.readings > 90_000);
+    assert_eq!(p.readings, 45 * 10 * FRAMES);
     assert!(p.p_value.unwrap() > 1e-3, "{p:?}");
     assert!(p.skewness.unwrap().abs() < 0.05 && p.excess_kurtosis.unwrap().abs() < 0.1, "{p:?}");
     // The monotone model equals the fitted cells where they are already

@@ -55,13 +55,35 @@ fn write(path: &Path, setup: &RigSetup, frames: usize, wheels: WheelOutput, trut
 /// distance `d` and incidence `θ` to a plain board, `frames` × 10
 /// transmits. `raw_to_filtered` is the simulator's raw σ / table σ.
 pub fn static_log(path: &Path, d_m: f64, theta_rad: f64, frames: usize, seed: u64, raw_to_filtered: f64, truth: bool) {
+    // The simulator's truth table has no echo outside its rows and beyond
+    // each row's last angle, and refuses to extrapolate by even an ulp: put
+    // the set-point exactly on the node as the simulator computes it (its
+    // own sensor placement, then the board nudged by ulps), and the angle
+    // 1 nrad inside (immaterial to every statistic).
     let vehicle = VehicleConfig::default();
-    let g = &vehicle.geometry;
-    // Right sensor axis = heading + 90°, so incidence = |heading|.
-    let h = theta_rad;
-    let y_sensor = h.sin() * g.front_sensor_offset_m + h.cos() * g.width_m / 2.0;
-    let boards = BoardMap { boards: vec![board(y_sensor + d_m, vec![])] };
-    let mut setup = RigSetup::ideal(vehicle, boards, Pose::new(0.0, 0.0, h), seed);
+    let mount = agv_sim::sonar::SensorMount::all(&vehicle.geometry)[3];
+    assert_eq!(mount.id, SensorId::FrontRight);
+    // A heading a few nrad inside θ and a vehicle y for which the
+    // simulator puts the sensor at y = 0 exactly; the board at y = d is
+    // then exactly d away.
+    let mut found = None;
+    'search: for k in 0..2000 {
+        let h = if theta_rad > 0.0 { theta_rad - 1e-9 - k as f64 * 1e-12 } else { k as f64 * 1e-12 };
+        let ((_, y0), _) = mount.place(Pose::new(0.0, 0.0, h));
+        let mut y_vehicle = -y0;
+        for _ in 0..4 {
+            let ((_, y), _) = mount.place(Pose::new(0.0, y_vehicle, h));
+            if y == 0.0 {
+                found = Some((h, y_vehicle));
+                break 'search;
+            }
+            y_vehicle = if y > 0.0 { y_vehicle.next_down() } else { y_vehicle.next_up() };
+        }
+    }
+    let (h, y_vehicle) = found.expect("an exact placement");
+    let y_board = d_m;
+    let boards = BoardMap { boards: vec![board(y_board, vec![])] };
+    let mut setup = RigSetup::ideal(vehicle, boards, Pose::new(0.0, y_vehicle, h), seed);
     setup.sonar.enabled = vec![SensorId::FrontRight];
     setup.sonar.raw_to_filtered_sigma = raw_to_filtered;
     write(path, &setup, frames, WheelOutput::default(), truth);
