@@ -67,7 +67,10 @@ fn main() {
         .collect();
     let sizes = if sizes.is_empty() { vec![100_000, 1_000_000, 10_000_000] } else { sizes };
     let options = CalibrateOptions::default();
-    println!("{:>10} {:>10} {:>10} {:>10} {:>12}", "samples", "table s", "fit s", "total s", "µs/sample");
+    println!(
+        "{:>10} {:>10} {:>10} {:>10} {:>12}",
+        "samples", "table s", "fit s", "total s", "µs/sample"
+    );
     for n in sizes {
         let s = samples(n);
         let t0 = Instant::now();

@@ -165,7 +165,11 @@ fn idx(v: i64) -> usize {
 }
 
 /// Fit every cell of `table`.
-pub fn fit_cells(table: &SampleTable, grid: &Grid, options: &FitOptions) -> Result<CellFits, FitError> {
+pub fn fit_cells(
+    table: &SampleTable,
+    grid: &Grid,
+    options: &FitOptions,
+) -> Result<CellFits, FitError> {
     let sorted = &table.sorted;
     let source = frame::ints(sorted, c::SOURCE)?;
     let row = frame::ints(sorted, c::ROW)?;
@@ -176,10 +180,16 @@ pub fn fit_cells(table: &SampleTable, grid: &Grid, options: &FitOptions) -> Resu
     let truth = frame::f64s(sorted, c::TRUE_DISTANCE)?;
 
     let counts = &table.counts;
-    let (c_source, c_row, c_col) =
-        (frame::ints(counts, c::SOURCE)?, frame::ints(counts, c::ROW)?, frame::ints(counts, c::COL)?);
-    let (c_tx, c_echo, c_seg) =
-        (frame::ints(counts, "transmits")?, frame::ints(counts, "echoes")?, frame::ints(counts, "segments")?);
+    let (c_source, c_row, c_col) = (
+        frame::ints(counts, c::SOURCE)?,
+        frame::ints(counts, c::ROW)?,
+        frame::ints(counts, c::COL)?,
+    );
+    let (c_tx, c_echo, c_seg) = (
+        frame::ints(counts, "transmits")?,
+        frame::ints(counts, "echoes")?,
+        frame::ints(counts, "segments")?,
+    );
 
     let mut cells = Vec::with_capacity(c_source.len());
     let mut pooled_tests = Vec::new();
@@ -217,9 +227,12 @@ pub fn fit_cells(table: &SampleTable, grid: &Grid, options: &FitOptions) -> Resu
         };
         let range = start..end;
         start = end;
-        let (Some(offsets), Some(seg_ids), Some(cell_ticks), Some(cell_truth)) =
-            (offset.get(range.clone()), segment.get(range.clone()), ticks.get(range.clone()), truth.get(range))
-        else {
+        let (Some(offsets), Some(seg_ids), Some(cell_ticks), Some(cell_truth)) = (
+            offset.get(range.clone()),
+            segment.get(range.clone()),
+            ticks.get(range.clone()),
+            truth.get(range),
+        ) else {
             cells.push(cell);
             continue;
         };
@@ -228,8 +241,10 @@ pub fn fit_cells(table: &SampleTable, grid: &Grid, options: &FitOptions) -> Resu
         let keep = |i: usize| !spikes.get(i).copied().unwrap_or(true);
         let clean: Vec<f64> = (0..offsets.len()).filter(|&i| keep(i)).map(|i| offsets[i]).collect();
         cell.readings = clean.len();
-        let clean_truth: Vec<f64> = (0..offsets.len()).filter(|&i| keep(i)).map(|i| cell_truth[i]).collect();
-        cell.mean_true_distance_m = clean_truth.iter().sum::<f64>() / clean_truth.len().max(1) as f64;
+        let clean_truth: Vec<f64> =
+            (0..offsets.len()).filter(|&i| keep(i)).map(|i| cell_truth[i]).collect();
+        cell.mean_true_distance_m =
+            clean_truth.iter().sum::<f64>() / clean_truth.len().max(1) as f64;
         if clean.len() < options.min_readings.max(2) {
             cells.push(cell);
             continue;
@@ -250,7 +265,8 @@ pub fn fit_cells(table: &SampleTable, grid: &Grid, options: &FitOptions) -> Resu
                 s1 += 1;
             }
             let seg: Vec<f64> = (s0..s1).filter(|&i| keep(i)).map(|i| offsets[i]).collect();
-            let seg_ticks: Vec<f64> = (s0..s1).filter(|&i| keep(i)).map(|i| cell_ticks[i]).collect();
+            let seg_ticks: Vec<f64> =
+                (s0..s1).filter(|&i| keep(i)).map(|i| cell_ticks[i]).collect();
             s0 = s1;
             let y = stats::ewma(&seg, options.alpha);
             filtered.extend(y.iter().skip(options.burn_in));
@@ -262,7 +278,9 @@ pub fn fit_cells(table: &SampleTable, grid: &Grid, options: &FitOptions) -> Resu
                 && s > 0.0
             {
                 residuals.extend(seg.iter().map(|v| v - m));
-                if cell.source == SampleSource::Static && seg.len() >= options.normality_min_readings {
+                if cell.source == SampleSource::Static
+                    && seg.len() >= options.normality_min_readings
+                {
                     if let Some(t) = stats::quantised_normal_chi_square(&seg_ticks) {
                         tests.push(t);
                         pooled_tests.push(t);

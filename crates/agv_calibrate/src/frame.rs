@@ -55,6 +55,9 @@ fn source_code(s: SampleSource) -> u8 {
     }
 }
 
+/// A grid node `(row, column)`, `None` off the grid.
+type Cell = Option<(usize, usize)>;
+
 /// Decode a source code of the table.
 pub fn source_of(code: u8) -> SampleSource {
     if code == 0 { SampleSource::Static } else { SampleSource::Pass }
@@ -63,12 +66,16 @@ pub fn source_of(code: u8) -> SampleSource {
 /// Build the table. Pass samples closer than `min_clearance_m` to a notch
 /// edge or board end are kept off-grid (the split echoes there, 8.4, are
 /// not the characterisation of a plain face).
-pub fn build(samples: &[EchoSample], grid: &Grid, min_clearance_m: f64) -> PolarsResult<SampleTable> {
+pub fn build(
+    samples: &[EchoSample],
+    grid: &Grid,
+    min_clearance_m: f64,
+) -> PolarsResult<SampleTable> {
     let n = samples.len();
     let mut segment = Vec::with_capacity(n);
     let mut row = Vec::with_capacity(n);
     let mut column = Vec::with_capacity(n);
-    let mut last: HashMap<(u32, SensorId), (Option<(usize, usize)>, u32)> = HashMap::new();
+    let mut last: HashMap<(u32, SensorId), (Cell, u32)> = HashMap::new();
     let mut next_segment = 0u32;
     for s in samples {
         let usable = s.source == SampleSource::Static || s.clearance_m >= min_clearance_m;
@@ -99,8 +106,14 @@ pub fn build(samples: &[EchoSample], grid: &Grid, min_clearance_m: f64) -> Polar
             Column::new(c::ROW.into(), row),
             Column::new(c::COL.into(), column),
             Column::new(c::STAMP.into(), samples.iter().map(|s| s.stamp_ns).collect::<Vec<u64>>()),
-            Column::new(c::ECHO.into(), samples.iter().map(|s| s.range_m.is_some()).collect::<Vec<bool>>()),
-            Column::new(c::RANGE.into(), samples.iter().map(|s| s.range_m).collect::<Vec<Option<f64>>>()),
+            Column::new(
+                c::ECHO.into(),
+                samples.iter().map(|s| s.range_m.is_some()).collect::<Vec<bool>>(),
+            ),
+            Column::new(
+                c::RANGE.into(),
+                samples.iter().map(|s| s.range_m).collect::<Vec<Option<f64>>>(),
+            ),
             Column::new(
                 c::TICKS.into(),
                 samples
@@ -112,7 +125,10 @@ pub fn build(samples: &[EchoSample], grid: &Grid, min_clearance_m: f64) -> Polar
                 c::TRUE_DISTANCE.into(),
                 samples.iter().map(|s| s.true_distance_m).collect::<Vec<f64>>(),
             ),
-            Column::new(c::INCIDENCE.into(), samples.iter().map(|s| s.incidence_rad).collect::<Vec<f64>>()),
+            Column::new(
+                c::INCIDENCE.into(),
+                samples.iter().map(|s| s.incidence_rad).collect::<Vec<f64>>(),
+            ),
         ],
     )?;
     let on_grid = all

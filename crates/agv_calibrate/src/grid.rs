@@ -27,8 +27,15 @@ pub const DEFAULT_SNAP_ANGLE_RAD: f64 = 0.25 * std::f64::consts::PI / 180.0;
 impl Grid {
     /// A grid from explicit axes; `None` unless both are non-empty, finite,
     /// strictly increasing and the tolerances are positive.
-    pub fn new(distances_m: Vec<f64>, angles_rad: Vec<f64>, snap_distance_m: f64, snap_angle_rad: f64) -> Option<Self> {
-        let increasing = |v: &[f64]| !v.is_empty() && v.iter().all(|x| x.is_finite()) && v.windows(2).all(|w| w[0] < w[1]);
+    pub fn new(
+        distances_m: Vec<f64>,
+        angles_rad: Vec<f64>,
+        snap_distance_m: f64,
+        snap_angle_rad: f64,
+    ) -> Option<Self> {
+        let increasing = |v: &[f64]| {
+            !v.is_empty() && v.iter().all(|x| x.is_finite()) && v.windows(2).all(|w| w[0] < w[1])
+        };
         let ok = increasing(&distances_m)
             && increasing(&angles_rad)
             && snap_distance_m > 0.0

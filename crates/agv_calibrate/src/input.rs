@@ -144,7 +144,8 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 /// manifest entries (possibly none).
 pub fn load_log(path: &Path, log: u32, specs: &[&RunSpec]) -> Result<LogInput, InputError> {
     let name = path.display().to_string();
-    let buf = std::fs::read(path).map_err(|source| InputError::Io { path: name.clone(), source })?;
+    let buf =
+        std::fs::read(path).map_err(|source| InputError::Io { path: name.clone(), source })?;
     let contents = LogReader::default().read_bytes(&name, &buf)?;
     let mut config = None;
     let mut boards = BoardMap::default();
@@ -222,7 +223,10 @@ pub fn load_log(path: &Path, log: u32, specs: &[&RunSpec]) -> Result<LogInput, I
                 });
                 let v = (spec.distance_m, spec.incidence_rad, f64::NAN, f64::INFINITY);
                 input.samples.extend(
-                    echoes.iter().filter(|e| e.sensor == sensor).map(|e| sample(e, v, usize::MAX, SampleSource::Static)),
+                    echoes
+                        .iter()
+                        .filter(|e| e.sensor == sensor)
+                        .map(|e| sample(e, v, usize::MAX, SampleSource::Static)),
                 );
             }
             if input.samples.len() == before {
@@ -247,7 +251,10 @@ pub fn load_log(path: &Path, log: u32, specs: &[&RunSpec]) -> Result<LogInput, I
             });
             let t = (v.true_distance_m, v.incidence_rad, v.along_m, v.clearance_m);
             input.samples.extend(
-                echoes.iter().filter(|e| e.sensor == *sensor).map(|e| sample(e, t, v.board, SampleSource::Static)),
+                echoes
+                    .iter()
+                    .filter(|e| e.sensor == *sensor)
+                    .map(|e| sample(e, t, v.board, SampleSource::Static)),
             );
         }
         if input.setpoints.is_empty() {

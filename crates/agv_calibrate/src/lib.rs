@@ -117,12 +117,16 @@ pub struct Calibration {
 }
 
 /// Fit everything from the loaded inputs.
-pub fn calibrate(inputs: &[LogInput], options: &CalibrateOptions) -> Result<Calibration, CalibrateError> {
+pub fn calibrate(
+    inputs: &[LogInput],
+    options: &CalibrateOptions,
+) -> Result<Calibration, CalibrateError> {
     if inputs.is_empty() {
         return Err(CalibrateError::NoInput);
     }
     let samples: Vec<EchoSample> = inputs.iter().flat_map(|i| i.samples.iter().copied()).collect();
-    let table = frame::build(&samples, &options.grid, options.fit.min_clearance_m).map_err(fit::FitError::from)?;
+    let table = frame::build(&samples, &options.grid, options.fit.min_clearance_m)
+        .map_err(fit::FitError::from)?;
     let fits = fit::fit_cells(&table, &options.grid, &options.fit)?;
     let table_source = if inputs.iter().any(|i| i.source == SampleSource::Static) {
         SampleSource::Static

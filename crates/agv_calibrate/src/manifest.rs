@@ -100,7 +100,9 @@ fn line_of(text: &str, offset: usize) -> usize {
 fn valid_date(s: &str) -> bool {
     let b = s.as_bytes();
     b.len() == 10
-        && b.iter().enumerate().all(|(i, c)| if i == 4 || i == 7 { *c == b'-' } else { c.is_ascii_digit() })
+        && b.iter()
+            .enumerate()
+            .all(|(i, c)| if i == 4 || i == 7 { *c == b'-' } else { c.is_ascii_digit() })
         && s.get(5..7).and_then(|m| m.parse::<u32>().ok()).is_some_and(|m| (1..=12).contains(&m))
         && s.get(8..10).and_then(|d| d.parse::<u32>().ok()).is_some_and(|d| (1..=31).contains(&d))
 }
@@ -130,7 +132,11 @@ impl RunManifest {
         };
         let date = raw.date.map(|d| {
             if !valid_date(d.get_ref()) {
-                push(d.span(), "date".into(), format!("`{}` is not a date YYYY-MM-DD", d.get_ref()));
+                push(
+                    d.span(),
+                    "date".into(),
+                    format!("`{}` is not a date YYYY-MM-DD", d.get_ref()),
+                );
             }
             d.into_inner()
         });
@@ -143,11 +149,19 @@ impl RunManifest {
             }
             let d = *r.distance_cm.get_ref();
             if !(d.is_finite() && d > 0.0 && d <= 500.0) {
-                push(r.distance_cm.span(), key("distance_cm"), format!("must lie in (0, 500] cm, got {d}"));
+                push(
+                    r.distance_cm.span(),
+                    key("distance_cm"),
+                    format!("must lie in (0, 500] cm, got {d}"),
+                );
             }
             let a = *r.angle_deg.get_ref();
             if !(a.is_finite() && (0.0..90.0).contains(&a)) {
-                push(r.angle_deg.span(), key("angle_deg"), format!("must lie in [0, 90) degrees, got {a}"));
+                push(
+                    r.angle_deg.span(),
+                    key("angle_deg"),
+                    format!("must lie in [0, 90) degrees, got {a}"),
+                );
             }
             let mut sensors = Vec::new();
             if let Some(list) = &r.sensors {
@@ -159,22 +173,35 @@ impl RunManifest {
                             "the obstacle sensor is not characterised (it looks forward)".into(),
                         ),
                         Some(s) if !sensors.contains(&s) => sensors.push(s),
-                        Some(s) => push(list.span(), key("sensors"), format!("{} listed twice", s.name())),
+                        Some(s) => {
+                            push(list.span(), key("sensors"), format!("{} listed twice", s.name()))
+                        }
                         None => push(
                             list.span(),
                             key("sensors"),
-                            format!("unknown sensor `{name}` (rear_left, front_left, rear_right, front_right)"),
+                            format!(
+                                "unknown sensor `{name}` (rear_left, front_left, rear_right, front_right)"
+                            ),
                         ),
                     }
                 }
             }
             let log = base.join(r.log.get_ref());
-            let ids: Vec<Option<SensorId>> =
-                if sensors.is_empty() { vec![None] } else { sensors.iter().copied().map(Some).collect() };
+            let ids: Vec<Option<SensorId>> = if sensors.is_empty() {
+                vec![None]
+            } else {
+                sensors.iter().copied().map(Some).collect()
+            };
             for id in ids {
-                let clash = seen.iter().any(|(p, s)| p == &log && (s.is_none() || id.is_none() || *s == id));
+                let clash = seen
+                    .iter()
+                    .any(|(p, s)| p == &log && (s.is_none() || id.is_none() || *s == id));
                 if clash {
-                    push(r.log.span(), key("log"), format!("{} is listed twice for the same sensor", log.display()));
+                    push(
+                        r.log.span(),
+                        key("log"),
+                        format!("{} is listed twice for the same sensor", log.display()),
+                    );
                     break;
                 }
                 seen.insert((log.clone(), id));
@@ -234,8 +261,9 @@ mod tests {
         assert!(lines.contains(&(Some(8), "run[2].log")));
         let shown = e.to_string();
         assert!(shown.starts_with("m.toml: invalid run manifest"), "{shown}");
-        let e = RunManifest::from_toml_str("[[run]]\nlog = \"a\"\ndistance = 3\n", Path::new("m.toml"))
-            .unwrap_err();
+        let e =
+            RunManifest::from_toml_str("[[run]]\nlog = \"a\"\ndistance = 3\n", Path::new("m.toml"))
+                .unwrap_err();
         assert!(e.issues[0].line.is_some(), "{e}");
     }
 }

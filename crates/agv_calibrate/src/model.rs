@@ -163,18 +163,19 @@ mod tests {
 
     #[test]
     fn isotonic_keeps_monotone_data_and_repairs_violations() {
-        let g: Grid2 = vec![vec![Some(1.0), Some(2.0), None], vec![Some(1.5), Some(3.0), Some(4.0)]];
+        let g: Grid2 =
+            vec![vec![Some(1.0), Some(2.0), None], vec![Some(1.5), Some(3.0), Some(4.0)]];
         let w: Grid2 = g.iter().map(|r| r.iter().map(|c| c.map(|_| 1.0)).collect()).collect();
         assert_eq!(isotonic_2d(&g, &w), g);
         // A cell below its upper neighbour in the column.
         let bad: Grid2 = vec![vec![Some(1.0), Some(3.0)], vec![Some(2.0), Some(2.0)]];
         let wb: Grid2 = vec![vec![Some(1.0); 2]; 2];
         let m = isotonic_2d(&bad, &wb);
-        for r in 0..2 {
-            assert!(m[r][0].unwrap() <= m[r][1].unwrap() + 1e-9);
+        for row in &m {
+            assert!(row[0].unwrap() <= row[1].unwrap() + 1e-9);
         }
-        for k in 0..2 {
-            assert!(m[0][k].unwrap() <= m[1][k].unwrap() + 1e-9);
+        for (upper, lower) in m[0].iter().zip(&m[1]) {
+            assert!(upper.unwrap() <= lower.unwrap() + 1e-9);
         }
         assert!((m[0][1].unwrap() - 2.5).abs() < 1e-6, "{m:?}");
         assert!(m[0][0] == Some(1.0) && m[1][0] == Some(2.0));

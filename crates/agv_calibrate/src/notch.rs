@@ -88,7 +88,11 @@ struct Group {
 }
 
 /// Gradient changes of one sensor's pass: quiet changes and per-edge maxima.
-fn pass_changes(input: &LogInput, sensor: SensorId, options: &NotchOptions) -> Option<(f64, Vec<f64>, Vec<f64>)> {
+fn pass_changes(
+    input: &LogInput,
+    sensor: SensorId,
+    options: &NotchOptions,
+) -> Option<(f64, Vec<f64>, Vec<f64>)> {
     let samples: Vec<_> = input.samples.iter().filter(|s| s.sensor == sensor).collect();
     let first = samples.first()?;
     let last = samples.last()?;
@@ -142,7 +146,11 @@ fn pass_changes(input: &LogInput, sensor: SensorId, options: &NotchOptions) -> O
         }
     }
     let distances: Vec<f64> = samples.iter().map(|s| s.true_distance_m).collect();
-    Some((stats::median(&distances)?, quiet, edge_max.into_iter().filter(|m| m.is_finite()).collect()))
+    Some((
+        stats::median(&distances)?,
+        quiet,
+        edge_max.into_iter().filter(|m| m.is_finite()).collect(),
+    ))
 }
 
 /// Fit the threshold table from the board passes among `inputs`.
@@ -170,7 +178,8 @@ pub fn fit_thresholds(inputs: &[LogInput], options: &NotchOptions) -> Vec<Thresh
                 quiet_max,
                 edges: g.edges.len(),
                 edge_min,
-                threshold: (quiet_max < edge_min && quiet_max > 0.0).then(|| (quiet_max * edge_min).sqrt()),
+                threshold: (quiet_max < edge_min && quiet_max > 0.0)
+                    .then(|| (quiet_max * edge_min).sqrt()),
             }
         })
         .collect()

@@ -60,7 +60,9 @@ pub struct SetMeta {
 pub enum OutputError {
     #[error("{path}: {source}")]
     Io { path: String, source: std::io::Error },
-    #[error("the fitted table would not load in the core: {0} (try the monotone model, or drop the offending logs)")]
+    #[error(
+        "the fitted table would not load in the core: {0} (try the monotone model, or drop the offending logs)"
+    )]
     Table(#[from] agv_types::calibration::CalibrationError),
     #[error("the written manifest would not load: {0}")]
     Manifest(String),
@@ -93,7 +95,9 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
 pub fn date_from_inputs(paths: &[PathBuf]) -> Option<String> {
     let secs = paths
         .iter()
-        .filter_map(|p| fs::metadata(p).ok()?.modified().ok()?.duration_since(std::time::UNIX_EPOCH).ok())
+        .filter_map(|p| {
+            fs::metadata(p).ok()?.modified().ok()?.duration_since(std::time::UNIX_EPOCH).ok()
+        })
         .map(|d| d.as_secs())
         .max()?;
     let (y, m, d) = civil_from_days(i64::try_from(secs / 86_400).ok()?);
@@ -138,7 +142,12 @@ struct Provenance {
     failed: Vec<FailedRecord>,
 }
 
-fn manifest_text(tables_note: &str, meta: &SetMeta, cal: &Calibration, readings: u32) -> Result<String, OutputError> {
+fn manifest_text(
+    tables_note: &str,
+    meta: &SetMeta,
+    cal: &Calibration,
+    readings: u32,
+) -> Result<String, OutputError> {
     let manifest = CharacterisationManifest {
         name: meta.name.clone(),
         source: format!(
@@ -179,24 +188,43 @@ pub fn cells_frame(cal: &Calibration) -> PolarsResult<DataFrame> {
             (c.source == cal.table_source).then_some((m - c.distance_m) * 100.0)
         })
         .collect();
-    let f = |get: &dyn Fn(&CellFit) -> Option<f64>| -> Vec<Option<f64>> { cells.iter().map(get).collect() };
-    let u = |get: &dyn Fn(&CellFit) -> usize| -> Vec<u64> { cells.iter().map(|c| get(c) as u64).collect() };
+    let f = |get: &dyn Fn(&CellFit) -> Option<f64>| -> Vec<Option<f64>> {
+        cells.iter().map(get).collect()
+    };
+    let u = |get: &dyn Fn(&CellFit) -> usize| -> Vec<u64> {
+        cells.iter().map(|c| get(c) as u64).collect()
+    };
     let alpha = cal.options.alpha;
     DataFrame::new(
         cells.len(),
         vec![
             Column::new("source".into(), cells.iter().map(|c| c.source.name()).collect::<Vec<_>>()),
-            Column::new("distance_cm".into(), cells.iter().map(|c| c.distance_m * 100.0).collect::<Vec<_>>()),
-            Column::new("angle_deg".into(), cells.iter().map(|c| c.angle_rad.to_degrees()).collect::<Vec<_>>()),
+            Column::new(
+                "distance_cm".into(),
+                cells.iter().map(|c| c.distance_m * 100.0).collect::<Vec<_>>(),
+            ),
+            Column::new(
+                "angle_deg".into(),
+                cells.iter().map(|c| c.angle_rad.to_degrees()).collect::<Vec<_>>(),
+            ),
             Column::new("present".into(), cells.iter().map(|c| c.present).collect::<Vec<_>>()),
             Column::new("segments".into(), u(&|c| c.segments)),
             Column::new("transmits".into(), u(&|c| c.transmits)),
             Column::new("echoes".into(), u(&|c| c.echoes)),
-            Column::new("visibility".into(), cells.iter().map(|c| c.visibility).collect::<Vec<_>>()),
+            Column::new(
+                "visibility".into(),
+                cells.iter().map(|c| c.visibility).collect::<Vec<_>>(),
+            ),
             Column::new("spikes".into(), u(&|c| c.spikes)),
-            Column::new("spike_fraction".into(), f(&|c| (c.echoes > 0).then(|| c.spikes as f64 / c.echoes as f64))),
+            Column::new(
+                "spike_fraction".into(),
+                f(&|c| (c.echoes > 0).then(|| c.spikes as f64 / c.echoes as f64)),
+            ),
             Column::new("readings".into(), u(&|c| c.readings)),
-            Column::new("mean_true_distance_cm".into(), f(&|c| Some(c.mean_true_distance_m * 100.0).filter(|v| v.is_finite()))),
+            Column::new(
+                "mean_true_distance_cm".into(),
+                f(&|c| Some(c.mean_true_distance_m * 100.0).filter(|v| v.is_finite())),
+            ),
             Column::new("mean_range_cm".into(), f(&|c| opt(c.mean_range_m(), 100.0))),
             Column::new("offset_filtered_cm".into(), f(&|c| opt(c.offset_filtered_m, 100.0))),
             Column::new("offset_raw_cm".into(), f(&|c| opt(c.offset_raw_m, 100.0))),
@@ -204,12 +232,21 @@ pub fn cells_frame(cal: &Calibration) -> PolarsResult<DataFrame> {
             Column::new("std_raw_cm".into(), f(&|c| opt(c.std_raw_m, 100.0))),
             Column::new("std_filtered_cm".into(), f(&|c| opt(c.std_filtered_m, 100.0))),
             Column::new("filter_ratio".into(), f(&|c| c.filter_ratio())),
-            Column::new("ratio_white_noise".into(), vec![stats::white_noise_filter_ratio(alpha); cells.len()]),
-            Column::new("ratio_thesis_8_2".into(), vec![stats::thesis_filter_ratio(alpha); cells.len()]),
+            Column::new(
+                "ratio_white_noise".into(),
+                vec![stats::white_noise_filter_ratio(alpha); cells.len()],
+            ),
+            Column::new(
+                "ratio_thesis_8_2".into(),
+                vec![stats::thesis_filter_ratio(alpha); cells.len()],
+            ),
             Column::new("autocorrelation_time".into(), f(&|c| c.autocorrelation_time)),
             Column::new("effective_readings".into(), f(&|c| c.effective_readings)),
             Column::new("chi_square".into(), f(&|c| c.normality.chi_square.map(|t| t.statistic))),
-            Column::new("chi_square_dof".into(), f(&|c| c.normality.chi_square.map(|t| t.dof as f64))),
+            Column::new(
+                "chi_square_dof".into(),
+                f(&|c| c.normality.chi_square.map(|t| t.dof as f64)),
+            ),
             Column::new("normality_p".into(), f(&|c| c.normality.p_value)),
             Column::new("skewness".into(), f(&|c| c.normality.skewness)),
             Column::new("excess_kurtosis".into(), f(&|c| c.normality.excess_kurtosis)),
@@ -219,7 +256,9 @@ pub fn cells_frame(cal: &Calibration) -> PolarsResult<DataFrame> {
 }
 
 fn thresholds_full_csv(rows: &[crate::ThresholdRow]) -> String {
-    let mut out = String::from("distance_m,passes,quiet_junctions,quiet_max,edges,edge_min,threshold,margin_below,margin_above,margin_ratio\n");
+    let mut out = String::from(
+        "distance_m,passes,quiet_junctions,quiet_max,edges,edge_min,threshold,margin_below,margin_above,margin_ratio\n",
+    );
     for r in rows {
         let (lo, hi) = r.margins().unzip();
         let g = |v: Option<f64>| v.map_or_else(String::new, |v| format!("{v:.4}"));
@@ -297,12 +336,23 @@ pub fn write_set(
         .map(|c| c.readings as f64)
         .collect();
     let readings = stats::median(&present).map_or(0, |m| m.round() as u32);
-    write_tables(&tmp, &cal.tables, &meta.name, &manifest_text("fitted cells", meta, cal, readings)?)?;
-    write_tables(&tmp.join("model"), &cal.model, &format!("{}/model", meta.name), &manifest_text("monotone model", meta, cal, readings)?)?;
+    write_tables(
+        &tmp,
+        &cal.tables,
+        &meta.name,
+        &manifest_text("fitted cells", meta, cal, readings)?,
+    )?;
+    write_tables(
+        &tmp.join("model"),
+        &cal.model,
+        &format!("{}/model", meta.name),
+        &manifest_text("monotone model", meta, cal, readings)?,
+    )?;
     if !cal.thresholds.is_empty() {
         let csv = notch::thresholds_csv(&cal.thresholds);
         if cal.thresholds.iter().any(|r| r.threshold.is_some()) {
-            GradientThresholdTable::from_csv_str(&csv).map_err(|e| OutputError::Thresholds(e.to_string()))?;
+            GradientThresholdTable::from_csv_str(&csv)
+                .map_err(|e| OutputError::Thresholds(e.to_string()))?;
             write_file(&tmp.join(THRESHOLD_FILE), csv.as_bytes())?;
         }
         write_file(&tmp.join("thresholds.csv"), thresholds_full_csv(&cal.thresholds).as_bytes())?;
@@ -316,7 +366,8 @@ pub fn write_set(
     let f = fs::File::create(&path).map_err(io(&path))?;
     ParquetWriter::new(f).finish(&mut cells)?;
 
-    let missing = cal.fits.cells.iter().filter(|c| c.source == cal.table_source && !c.present).count();
+    let missing =
+        cal.fits.cells.iter().filter(|c| c.source == cal.table_source && !c.present).count();
     let provenance = Provenance {
         tool: "agvtool calibrate",
         tool_version: meta.tool_version.clone(),
@@ -344,7 +395,14 @@ pub fn write_set(
                 setpoints: i
                     .setpoints
                     .iter()
-                    .map(|s| format!("{} {:.2} cm {:.2} deg", s.sensor.name(), s.distance_m * 100.0, s.incidence_rad.to_degrees()))
+                    .map(|s| {
+                        format!(
+                            "{} {:.2} cm {:.2} deg",
+                            s.sensor.name(),
+                            s.distance_m * 100.0,
+                            s.incidence_rad.to_degrees()
+                        )
+                    })
                     .collect(),
                 read_issues: i.issues.clone(),
             })

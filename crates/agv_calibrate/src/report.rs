@@ -37,7 +37,8 @@ pub enum ReportError {
 
 fn font() -> Result<(), ReportError> {
     static LOADED: OnceLock<bool> = OnceLock::new();
-    let ok = *LOADED.get_or_init(|| plotters::style::register_font(SANS, FontStyle::Normal, FONT).is_ok());
+    let ok = *LOADED
+        .get_or_init(|| plotters::style::register_font(SANS, FontStyle::Normal, FONT).is_ok());
     if ok { Ok(()) } else { Err(ReportError::Font) }
 }
 
@@ -53,15 +54,22 @@ macro_rules! tryp {
 
 fn offsets_plot(cal: &Calibration, path: &Path) -> Result<(), ReportError> {
     let err = plot_err(path);
-    let cells: Vec<_> = cal.fits.cells.iter().filter(|c| c.source == cal.table_source && c.present).collect();
+    let cells: Vec<_> =
+        cal.fits.cells.iter().filter(|c| c.source == cal.table_source && c.present).collect();
     let y_max = cells.iter().filter_map(|c| c.offset_filtered_m).fold(1e-3, f64::max) * 100.0 * 1.1;
     let d = &cal.grid.distances_m;
-    let (x0, x1) = (d.first().copied().unwrap_or(0.0) * 100.0 - 5.0, d.last().copied().unwrap_or(1.0) * 100.0 + 5.0);
+    let (x0, x1) = (
+        d.first().copied().unwrap_or(0.0) * 100.0 - 5.0,
+        d.last().copied().unwrap_or(1.0) * 100.0 + 5.0,
+    );
     let root = BitMapBackend::new(path, (900, 600)).into_drawing_area();
     tryp!(root.fill(&WHITE), err);
     let mut chart = tryp!(
         ChartBuilder::on(&root)
-            .caption("Offset (measured − true) vs true distance, per incidence angle (cf. figure 4.4)", (SANS, 18))
+            .caption(
+                "Offset (measured − true) vs true distance, per incidence angle (cf. figure 4.4)",
+                (SANS, 18)
+            )
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(50)
@@ -69,14 +77,25 @@ fn offsets_plot(cal: &Calibration, path: &Path) -> Result<(), ReportError> {
         err
     );
     tryp!(
-        chart.configure_mesh().x_desc("true distance (cm)").y_desc("offset (cm)").label_style((SANS, 14)).draw(),
+        chart
+            .configure_mesh()
+            .x_desc("true distance (cm)")
+            .y_desc("offset (cm)")
+            .label_style((SANS, 14))
+            .draw(),
         err
     );
     for (k, a) in cal.grid.angles_rad.iter().enumerate() {
         let pts: Vec<(f64, f64, f64)> = cells
             .iter()
             .filter(|c| c.column == k)
-            .filter_map(|c| Some((c.distance_m * 100.0, c.offset_filtered_m? * 100.0, c.ci_half_width_m? * 100.0)))
+            .filter_map(|c| {
+                Some((
+                    c.distance_m * 100.0,
+                    c.offset_filtered_m? * 100.0,
+                    c.ci_half_width_m? * 100.0,
+                ))
+            })
             .collect();
         if pts.is_empty() {
             continue;
@@ -86,14 +105,21 @@ fn offsets_plot(cal: &Calibration, path: &Path) -> Result<(), ReportError> {
             chart
                 .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), color.stroke_width(2)))
                 .map(|s| {
-                    s.label(format!("{:.1}°", a.to_degrees()))
-                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+                    s.label(format!("{:.1}°", a.to_degrees())).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                    });
                 }),
             err
         );
-        tryp!(chart.draw_series(pts.iter().map(|p| Circle::new((p.0, p.1), 3, color.filled()))), err);
         tryp!(
-            chart.draw_series(pts.iter().map(|p| PathElement::new(vec![(p.0, p.1 - p.2), (p.0, p.1 + p.2)], color))),
+            chart.draw_series(pts.iter().map(|p| Circle::new((p.0, p.1), 3, color.filled()))),
+            err
+        );
+        tryp!(
+            chart.draw_series(
+                pts.iter()
+                    .map(|p| PathElement::new(vec![(p.0, p.1 - p.2), (p.0, p.1 + p.2)], color))
+            ),
             err
         );
     }
@@ -129,7 +155,10 @@ fn sigma_plot(cal: &Calibration, path: &Path) -> Result<(), ReportError> {
     let distances = cal.grid.distances_m.clone();
     let mut chart = tryp!(
         ChartBuilder::on(&root)
-            .caption(format!("σ of the filtered range (cm), max {:.3} cm (cf. table 4.2)", max * 100.0), (SANS, 18))
+            .caption(
+                format!("σ of the filtered range (cm), max {:.3} cm (cf. table 4.2)", max * 100.0),
+                (SANS, 18)
+            )
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(50)
@@ -160,10 +189,17 @@ fn sigma_plot(cal: &Calibration, path: &Path) -> Result<(), ReportError> {
         for (k, v) in row.iter().enumerate() {
             let (x, y) = (k as f64, r as f64);
             let fill = v.map_or(RGBColor(225, 225, 225), |v| heat(v / max));
-            tryp!(chart.draw_series([Rectangle::new([(x, y), (x + 1.0, y + 1.0)], fill.filled())]), err);
+            tryp!(
+                chart.draw_series([Rectangle::new([(x, y), (x + 1.0, y + 1.0)], fill.filled())]),
+                err
+            );
             if let Some(v) = v {
                 tryp!(
-                    chart.draw_series([Text::new(format!("{:.3}", v * 100.0), (x + 0.1, y + 0.65), (SANS, 12))]),
+                    chart.draw_series([Text::new(
+                        format!("{:.3}", v * 100.0),
+                        (x + 0.1, y + 0.65),
+                        (SANS, 12)
+                    )]),
                     err
                 );
             }
@@ -200,7 +236,12 @@ fn histogram_plot(cal: &Calibration, path: &Path) -> Result<(), ReportError> {
         err
     );
     tryp!(
-        chart.configure_mesh().x_desc("(reading − mean) / σ").y_desc("relative frequency density").label_style((SANS, 14)).draw(),
+        chart
+            .configure_mesh()
+            .x_desc("(reading − mean) / σ")
+            .y_desc("relative frequency density")
+            .label_style((SANS, 14))
+            .draw(),
         err
     );
     tryp!(
@@ -228,7 +269,10 @@ fn thresholds_plot(cal: &Calibration, path: &Path) -> Result<(), ReportError> {
     tryp!(root.fill(&WHITE), err);
     let mut chart = tryp!(
         ChartBuilder::on(&root)
-            .caption("Gradient change |Δb| at notch edges and elsewhere, and the threshold (8.6)", (SANS, 18))
+            .caption(
+                "Gradient change |Δb| at notch edges and elsewhere, and the threshold (8.6)",
+                (SANS, 18)
+            )
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(50)
@@ -236,25 +280,51 @@ fn thresholds_plot(cal: &Calibration, path: &Path) -> Result<(), ReportError> {
         err
     );
     tryp!(
-        chart.configure_mesh().x_desc("true distance (cm)").y_desc("|Δb| (m/m)").label_style((SANS, 14)).draw(),
+        chart
+            .configure_mesh()
+            .x_desc("true distance (cm)")
+            .y_desc("|Δb| (m/m)")
+            .label_style((SANS, 14))
+            .draw(),
         err
     );
-    let series: [(&str, RGBColor, Vec<(f64, f64)>); 3] = [
-        ("largest quiet change", BLUE, rows.iter().map(|r| (r.distance_m * 100.0, r.quiet_max)).collect()),
-        ("smallest edge change", RED, rows.iter().map(|r| (r.distance_m * 100.0, r.edge_min)).collect()),
-        ("threshold", BLACK, rows.iter().filter_map(|r| Some((r.distance_m * 100.0, r.threshold?))).collect()),
+    type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
+    let series: [Series; 3] = [
+        (
+            "largest quiet change",
+            BLUE,
+            rows.iter().map(|r| (r.distance_m * 100.0, r.quiet_max)).collect(),
+        ),
+        (
+            "smallest edge change",
+            RED,
+            rows.iter().map(|r| (r.distance_m * 100.0, r.edge_min)).collect(),
+        ),
+        (
+            "threshold",
+            BLACK,
+            rows.iter().filter_map(|r| Some((r.distance_m * 100.0, r.threshold?))).collect(),
+        ),
     ];
     for (label, color, pts) in series {
         tryp!(
             chart.draw_series(LineSeries::new(pts.clone(), color.stroke_width(2))).map(|s| {
-                s.label(label).legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2)));
+                s.label(label).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 18, y)], color.stroke_width(2))
+                });
             }),
             err
         );
         tryp!(chart.draw_series(pts.iter().map(|p| Circle::new(*p, 4, color.filled()))), err);
     }
     tryp!(
-        chart.configure_series_labels().position(SeriesLabelPosition::UpperLeft).label_font((SANS, 13)).background_style(WHITE.mix(0.85)).border_style(BLACK).draw(),
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .label_font((SANS, 13))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw(),
         err
     );
     tryp!(root.present(), err);
@@ -266,7 +336,11 @@ fn f(v: Option<f64>, scale: f64, decimals: usize) -> String {
 }
 
 /// The Markdown text of the report.
-pub fn markdown(cal: &Calibration, failures: &[InputFailure], compare: Option<&[CellDiff]>) -> String {
+pub fn markdown(
+    cal: &Calibration,
+    failures: &[InputFailure],
+    compare: Option<&[CellDiff]>,
+) -> String {
     let mut s = String::new();
     let alpha = cal.options.alpha;
     let cells: Vec<_> = cal.fits.cells.iter().filter(|c| c.source == cal.table_source).collect();
@@ -332,8 +406,14 @@ pub fn markdown(cal: &Calibration, failures: &[InputFailure], compare: Option<&[
         );
     }
     if !cal.thresholds.is_empty() {
-        let _ = writeln!(s, "\n## Notch gradient-change thresholds (8.6)\n\n![thresholds](thresholds.png)\n");
-        let _ = writeln!(s, "| d (cm) | passes | quiet junctions | quiet max | edges | edge min | threshold | margin below | margin above | ratio |\n|---|---|---|---|---|---|---|---|---|---|");
+        let _ = writeln!(
+            s,
+            "\n## Notch gradient-change thresholds (8.6)\n\n![thresholds](thresholds.png)\n"
+        );
+        let _ = writeln!(
+            s,
+            "| d (cm) | passes | quiet junctions | quiet max | edges | edge min | threshold | margin below | margin above | ratio |\n|---|---|---|---|---|---|---|---|---|---|"
+        );
         for r in &cal.thresholds {
             let (lo, hi) = r.margins().unzip();
             let _ = writeln!(
@@ -353,7 +433,8 @@ pub fn markdown(cal: &Calibration, failures: &[InputFailure], compare: Option<&[
         }
     }
     if let Some(diffs) = compare {
-        let both: Vec<f64> = diffs.iter().filter_map(|d| d.mean_diff_m()).map(|v| v * 100.0).collect();
+        let both: Vec<f64> =
+            diffs.iter().filter_map(|d| d.mean_diff_m()).map(|v| v * 100.0).collect();
         let worst = both.iter().copied().map(f64::abs).fold(0.0, f64::max);
         let _ = writeln!(
             s,
@@ -366,7 +447,14 @@ pub fn markdown(cal: &Calibration, failures: &[InputFailure], compare: Option<&[
     if !cal.off_grid_setpoints.is_empty() || !failures.is_empty() {
         let _ = writeln!(s, "\n## Not used\n");
         for (p, sensor, d, a) in &cal.off_grid_setpoints {
-            let _ = writeln!(s, "- {} {}: set-point {:.2} cm, {:.2}° is on no grid node", p.display(), sensor.name(), d * 100.0, a.to_degrees());
+            let _ = writeln!(
+                s,
+                "- {} {}: set-point {:.2} cm, {:.2}° is on no grid node",
+                p.display(),
+                sensor.name(),
+                d * 100.0,
+                a.to_degrees()
+            );
         }
         for fl in failures {
             let _ = writeln!(s, "- {}", fl.error);
@@ -376,7 +464,12 @@ pub fn markdown(cal: &Calibration, failures: &[InputFailure], compare: Option<&[
 }
 
 /// Write `report.md` and the plots into `dir`.
-pub fn write_report(dir: &Path, cal: &Calibration, failures: &[InputFailure], compare: Option<&[CellDiff]>) -> Result<(), ReportError> {
+pub fn write_report(
+    dir: &Path,
+    cal: &Calibration,
+    failures: &[InputFailure],
+    compare: Option<&[CellDiff]>,
+) -> Result<(), ReportError> {
     let io = |source| ReportError::Io { path: dir.display().to_string(), source };
     std::fs::create_dir_all(dir).map_err(io)?;
     font()?;

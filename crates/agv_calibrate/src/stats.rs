@@ -94,7 +94,7 @@ pub fn autocorrelation_time(x: &[f64], max_lag: usize) -> Option<f64> {
     let mut tau = -1.0;
     let mut k = 0;
     let limit = max_lag.min(n / 2);
-    while k + 1 <= limit {
+    while k < limit {
         let pair = rho(k) + rho(k + 1);
         if pair <= 0.0 {
             break;

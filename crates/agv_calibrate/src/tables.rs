@@ -38,7 +38,8 @@ fn set(g: &mut Grid2, r: usize, k: usize, v: Option<f64>) {
 
 fn cm(v: f64, decimals: usize) -> String {
     let s = format!("{:.*}", decimals, v * 100.0);
-    let s = if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s };
+    let s =
+        if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s };
     if s == "-0" { "0".into() } else { s }
 }
 
@@ -57,7 +58,12 @@ impl Tables {
                 set(&mut std_m, c.row, c.column, Some(s));
             }
         }
-        Self { distances_m: grid.distances_m.clone(), angles_rad: grid.angles_rad.clone(), mean_m, std_m }
+        Self {
+            distances_m: grid.distances_m.clone(),
+            angles_rad: grid.angles_rad.clone(),
+            mean_m,
+            std_m,
+        }
     }
 
     /// The monotone model ([`crate::model`]): offsets isotonic in distance
@@ -184,7 +190,8 @@ pub fn compare(fitted: &Tables, reference: &SonarCharacterisation) -> Vec<CellDi
 
 /// The comparison as CSV (cm, degrees).
 pub fn compare_csv(diffs: &[CellDiff]) -> String {
-    let f = |v: Option<f64>, scale: f64| v.map_or_else(String::new, |v| format!("{:.4}", v * scale));
+    let f =
+        |v: Option<f64>, scale: f64| v.map_or_else(String::new, |v| format!("{:.4}", v * scale));
     let mut out = String::from(
         "distance_cm,angle_deg,status,fitted_mean_cm,reference_mean_cm,mean_diff_cm,fitted_std_cm,reference_std_cm,std_ratio\n",
     );

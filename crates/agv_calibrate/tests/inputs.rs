@@ -18,7 +18,12 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn meta() -> SetMeta {
-    SetMeta { name: "test".into(), date: "2026-12-12".into(), date_source: "option".into(), tool_version: "test".into() }
+    SetMeta {
+        name: "test".into(),
+        date: "2026-12-12".into(),
+        date_source: "option".into(),
+        tool_version: "test".into(),
+    }
 }
 
 #[test]
@@ -33,7 +38,11 @@ fn bad_logs_are_named_and_the_rest_is_used() {
     let no_truth = dir.join("no_truth.mcap");
     support::static_log(&no_truth, 0.5, 0.0, 30, 2, 3.0, false);
     let missing = dir.join("missing.mcap");
-    let (inputs, failures) = load_inputs(&[corrupt.clone(), good.clone(), no_truth.clone(), missing.clone()], None, |_| {});
+    let (inputs, failures) = load_inputs(
+        &[corrupt.clone(), good.clone(), no_truth.clone(), missing.clone()],
+        None,
+        |_| {},
+    );
     assert_eq!(inputs.len(), 1);
     assert_eq!(inputs[0].path, good);
     assert_eq!(failures.len(), 3);
@@ -41,7 +50,11 @@ fn bad_logs_are_named_and_the_rest_is_used() {
         assert_eq!(&f.path, p);
         assert!(f.error.contains(&p.display().to_string()), "{}", f.error);
     }
-    assert!(failures[1].error.contains("no /sim/truth and no manifest entry"), "{}", failures[1].error);
+    assert!(
+        failures[1].error.contains("no /sim/truth and no manifest entry"),
+        "{}",
+        failures[1].error
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -56,7 +69,14 @@ fn rig_logs_take_the_set_point_from_the_manifest() {
     assert!(failures.is_empty(), "{failures:?}");
     assert_eq!(inputs[0].setpoints.len(), 1);
     assert_eq!(inputs[0].setpoints[0].manifest_line, Some(3));
-    let cal = calibrate(&inputs, &CalibrateOptions { fit: agv_calibrate::FitOptions { min_readings: 100, ..Default::default() }, ..Default::default() }).unwrap();
+    let cal = calibrate(
+        &inputs,
+        &CalibrateOptions {
+            fit: agv_calibrate::FitOptions { min_readings: 100, ..Default::default() },
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let c = cal.fits.cells.iter().find(|c| c.present).unwrap();
     assert_eq!((c.row, c.column), (4, 3));
     // 300 readings: the offset of table 4.1 (7.5 cm) within a few CIs.
@@ -78,14 +98,29 @@ fn writing_is_atomic_reproducible_and_loads_in_the_core() {
     let std = String::from_utf8(read("std_range_cm.csv")).unwrap();
     let table = SonarCharacterisation::from_csv_str(&mean, &std, "set").unwrap();
     assert!(table.mean_cell_m(2, 1).is_some());
-    CharacterisationManifest::from_toml_str(&String::from_utf8(read("manifest.toml")).unwrap(), "m").unwrap();
+    CharacterisationManifest::from_toml_str(
+        &String::from_utf8(read("manifest.toml")).unwrap(),
+        "m",
+    )
+    .unwrap();
     let provenance = String::from_utf8(read("provenance.toml")).unwrap();
-    assert!(provenance.contains(&inputs[0].sha256) && provenance.contains("2026-12-12"), "{provenance}");
+    assert!(
+        provenance.contains(&inputs[0].sha256) && provenance.contains("2026-12-12"),
+        "{provenance}"
+    );
     assert!(read("cells.parquet").starts_with(b"PAR1"));
-    let first: Vec<Vec<u8>> = ["mean_range_cm.csv", "cells.csv", "provenance.toml", "model/mean_range_cm.csv"].iter().map(|f| read(f)).collect();
+    let first: Vec<Vec<u8>> =
+        ["mean_range_cm.csv", "cells.csv", "provenance.toml", "model/mean_range_cm.csv"]
+            .iter()
+            .map(|f| read(f))
+            .collect();
     // Same inputs again: byte-identical.
     write_set(&target, &cal, &inputs, &[], &meta(), &[]).unwrap();
-    let again: Vec<Vec<u8>> = ["mean_range_cm.csv", "cells.csv", "provenance.toml", "model/mean_range_cm.csv"].iter().map(|f| read(f)).collect();
+    let again: Vec<Vec<u8>> =
+        ["mean_range_cm.csv", "cells.csv", "provenance.toml", "model/mean_range_cm.csv"]
+            .iter()
+            .map(|f| read(f))
+            .collect();
     assert_eq!(first, again);
     // A table the core would refuse (mean not increasing with distance)
     // fails before the swap and leaves the good set untouched.
@@ -95,11 +130,17 @@ fn writing_is_atomic_reproducible_and_loads_in_the_core() {
     let e = write_set(&target, &bad, &inputs, &[], &meta(), &[]).unwrap_err();
     assert!(e.to_string().contains("would not load"), "{e}");
     assert_eq!(read("mean_range_cm.csv"), first[0]);
-    let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).map(|e| e.file_name()).filter(|n| n.to_string_lossy().starts_with('.')).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name())
+        .filter(|n| n.to_string_lossy().starts_with('.'))
+        .collect();
     assert!(leftovers.is_empty(), "{leftovers:?}");
     // The report renders.
     report::write_report(&dir.join("report"), &cal, &[], None).unwrap();
-    for f in ["report.md", "offset_vs_distance.png", "sigma_heatmap.png", "residual_histogram.png"] {
+    for f in ["report.md", "offset_vs_distance.png", "sigma_heatmap.png", "residual_histogram.png"]
+    {
         assert!(dir.join("report").join(f).exists(), "{f}");
     }
     let _ = std::fs::remove_dir_all(&dir);

@@ -28,13 +28,24 @@ fn allowed_failures(n: usize, p: f64) -> usize {
     (0..=n).find(|&k| b.cdf(k as u64) >= 0.999).unwrap()
 }
 
-fn static_calibration(dir: &std::path::Path, raw_to_filtered: f64) -> (Calibration, Vec<(usize, usize)>, Vec<(usize, usize)>) {
+fn static_calibration(
+    dir: &std::path::Path,
+    raw_to_filtered: f64,
+) -> (Calibration, support::Nodes, support::Nodes) {
     let t = SonarCharacterisation::pears1989().unwrap();
     let (present, beyond) = support::cells();
     let mut paths = Vec::new();
     for (i, &(r, k)) in present.iter().chain(&beyond).enumerate() {
         let p = dir.join(format!("static_{r}_{k}.mcap"));
-        support::static_log(&p, t.distances_m()[r], t.angles_rad()[k], FRAMES, 1000 + i as u64, raw_to_filtered, true);
+        support::static_log(
+            &p,
+            t.distances_m()[r],
+            t.angles_rad()[k],
+            FRAMES,
+            1000 + i as u64,
+            raw_to_filtered,
+            true,
+        );
         paths.push(p);
     }
     let (inputs, failures) = load_inputs(&paths, None, |_| {});
@@ -51,7 +62,8 @@ fn static_tests_recover_tables_4_1_and_4_2() {
     // exactly the table's σ (√(α/(2−α)) = 1/3).
     let (cal, present, beyond) = static_calibration(&dir, 3.0);
     assert_eq!(cal.table_source, SampleSource::Static);
-    let cell = |r: usize, k: usize| cal.fits.cells.iter().find(|c| c.row == r && c.column == k).unwrap();
+    let cell =
+        |r: usize, k: usize| cal.fits.cells.iter().find(|c| c.row == r && c.column == k).unwrap();
     let mut outside_ci = 0;
     let mut sigma_bad = 0;
     for &(r, k) in &present {
@@ -79,9 +91,14 @@ fn static_tests_recover_tables_4_1_and_4_2() {
     let n = present.len();
     assert_eq!(n, 45);
     let allowed = allowed_failures(n, 0.05);
-    assert!(outside_ci <= allowed, "{outside_ci} of {n} offsets outside their 95 % interval (allowed {allowed})");
+    assert!(
+        outside_ci <= allowed,
+        "{outside_ci} of {n} offsets outside their 95 % interval (allowed {allowed})"
+    );
     assert!(sigma_bad <= allowed_failures(n, 0.01), "{sigma_bad} filtered σ off by ≥ 10 %");
-    eprintln!("offsets outside their 95 % CI: {outside_ci}/{n}; filtered σ off by ≥ 10 %: {sigma_bad}/{n}");
+    eprintln!(
+        "offsets outside their 95 % CI: {outside_ci}/{n}; filtered σ off by ≥ 10 %: {sigma_bad}/{n}"
+    );
     // Cells beyond the edge of the beam: no echo, missing.
     for &(r, k) in &beyond {
         let c = cell(r, k);
@@ -92,7 +109,11 @@ fn static_tests_recover_tables_4_1_and_4_2() {
     let fitted = cal.tables.characterisation("fitted").unwrap();
     for r in 0..t.distances_m().len() {
         for k in 0..t.angles_rad().len() {
-            assert_eq!(fitted.mean_cell_m(r, k).is_some(), t.mean_cell_m(r, k).is_some(), "({r},{k})");
+            assert_eq!(
+                fitted.mean_cell_m(r, k).is_some(),
+                t.mean_cell_m(r, k).is_some(),
+                "({r},{k})"
+            );
         }
     }
     // Gaussian noise through the 0.8 MHz timer: the quantised-normal test
@@ -149,12 +170,19 @@ fn board_passes_agree_with_static_tests_and_give_thresholds() {
     let cal = calibrate(&inputs, &CalibrateOptions::default()).unwrap();
     for d in [0.3, 0.5, 0.8] {
         let r = t.distances_m().iter().position(|x| (x - d).abs() < 1e-9).unwrap();
-        let of = |s| cal.fits.cells.iter().find(|c| c.source == s && c.row == r && c.column == 0).unwrap();
+        let of = |s| {
+            cal.fits.cells.iter().find(|c| c.source == s && c.row == r && c.column == 0).unwrap()
+        };
         let (st, pa) = (of(SampleSource::Static), of(SampleSource::Pass));
         assert!(st.present && pa.present, "{st:?} {pa:?}");
         let diff = pa.offset_filtered_m.unwrap() - st.offset_filtered_m.unwrap();
         let tol = st.ci_half_width_m.unwrap().hypot(pa.ci_half_width_m.unwrap());
-        eprintln!("{d} m: pass − static offset {:.4} cm (tolerance {:.4} cm, pass readings {})", diff * 100.0, tol * 100.0, pa.readings);
+        eprintln!(
+            "{d} m: pass − static offset {:.4} cm (tolerance {:.4} cm, pass readings {})",
+            diff * 100.0,
+            tol * 100.0,
+            pa.readings
+        );
         assert!(diff.abs() <= 1.5 * tol, "{d} m: {diff} vs {tol}");
         let ratio = pa.std_raw_m.unwrap() / st.std_raw_m.unwrap();
         assert!((ratio - 1.0).abs() < 0.15, "{d} m: raw σ ratio {ratio}");
@@ -167,4 +195,42 @@ fn board_passes_agree_with_static_tests_and_give_thresholds() {
         assert!(row.edges >= 8, "{row:?}");
     }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Writes the simulated characterisation logs (all cells of table 4.1 and
+/// the passes) into `$AGV_CALIBRATE_DEMO_DIR`, for trying the CLI:
+/// `AGV_CALIBRATE_DEMO_DIR=/tmp/demo cargo test -p agv_calibrate --test roundtrip -- --ignored`.
+#[test]
+#[ignore]
+fn demo_logs() {
+    let Ok(dir) = std::env::var("AGV_CALIBRATE_DEMO_DIR") else { return };
+    let dir = PathBuf::from(dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let t = SonarCharacterisation::pears1989().unwrap();
+    let (present, beyond) = support::cells();
+    for (i, &(r, k)) in present.iter().chain(&beyond).enumerate() {
+        let p = dir.join(format!(
+            "static_{:03.0}cm_{:04.1}deg.mcap",
+            t.distances_m()[r] * 100.0,
+            t.angles_rad()[k].to_degrees()
+        ));
+        support::static_log(
+            &p,
+            t.distances_m()[r],
+            t.angles_rad()[k],
+            FRAMES,
+            1000 + i as u64,
+            3.0,
+            true,
+        );
+    }
+    for (i, d) in [0.3, 0.5, 0.8].into_iter().enumerate() {
+        support::pass_log(
+            &dir.join(format!("pass_{:03.0}cm.mcap", d * 100.0)),
+            d,
+            150,
+            50 + i as u64,
+            3.0,
+        );
+    }
 }

@@ -5,7 +5,6 @@
 
 use std::path::Path;
 
-use agv_calibrate::SampleSource;
 use agv_guidance::wheels::steps_per_metre;
 use agv_log::{CommandQueue, LogRecord, LogWriter, TruthSample};
 use agv_sim::{Rig, RigSetup};
@@ -34,7 +33,9 @@ fn write(path: &Path, setup: &RigSetup, frames: usize, wheels: WheelOutput, trut
     w.write(&LogRecord::Boards(setup.boards.clone())).unwrap();
     let f0 = rig.initial_frame();
     w.write(&LogRecord::Encoders(f0.encoders)).unwrap();
-    let truth = |t: agv_sim::Truth| LogRecord::Truth(TruthSample { stamp_ns: t.stamp_ns, pose: t.pose, ..Default::default() });
+    let truth = |t: agv_sim::Truth| {
+        LogRecord::Truth(TruthSample { stamp_ns: t.stamp_ns, pose: t.pose, ..Default::default() })
+    };
     if truth_channel {
         w.write(&truth(rig.truth())).unwrap();
     }
@@ -54,7 +55,15 @@ fn write(path: &Path, setup: &RigSetup, frames: usize, wheels: WheelOutput, trut
 /// A static test: the front-right sensor alone at true perpendicular
 /// distance `d` and incidence `θ` to a plain board, `frames` × 10
 /// transmits. `raw_to_filtered` is the simulator's raw σ / table σ.
-pub fn static_log(path: &Path, d_m: f64, theta_rad: f64, frames: usize, seed: u64, raw_to_filtered: f64, truth: bool) {
+pub fn static_log(
+    path: &Path,
+    d_m: f64,
+    theta_rad: f64,
+    frames: usize,
+    seed: u64,
+    raw_to_filtered: f64,
+    truth: bool,
+) {
     // The simulator's truth table has no echo outside its rows and beyond
     // each row's last angle, and refuses to extrapolate by even an ulp: put
     // the set-point exactly on the node as the simulator computes it (its
@@ -68,7 +77,8 @@ pub fn static_log(path: &Path, d_m: f64, theta_rad: f64, frames: usize, seed: u6
     // then exactly d away.
     let mut found = None;
     'search: for k in 0..2000 {
-        let h = if theta_rad > 0.0 { theta_rad - 1e-9 - k as f64 * 1e-12 } else { k as f64 * 1e-12 };
+        let h =
+            if theta_rad > 0.0 { theta_rad - 1e-9 - k as f64 * 1e-12 } else { k as f64 * 1e-12 };
         let ((_, y0), _) = mount.place(Pose::new(0.0, 0.0, h));
         let mut y_vehicle = -y0;
         for _ in 0..4 {
@@ -99,12 +109,21 @@ pub fn pass_log(path: &Path, d_m: f64, frames: usize, seed: u64, raw_to_filtered
     let mut setup = RigSetup::ideal(vehicle, boards, Pose::new(0.0, 0.0, 0.0), seed);
     setup.sonar.enabled = vec![SensorId::RearRight, SensorId::FrontRight];
     setup.sonar.raw_to_filtered_sigma = raw_to_filtered;
-    write(path, &setup, frames, WheelOutput { left_steps_per_s: steps, right_steps_per_s: steps }, true);
+    write(
+        path,
+        &setup,
+        frames,
+        WheelOutput { left_steps_per_s: steps, right_steps_per_s: steps },
+        true,
+    );
 }
 
 /// Every cell of table 4.1 that has a value, plus the first `-` after
 /// the last measured angle of each row (beyond the edge of the beam).
-pub fn cells() -> (Vec<(usize, usize)>, Vec<(usize, usize)>) {
+/// Grid nodes `(row, column)`.
+pub type Nodes = Vec<(usize, usize)>;
+
+pub fn cells() -> (Nodes, Nodes) {
     let t = SonarCharacterisation::pears1989().unwrap();
     let (rows, cols) = (t.distances_m().len(), t.angles_rad().len());
     let mut present = Vec::new();
@@ -121,8 +140,4 @@ pub fn cells() -> (Vec<(usize, usize)>, Vec<(usize, usize)>) {
         }
     }
     (present, beyond)
-}
-
-pub fn is_static(s: SampleSource) -> bool {
-    s == SampleSource::Static
 }

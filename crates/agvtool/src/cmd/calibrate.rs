@@ -134,15 +134,22 @@ pub fn run(args: CalibrateArgs) -> Result<Outcome> {
     }
     let options = CalibrateOptions {
         grid,
-        fit: agv_calibrate::FitOptions { alpha: args.alpha, min_readings: args.min_readings, ..Default::default() },
+        fit: agv_calibrate::FitOptions {
+            alpha: args.alpha,
+            min_readings: args.min_readings,
+            ..Default::default()
+        },
         ..Default::default()
     };
     let cal = calibrate(&inputs, &options)?;
 
-    let (date, date_source) = match (&args.date, run_manifest.as_ref().and_then(|m| m.date.clone())) {
+    let (date, date_source) = match (&args.date, run_manifest.as_ref().and_then(|m| m.date.clone()))
+    {
         (Some(d), _) => (d.clone(), "option"),
         (None, Some(d)) => (d, "manifest"),
-        (None, None) => (date_from_inputs(&args.logs).unwrap_or_else(|| "unknown".into()), "input mtime"),
+        (None, None) => {
+            (date_from_inputs(&args.logs).unwrap_or_else(|| "unknown".into()), "input mtime")
+        }
     };
     let name = args
         .name
@@ -158,7 +165,10 @@ pub fn run(args: CalibrateArgs) -> Result<Outcome> {
     let diffs = reference.as_ref().map(|r| compare(&cal.tables, r));
     if let (Some(diffs), Some(dir)) = (&diffs, &args.compare) {
         println!("cell-by-cell against {} (cm):", dir.display());
-        println!("{:>6} {:>6}  {:<15} {:>9} {:>9} {:>8} {:>8} {:>8} {:>6}", "d", "angle", "status", "fitted", "ref", "Δmean", "σ fit", "σ ref", "σ/σ");
+        println!(
+            "{:>6} {:>6}  {:<15} {:>9} {:>9} {:>8} {:>8} {:>8} {:>6}",
+            "d", "angle", "status", "fitted", "ref", "Δmean", "σ fit", "σ ref", "σ/σ"
+        );
         let f = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{:.3}", v * 100.0));
         for d in diffs {
             println!(
@@ -176,7 +186,11 @@ pub fn run(args: CalibrateArgs) -> Result<Outcome> {
         }
     }
     if !failures.is_empty() && !args.keep_going {
-        bail!("{} of {} input(s) failed; nothing written (use --keep-going to write from the rest)", failures.len(), args.logs.len());
+        bail!(
+            "{} of {} input(s) failed; nothing written (use --keep-going to write from the rest)",
+            failures.len(),
+            args.logs.len()
+        );
     }
     let extra: Vec<(String, Vec<u8>)> =
         diffs.iter().map(|d| ("compare.csv".to_string(), compare_csv(d).into_bytes())).collect();
@@ -195,5 +209,9 @@ pub fn run(args: CalibrateArgs) -> Result<Outcome> {
         report::write_report(dir, &cal, &failures, diffs.as_deref())
             .with_context(|| format!("cannot write the report into {}", dir.display()))?;
     }
-    if failures.is_empty() { Ok(Outcome::Ok) } else { bail!("{} input(s) failed (written from the rest)", failures.len()) }
+    if failures.is_empty() {
+        Ok(Outcome::Ok)
+    } else {
+        bail!("{} input(s) failed (written from the rest)", failures.len())
+    }
 }
