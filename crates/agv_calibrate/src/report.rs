@@ -162,23 +162,27 @@ fn sigma_plot(cal: &Calibration, path: &Path) -> Result<(), ReportError> {
             .margin(12)
             .x_label_area_size(40)
             .y_label_area_size(50)
-            .build_cartesian_2d(0.0..cols as f64, 0.0..rows as f64),
+            .build_cartesian_2d(
+                (0..cols as i32).into_segmented(),
+                (0..rows as i32).into_segmented()
+            ),
         err
     );
+    let label = |v: &SegmentValue<i32>, axis: &[f64], scale: f64, decimals: usize| match v {
+        SegmentValue::CenterOf(i) | SegmentValue::Exact(i) => usize::try_from(*i)
+            .ok()
+            .and_then(|i| axis.get(i))
+            .map_or(String::new(), |a| format!("{:.*}", decimals, a * scale)),
+        SegmentValue::Last => String::new(),
+    };
     tryp!(
         chart
             .configure_mesh()
             .disable_mesh()
             .x_labels(cols)
             .y_labels(rows)
-            .x_label_formatter(&|v| {
-                let k = v.floor() as usize;
-                angles.get(k).map_or(String::new(), |a| format!("{:.1}", a.to_degrees()))
-            })
-            .y_label_formatter(&|v| {
-                let r = v.floor() as usize;
-                distances.get(r).map_or(String::new(), |d| format!("{:.0}", d * 100.0))
-            })
+            .x_label_formatter(&|v| label(v, &angles, 180.0 / std::f64::consts::PI, 1))
+            .y_label_formatter(&|v| label(v, &distances, 100.0, 0))
             .x_desc("incidence angle (deg)")
             .y_desc("true distance (cm)")
             .label_style((SANS, 13))
@@ -187,19 +191,17 @@ fn sigma_plot(cal: &Calibration, path: &Path) -> Result<(), ReportError> {
     );
     for (r, row) in values.iter().enumerate() {
         for (k, v) in row.iter().enumerate() {
-            let (x, y) = (k as f64, r as f64);
+            let (x, y) = (k as i32, r as i32);
             let fill = v.map_or(RGBColor(225, 225, 225), |v| heat(v / max));
-            tryp!(
-                chart.draw_series([Rectangle::new([(x, y), (x + 1.0, y + 1.0)], fill.filled())]),
-                err
-            );
+            let corners = [
+                (SegmentValue::Exact(x), SegmentValue::Exact(y)),
+                (SegmentValue::Exact(x + 1), SegmentValue::Exact(y + 1)),
+            ];
+            tryp!(chart.draw_series([Rectangle::new(corners, fill.filled())]), err);
             if let Some(v) = v {
+                let at = (SegmentValue::Exact(x), SegmentValue::CenterOf(y));
                 tryp!(
-                    chart.draw_series([Text::new(
-                        format!("{:.3}", v * 100.0),
-                        (x + 0.1, y + 0.65),
-                        (SANS, 12)
-                    )]),
+                    chart.draw_series([Text::new(format!("{:.3}", v * 100.0), at, (SANS, 12))]),
                     err
                 );
             }
