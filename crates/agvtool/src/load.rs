@@ -25,12 +25,12 @@ pub fn boards(path: &Path) -> Result<BoardMap> {
 }
 
 /// A calibration directory: `mean_range_cm.csv`, `std_range_cm.csv` and
-/// `notch_threshold.csv` (the shipped threshold table when absent).
+/// `gradient_threshold.csv` (the shipped threshold table when absent).
 pub fn calibration(dir: &Path) -> Result<Calibration> {
     let file = |name: &str| -> PathBuf { dir.join(name) };
     let mean = read_text(&file("mean_range_cm.csv"))?;
     let std = read_text(&file("std_range_cm.csv"))?;
-    let thresholds_path = file("notch_threshold.csv");
+    let thresholds_path = file("gradient_threshold.csv");
     let thresholds = if thresholds_path.exists() {
         read_text(&thresholds_path)?
     } else {

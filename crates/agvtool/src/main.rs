@@ -13,6 +13,8 @@ use clap::{Parser, Subcommand};
 const EXAMPLES: &str = "\
 Examples:
   agvtool replay data/sample-8.10.3.mcap
+  agvtool replay data/sample-8.10.3.mcap --save run.rrd --out frames.parquet
+  agvtool replay data/sample-8.10.3.mcap --spawn --realtime 2
   agvtool replay data/sample-8.10.3.mcap --set sonar.filter_alpha=0.3 --json summary.json
   agvtool simulate data/scenarios/section-8.10.3-complex.toml -o run.mcap --seed 7
   agvtool info run.mcap
@@ -52,6 +54,8 @@ enum Command {
     /// Vehicle configuration files (TOML).
     #[command(subcommand)]
     Config(cmd::config::ConfigCommand),
+    /// Fit sonar calibration tables from characterisation logs (4.6.3, 8.6).
+    Calibrate(cmd::calibrate::CalibrateArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -63,6 +67,7 @@ fn main() -> std::process::ExitCode {
         Command::Bench(c) => cmd::bench::run(c),
         Command::Queue(c) => cmd::queue::run(c),
         Command::Config(c) => cmd::config::run(c),
+        Command::Calibrate(c) => cmd::calibrate::run(c),
     };
     exit::report(result)
 }

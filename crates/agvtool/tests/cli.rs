@@ -200,3 +200,48 @@ fn sample_logs_are_regenerated_byte_for_byte_by_data_generate_sh() {
     let committed = std::fs::read(root().join("data/sample-8.10.3.mcap")).unwrap();
     assert!(fresh == committed, "data/sample-8.10.3.mcap is stale: run data/generate.sh");
 }
+
+#[test]
+fn replay_writes_frame_tables_and_a_rerun_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let csv = dir.path().join("frames.csv");
+    let parquet = dir.path().join("frames.parquet");
+    let rrd = dir.path().join("run.rrd");
+    let o = agvtool(&[
+        "replay",
+        "data/sample-8.10.3.mcap",
+        "--out",
+        csv.to_str().unwrap(),
+        "--save",
+        rrd.to_str().unwrap(),
+        "--json",
+        "-",
+    ]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    let frames: usize = out
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("\"frames\": "))
+        .and_then(|v| v.trim_end_matches(',').parse().ok())
+        .expect("frames in the JSON summary");
+    let table = std::fs::read_to_string(&csv).unwrap();
+    assert_eq!(table.lines().count(), frames + 1, "one row per frame plus the header");
+    assert!(table.lines().next().unwrap().starts_with("frame,stamp_ns,status"));
+    let rrd_bytes = std::fs::read(&rrd).unwrap();
+    assert!(rrd_bytes.len() > 10_000 && rrd_bytes.starts_with(b"RRF2"));
+    let o = agvtool(&["replay", "data/sample-8.10.3.mcap", "--out", parquet.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    assert!(std::fs::read(&parquet).unwrap().starts_with(b"PAR1"));
+    // An unknown extension is refused and writes nothing.
+    let bad = dir.path().join("frames.xlsx");
+    let o = agvtool(&["replay", "data/sample-8.10.3.mcap", "--out", bad.to_str().unwrap()]);
+    assert_ne!(code(&o), 0);
+    assert!(text(&o).1.contains("frames.xlsx") && !bad.exists());
+}
+
+#[test]
+fn realtime_without_a_viewer_is_a_usage_error_naming_the_flags() {
+    let o = agvtool(&["replay", "data/sample-8.10.3.mcap", "--realtime"]);
+    assert_eq!(code(&o), 3);
+    assert!(text(&o).1.contains("--realtime needs"));
+}

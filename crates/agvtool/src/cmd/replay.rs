@@ -4,7 +4,8 @@
 use std::path::PathBuf;
 
 use agv_log::LogReader;
-use agv_replay::{Determinism, LogInput, Overrides, Summary, Window, replay};
+use agv_replay::table::TableSink;
+use agv_replay::{Determinism, LogInput, Overrides, Sink, Summary, Window, replay};
 use anyhow::{Context, Result};
 use clap::Args;
 
@@ -35,6 +36,42 @@ pub struct ReplayArgs {
     /// Report only frames up to this time (seconds from the start).
     #[arg(long, value_name = "SECONDS")]
     pub to: Option<f64>,
+    /// Write one row per frame (estimate and bands, local pose, speeds,
+    /// curvatures, fitted end points, notch state, corrections, truth) to
+    /// FILE: `.parquet` or `.csv`.
+    #[arg(long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Start a Rerun viewer (`rerun` on PATH) and stream the replay to it.
+    #[arg(long, conflicts_with_all = ["connect", "save"])]
+    pub spawn: bool,
+    /// Stream to a running Rerun viewer [default: rerun+http://127.0.0.1:9876/proxy].
+    #[arg(long, value_name = "URL", num_args = 0..=1, default_missing_value = "", conflicts_with = "save")]
+    pub connect: Option<String>,
+    /// Save the Rerun recording to FILE.rrd (open it with `rerun FILE.rrd`).
+    #[arg(long, value_name = "FILE.rrd")]
+    pub save: Option<PathBuf>,
+    /// Pace the Rerun stream at FACTOR × real time [default factor: 1];
+    /// without it, as fast as possible.
+    #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1")]
+    pub realtime: Option<f64>,
+}
+
+/// The Rerun sink the flags ask for, if any.
+fn rerun_sink(args: &ReplayArgs) -> Result<Option<agv_viz::RerunSink>> {
+    let opts = agv_viz::RerunOptions { realtime: args.realtime, ..Default::default() };
+    let output = if args.spawn {
+        agv_viz::Output::Spawn
+    } else if let Some(url) = &args.connect {
+        agv_viz::Output::Connect((!url.is_empty()).then(|| url.clone()))
+    } else if let Some(path) = &args.save {
+        agv_viz::Output::Save(path.clone())
+    } else {
+        if args.realtime.is_some() {
+            return Err(Invalid("--realtime needs --spawn, --connect or --save".into()).into());
+        }
+        return Ok(None);
+    };
+    Ok(Some(agv_viz::RerunSink::open(output, opts).context("Rerun viewer")?))
 }
 
 fn seconds_to_ns(s: Option<f64>, flag: &str) -> Result<Option<u64>> {
@@ -64,11 +101,37 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
         from_ns: seconds_to_ns(args.from, "--from")?,
         to_ns: seconds_to_ns(args.to, "--to")?,
     };
+    let mut viewer = rerun_sink(&args)?;
+    let mut table = args.out.as_ref().map(|_| TableSink::default());
+    let mut sinks: Vec<&mut dyn Sink> = Vec::new();
+    if let Some(v) = viewer.as_mut() {
+        sinks.push(v);
+    }
+    if let Some(t) = table.as_mut() {
+        sinks.push(t);
+    }
     let bar = progress::bar(input.frames.len() as u64, "replaying");
-    let summary =
-        replay(&input, &overrides, window, &mut [], &mut |done, _| bar.set_position(done as u64))
-            .map_err(|e| Invalid(e.to_string()))?;
+    let summary = replay(&input, &overrides, window, &mut sinks, &mut |done, _| {
+        bar.set_position(done as u64)
+    });
     bar.finish_and_clear();
+    drop(sinks);
+    let summary = match summary {
+        Ok(s) => s,
+        Err(e @ agv_replay::ReplayError::Sink(_)) => return Err(e.into()),
+        Err(e) => return Err(Invalid(e.to_string()).into()),
+    };
+    if let (Some(path), Some(t)) = (&args.out, &table) {
+        agv_calibrate::export::write_frame_table(&t.table, path)?;
+        eprintln!("wrote {} rows to {}", t.table.rows(), path.display());
+    }
+    if let Some(path) = &args.save {
+        eprintln!(
+            "saved the Rerun recording to {} (view it: rerun {})",
+            path.display(),
+            path.display()
+        );
+    }
 
     // With overrides, also say how the outputs changed against the log's
     // own configuration.

@@ -29,7 +29,7 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Calibration the guidance core compensates with (a directory with
-    /// mean_range_cm.csv, std_range_cm.csv[, notch_threshold.csv]);
+    /// mean_range_cm.csv, std_range_cm.csv[, gradient_threshold.csv]);
     /// default: the shipped calibration/pears1989.
     #[arg(long)]
     pub calibration: Option<PathBuf>,
