@@ -128,7 +128,52 @@ fn static_tests_recover_tables_4_1_and_4_2() {
     let model = cal.model.characterisation("model").unwrap();
     assert!(model.mean_cell_m(0, 2).is_some());
     assert!(cal.model.present() > cal.tables.present());
+    // The fitted table in the core: corrections on held-out simulated runs
+    // (the 8.10.1 corrected run on seeds the fit never saw) are at least as
+    // accurate as with the shipped table, to a millimetre.
+    for seed in [71, 72] {
+        let shipped = held_out_final_error_m(&t, seed);
+        let with_fitted = held_out_final_error_m(&fitted, seed);
+        eprintln!("seed {seed}: final error {shipped:.4} m (shipped), {with_fitted:.4} m (fitted)");
+        assert!(with_fitted <= shipped + 0.001, "seed {seed}: {with_fitted} vs {shipped}");
+    }
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Distance of the true final pose from the goal of the 8.10.1 corrected
+/// 5 m run, with the core compensating with `calibration` (the rig's sonar
+/// follows Tables 4.1/4.2).
+fn held_out_final_error_m(calibration: &SonarCharacterisation, seed: u64) -> f64 {
+    use agv_sim::closed_loop::{ClosedLoop, Tables, prepare};
+    let boards = agv_types::BoardMap::from_toml_str(
+        include_str!("../../../data/boards/section-8.10.1.toml"),
+        "section-8.10.1.toml",
+    )
+    .unwrap();
+    let text = format!(
+        "seed = {seed}\nduration_s = 45.0\ncorrections = true\n\
+         queue = [\"LF,F,0.2,0.0,5.0,0.0\", \"ST,0\"]\n\
+         [initial_pose]\nx_m = 0.0\ny_m = -0.02\nheading_rad = -0.01\n\
+         [initial_estimate_error]\ny_m = 0.02\nheading_rad = 0.01\n"
+    );
+    let scenario = agv_sim::Scenario::from_toml_str(&text, "held-out").unwrap();
+    let thresholds = agv_guidance::sonar::notch::GradientThresholdTable::from_csv_str(
+        agv_guidance::sonar::notch::SHIPPED_THRESHOLD_CSV,
+    )
+    .unwrap();
+    let tables = Tables {
+        truth: SonarCharacterisation::pears1989().unwrap(),
+        calibration: calibration.clone(),
+        thresholds,
+    };
+    let prepared =
+        prepare(&scenario, "held-out", agv_types::VehicleConfig::default(), boards, &tables)
+            .unwrap();
+    let mut cl = ClosedLoop::new(&prepared, tables.truth.clone()).unwrap();
+    let mut last = None;
+    cl.run(prepared.max_frames, |s| last = Some(s.truth.pose));
+    let p = last.unwrap();
+    (p.x_m - 5.0).hypot(p.y_m)
 }
 
 #[test]

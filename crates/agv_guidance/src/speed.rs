@@ -184,10 +184,15 @@ impl ObstacleMonitor {
     /// (`None`: no echo or no reading) and the distance travelled since the
     /// previous update (≥ 0). Returns the range to stop for while the flag
     /// is set.
+    ///
+    /// `blind_below_m` is the sensor's reading floor (8.3: 10 cm): while the
+    /// dead-reckoned range is below it the obstacle cannot be seen to go,
+    /// so the clearing time does not run and the vehicle stays stopped.
     pub fn update(
         &mut self,
         shortest_range_m: Option<f64>,
         travelled_m: f64,
+        blind_below_m: f64,
         cfg: &SpeedConfig,
         interval_s: f64,
     ) -> Option<f64> {
@@ -199,7 +204,11 @@ impl ObstacleMonitor {
                 self.clear_for_s = 0.0;
             }
             (None, Some(last)) => {
-                self.range_m = Some((last - travelled_m).max(0.0));
+                let range_m = (last - travelled_m).max(0.0);
+                self.range_m = Some(range_m);
+                if range_m < blind_below_m {
+                    return self.range_m;
+                }
                 if interval_s.is_finite() && interval_s > 0.0 {
                     self.clear_for_s += interval_s;
                 }
@@ -333,7 +342,7 @@ mod tests {
         let mut gap = 2.0;
         for _ in 0..400 {
             let seen = (gap < 1.5).then_some(gap);
-            let flag = mon.update(seen, s.base_m_s() * TS, &cfg, TS);
+            let flag = mon.update(seen, s.base_m_s() * TS, 0.1, &cfg, TS);
             let st = s
                 .step(&SpeedInput { obstacle_range_m: flag, ..input(0.2, 0.2, 10.0) }, &cfg, TS)
                 .unwrap();
@@ -344,7 +353,7 @@ mod tests {
         // Obstacle removed: flag holds one second, then the vehicle goes.
         let mut resumed_after = None;
         for i in 0..30 {
-            let flag = mon.update(None, s.base_m_s() * TS, &cfg, TS);
+            let flag = mon.update(None, s.base_m_s() * TS, 0.1, &cfg, TS);
             let st = s
                 .step(&SpeedInput { obstacle_range_m: flag, ..input(0.2, 0.2, 10.0) }, &cfg, TS)
                 .unwrap();
@@ -386,7 +395,7 @@ mod tests {
         let mut gap: f64 = 0.45;
         for i in 0..100 {
             let seen = (gap >= 0.1 && i % 3 == 0).then_some(gap);
-            let flag = mon.update(seen, s.base_m_s() * TS, &cfg, TS);
+            let flag = mon.update(seen, s.base_m_s() * TS, 0.1, &cfg, TS);
             let st = s
                 .step(&SpeedInput { obstacle_range_m: flag, ..input(0.2, 0.2, 10.0) }, &cfg, TS)
                 .unwrap();
@@ -394,6 +403,26 @@ mod tests {
         }
         assert_eq!(s.base_m_s(), 0.0);
         assert!(gap > 0.05, "too close to the obstacle: gap {gap}");
+    }
+
+    #[test]
+    fn an_obstacle_inside_the_blind_zone_keeps_the_vehicle_stopped() {
+        // Readings stop at 14 cm; the vehicle creeps on to within 10 cm
+        // (dead-reckoned) and then must not restart after a second.
+        let cfg = SpeedConfig::default();
+        let mut s = SpeedState::new(0.05);
+        let mut mon = ObstacleMonitor::default();
+        let mut gap: f64 = 0.2;
+        for _ in 0..100 {
+            let seen = (gap >= 0.14).then_some(gap);
+            let flag = mon.update(seen, s.base_m_s() * TS, 0.1, &cfg, TS);
+            let st = s
+                .step(&SpeedInput { obstacle_range_m: flag, ..input(0.2, 0.2, 10.0) }, &cfg, TS)
+                .unwrap();
+            gap -= st.base_m_s * TS;
+        }
+        assert!(mon.is_set() && s.base_m_s() == 0.0, "restarted: V {}", s.base_m_s());
+        assert!(gap > 0.0, "gap {gap}");
     }
 
     #[test]

@@ -194,21 +194,34 @@ impl FrameTable {
         self.f64(&mut i, "measured_heading_rad", m.map(|m| m.heading_rad));
         self.f64(&mut i, "measured_half_y_m", m.map(|m| m.half_y_m));
         self.f64(&mut i, "measured_half_heading_rad", m.map(|m| m.half_heading_rad));
-        let correction = r.output.events.iter().find_map(|e| match e {
-            GuidanceEvent::Corrected { kind, dx_m, dy_m, dheading_rad } => {
-                Some((*kind, *dx_m, *dy_m, *dheading_rad))
-            }
-            _ => None,
-        });
-        let kind = correction.map_or("", |c| match c.0 {
-            CorrectionKind::Heading => "heading",
-            CorrectionKind::HeadingAndLateral => "heading_and_lateral",
-            CorrectionKind::Full => "full",
-        });
-        self.str(&mut i, "correction", kind.to_string());
-        self.f64(&mut i, "correction_dx_m", correction.map(|c| c.1));
-        self.f64(&mut i, "correction_dy_m", correction.map(|c| c.2));
-        self.f64(&mut i, "correction_dheading_rad", correction.map(|c| c.3));
+        // A frame may carry a lateral and one or two notch corrections: the
+        // kinds are joined with '+', the changes summed.
+        let corrections: Vec<(CorrectionKind, f64, f64, f64)> = r
+            .output
+            .events
+            .iter()
+            .filter_map(|e| match e {
+                GuidanceEvent::Corrected { kind, dx_m, dy_m, dheading_rad } => {
+                    Some((*kind, *dx_m, *dy_m, *dheading_rad))
+                }
+                _ => None,
+            })
+            .collect();
+        let kinds: Vec<&str> = corrections
+            .iter()
+            .map(|c| match c.0 {
+                CorrectionKind::Heading => "heading",
+                CorrectionKind::HeadingAndLateral => "heading_and_lateral",
+                CorrectionKind::Full => "full",
+            })
+            .collect();
+        let sum = |f: fn(&(CorrectionKind, f64, f64, f64)) -> f64| {
+            (!corrections.is_empty()).then(|| corrections.iter().map(f).sum::<f64>())
+        };
+        self.str(&mut i, "correction", kinds.join("+"));
+        self.f64(&mut i, "correction_dx_m", sum(|c| c.1));
+        self.f64(&mut i, "correction_dy_m", sum(|c| c.2));
+        self.f64(&mut i, "correction_dheading_rad", sum(|c| c.3));
         let notch = r.output.events.iter().find_map(|e| match e {
             GuidanceEvent::NotchIdentified { true_x_m, measured_x_m, .. } => {
                 Some((*true_x_m, *measured_x_m))

@@ -105,7 +105,7 @@ fn frame_table_rows_match_the_summary() {
     assert!(t.columns().iter().all(|c| c.data.len() == s.frames), "ragged columns");
     let col = |name: &str| t.columns().iter().find(|c| c.name == name).unwrap().data.clone();
     let ColumnData::Str(kinds) = col("correction") else { panic!("correction is text") };
-    let count = |k: &str| kinds.iter().filter(|x| x.as_str() == k).count();
+    let count = |k: &str| kinds.iter().flat_map(|x| x.split('+')).filter(|x| *x == k).count();
     assert_eq!(count("heading_and_lateral"), s.corrections.heading_and_lateral);
     assert_eq!(count("full"), s.corrections.full);
     let ColumnData::F64(truth_x) = col("truth_x_m") else { panic!("truth is numeric") };

@@ -10,4 +10,5 @@ mod chapter7;
 mod chapter8;
 mod characterisation;
 mod determinism;
+mod sequencing;
 mod support;

@@ -360,16 +360,32 @@ impl Guidance {
         let Some(cmd) = self.command().cloned() else { return };
 
         // The obstacle sensor (6.17) looks forward: it guards forward travel.
-        let nearest_obstacle_m = frame
+        // The range taken is the second smallest of the interval's readings,
+        // so that one spurious low reading (8.3) does not stop the vehicle;
+        // a real obstacle echoes on every transmit (ten per interval).
+        let mut obstacle_ranges: Vec<f64> = frame
             .echoes
             .iter()
             .filter(|e| e.sensor == SensorId::Obstacle)
             .filter_map(|e| self.ranger.range_m(e, self.speed_of_sound_m_s).ok())
-            .reduce(f64::min);
+            .collect();
+        obstacle_ranges.sort_by(f64::total_cmp);
+        let nearest_obstacle_m = obstacle_ranges.get(1).copied();
         let was_set = self.obstacle.is_set();
         let travelled_m = self.speed.base_m_s() * self.interval_s;
-        let obstacle_range =
-            self.obstacle.update(nearest_obstacle_m, travelled_m, &self.cfg.speed, self.interval_s);
+        // Silent below the reading floor or the standoff (with 5 cm for the
+        // range offset, Table 4.1): an obstacle that close cannot be seen
+        // to go, so the flag holds (6.17: the horn stays on until one
+        // second after the object is removed).
+        let blind_below_m =
+            self.cfg.sonar.min_range_m.max(self.cfg.speed.obstacle_standoff_m) + 0.05;
+        let obstacle_range = self.obstacle.update(
+            nearest_obstacle_m,
+            travelled_m,
+            blind_below_m,
+            &self.cfg.speed,
+            self.interval_s,
+        );
         if was_set != self.obstacle.is_set() {
             t.events.push(GuidanceEvent::Obstacle { set: !was_set, range_m: obstacle_range });
         }

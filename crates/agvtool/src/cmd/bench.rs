@@ -4,7 +4,7 @@
 //! `bench replay` simulates a long closed-loop run (a rectangular circuit
 //! with correction boards on its long sides, repeated for the requested
 //! duration), then times the simulator, the log writer and reader, and
-//! replay without any sink.
+//! replay without any sink (and, with `--save`, with the Rerun sink).
 
 use std::time::Instant;
 
@@ -34,6 +34,9 @@ pub struct ReplayBench {
     /// Replays to time (the best is reported).
     #[arg(long, default_value_t = 3)]
     pub repeat: usize,
+    /// Also time a replay that saves a Rerun recording to this file.
+    #[arg(long, value_name = "FILE.rrd")]
+    pub save: Option<std::path::PathBuf>,
     /// Print the figures as JSON.
     #[arg(long)]
     pub json: bool,
@@ -87,6 +90,9 @@ struct Figures {
     replay_s: f64,
     replay_frames_per_s: f64,
     replay_realtime_factor: f64,
+    save_s: Option<f64>,
+    save_frames_per_s: Option<f64>,
+    rrd_bytes: Option<u64>,
     peak_rss_mib: Option<f64>,
 }
 
@@ -149,6 +155,15 @@ pub fn run(cmd: BenchCommand) -> Result<Outcome> {
         replay(&input, &Overrides::default(), Window::default(), &mut [], &mut |_, _| {})?;
         best = best.min(t.elapsed().as_secs_f64());
     }
+    let (mut save_s, mut rrd_bytes) = (None, None);
+    if let Some(rrd) = &args.save {
+        let t = Instant::now();
+        let mut sink = agv_viz::RerunSink::save(rrd, agv_viz::RerunOptions::default())?;
+        replay(&input, &Overrides::default(), Window::default(), &mut [&mut sink], &mut |_, _| {})?;
+        drop(sink);
+        save_s = Some(t.elapsed().as_secs_f64());
+        rrd_bytes = std::fs::metadata(rrd).ok().map(|m| m.len());
+    }
     let _ = std::fs::remove_dir_all(&dir);
     let simulated_s = summary.frames as f64 * prepared.guidance.config.timing.control_interval_s;
     let f = Figures {
@@ -162,6 +177,9 @@ pub fn run(cmd: BenchCommand) -> Result<Outcome> {
         replay_s: best,
         replay_frames_per_s: summary.frames as f64 / best,
         replay_realtime_factor: simulated_s / best,
+        save_s,
+        save_frames_per_s: save_s.map(|t| summary.frames as f64 / t),
+        rrd_bytes,
         peak_rss_mib: peak_rss_mib(),
     };
     if args.json {
@@ -180,6 +198,12 @@ pub fn run(cmd: BenchCommand) -> Result<Outcome> {
             "  replay, no sink: {:.3} s = {:.0} frames/s ({:.0}x real time)",
             f.replay_s, f.replay_frames_per_s, f.replay_realtime_factor
         );
+        if let (Some(t), Some(fps)) = (f.save_s, f.save_frames_per_s) {
+            println!(
+                "  replay with --save: {t:.2} s = {fps:.0} frames/s (recording {:.1} MiB)",
+                f.rrd_bytes.unwrap_or(0) as f64 / 1048576.0
+            );
+        }
         if let Some(m) = f.peak_rss_mib {
             println!("  peak resident memory: {m:.0} MiB");
         }
