@@ -81,6 +81,7 @@ fn circuit(laps: usize) -> (Vec<String>, BoardMap) {
 #[derive(Debug, Serialize)]
 struct Figures {
     simulated_s: f64,
+    final_status: String,
     frames: usize,
     messages: usize,
     log_bytes: u64,
@@ -121,15 +122,24 @@ pub fn run(cmd: BenchCommand) -> Result<Outcome> {
         calibration: calibration.characterisation.clone(),
         thresholds: calibration.thresholds.clone(),
     };
-    let prepared = prepare(&scenario, "bench", VehicleConfig::default(), boards.clone(), &tables)
+    // The bench measures throughput, not guidance: on laps of an hour the
+    // odometric bands along a board eventually pass ±0.5 m (the thesis saw
+    // long runs "deem itself to be lost", 8.11), so the lost threshold is
+    // widened to drive the whole hour.
+    let mut vehicle = VehicleConfig::default();
+    vehicle.bands.lost_half_width_m = 1e3;
+    let prepared = prepare(&scenario, "bench", vehicle, boards.clone(), &tables)
         .map_err(|e| anyhow!("{e}"))?;
 
     let t = Instant::now();
     let mut records: Vec<TimedRecord> =
         header_records(&prepared, &queue, &boards, true, &calibration);
     let mut sim = ClosedLoop::new(&prepared, tables.truth.clone()).map_err(|e| anyhow!("{e}"))?;
-    let summary =
-        sim.run(prepared.max_frames, |s| records.extend(frame_records(s.frame, s.output, s.truth)));
+    let mut final_status = String::new();
+    let summary = sim.run(prepared.max_frames, |s| {
+        final_status = format!("{:?}", s.output.state.status);
+        records.extend(frame_records(s.frame, s.output, s.truth))
+    });
     let simulate_s = t.elapsed().as_secs_f64();
 
     let dir = tempfile_dir()?;
@@ -168,6 +178,7 @@ pub fn run(cmd: BenchCommand) -> Result<Outcome> {
     let simulated_s = summary.frames as f64 * prepared.guidance.config.timing.control_interval_s;
     let f = Figures {
         simulated_s,
+        final_status,
         frames: summary.frames,
         messages: contents.records.len(),
         log_bytes,
@@ -186,11 +197,12 @@ pub fn run(cmd: BenchCommand) -> Result<Outcome> {
         println!("{}", serde_json::to_string_pretty(&f)?);
     } else {
         println!(
-            "simulated {:.0} s ({} frames, {} messages, log {:.1} MiB)",
+            "simulated {:.0} s ({} frames, {} messages, log {:.1} MiB), ending {}",
             f.simulated_s,
             f.frames,
             f.messages,
-            f.log_bytes as f64 / 1048576.0
+            f.log_bytes as f64 / 1048576.0,
+            f.final_status
         );
         println!("  simulate (closed loop): {:.2} s", f.simulate_s);
         println!("  write log: {:.2} s, read log: {:.2} s", f.write_s, f.read_s);
