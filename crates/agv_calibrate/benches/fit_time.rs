@@ -9,20 +9,9 @@
 use std::time::Instant;
 
 use agv_calibrate::{CalibrateOptions, EchoSample, SampleSource, fit, frame};
+use agv_sim::rng::SimRng;
 use agv_types::SensorId;
 use agv_types::calibration::SonarCharacterisation;
-
-struct Lcg(u64);
-impl Lcg {
-    fn uniform(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn gaussian(&mut self) -> f64 {
-        let (a, b) = (self.uniform(), self.uniform());
-        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
-    }
-}
 
 fn samples(n: usize) -> Vec<EchoSample> {
     let t = SonarCharacterisation::pears1989().expect("thesis tables");
@@ -35,7 +24,7 @@ fn samples(n: usize) -> Vec<EchoSample> {
         }
     }
     let tick_m = 336.99 / 1.6e6;
-    let mut g = Lcg(42);
+    let mut g = SimRng::stream(42, 0);
     let per = n / cells.len() + 1;
     let mut out = Vec::with_capacity(n);
     for (i, (d, a, mean, sigma)) in cells.iter().enumerate() {

@@ -235,23 +235,11 @@ pub fn quantised_normal_chi_square(ticks: &[f64]) -> Option<ChiSquare> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A small deterministic generator for the tests (PCG-like LCG + Box–Muller).
-    struct Lcg(u64);
-    impl Lcg {
-        fn uniform(&mut self) -> f64 {
-            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-        }
-        fn gaussian(&mut self) -> f64 {
-            let (a, b) = (self.uniform(), self.uniform());
-            (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
-        }
-    }
+    use agv_sim::rng::SimRng;
 
     #[test]
     fn filter_ratio_of_white_noise_matches_theory_not_eq_8_2() {
-        let mut g = Lcg(1);
+        let mut g = SimRng::stream(1, 0);
         let x: Vec<f64> = (0..200_000).map(|_| g.gaussian()).collect();
         let y = ewma(&x, 0.2);
         let (_, s) = mean_std(&y[50..]).unwrap();
@@ -263,7 +251,7 @@ mod tests {
 
     #[test]
     fn autocorrelation_time_of_white_and_filtered_noise() {
-        let mut g = Lcg(2);
+        let mut g = SimRng::stream(2, 0);
         let x: Vec<f64> = (0..50_000).map(|_| g.gaussian()).collect();
         let t = autocorrelation_time(&x, 1000).unwrap();
         assert!((t - 1.0).abs() < 0.1, "{t}");
@@ -276,7 +264,7 @@ mod tests {
 
     #[test]
     fn chi_square_accepts_quantised_gaussian_and_rejects_uniform() {
-        let mut g = Lcg(3);
+        let mut g = SimRng::stream(3, 0);
         let mut ps = Vec::new();
         for sigma in [1.5, 4.4, 20.0] {
             let ticks: Vec<f64> =
@@ -301,7 +289,7 @@ mod tests {
         let m = spike_mask(&x, 5.0);
         assert_eq!(m.iter().filter(|b| **b).count(), 1);
         assert!(m[500]);
-        let mut g = Lcg(4);
+        let mut g = SimRng::stream(4, 0);
         let z: Vec<f64> = (0..100_000).map(|_| g.gaussian()).collect();
         let (s, k) = skew_kurtosis(&z).unwrap();
         assert!(s.abs() < 0.03 && k.abs() < 0.06, "{s} {k}");

@@ -339,27 +339,21 @@ pub fn correct_lateral(
         ..*bands
     };
     // Keep the X/Y bands around the estimate they were built for.
-    let mut kind = CorrectionKind::Heading;
-    match axis_of(frame.heading_rad) {
-        Some(Axis::X) => {
-            // Local y maps to global Y (eq. 4.3 with θ₀ = 0 or π).
-            let local = frame.to_local(estimate);
-            let corrected = frame.to_global(LocalPose { y_m: m.y_m, ..local });
-            pose.y_m = corrected.y_m;
-            new_bands.y_lo_m = pose.y_m - m.half_y_m;
-            new_bands.y_hi_m = pose.y_m + m.half_y_m;
-            kind = CorrectionKind::HeadingAndLateral;
+    // On an axis-parallel path local y is one global coordinate (eq. 4.3
+    // with θ₀ = 0, π: Y; π/2, 3π/2: X), which the measurement then sets.
+    let axis = axis_of(frame.heading_rad);
+    if axis.is_some() {
+        let lateral = frame.to_global(LocalPose { y_m: m.y_m, ..frame.to_local(estimate) });
+        if axis == Some(Axis::X) {
+            pose.y_m = lateral.y_m;
+            (new_bands.y_lo_m, new_bands.y_hi_m) = (pose.y_m - m.half_y_m, pose.y_m + m.half_y_m);
+        } else {
+            pose.x_m = lateral.x_m;
+            (new_bands.x_lo_m, new_bands.x_hi_m) = (pose.x_m - m.half_y_m, pose.x_m + m.half_y_m);
         }
-        Some(Axis::Y) => {
-            let local = frame.to_local(estimate);
-            let corrected = frame.to_global(LocalPose { y_m: m.y_m, ..local });
-            pose.x_m = corrected.x_m;
-            new_bands.x_lo_m = pose.x_m - m.half_y_m;
-            new_bands.x_hi_m = pose.x_m + m.half_y_m;
-            kind = CorrectionKind::HeadingAndLateral;
-        }
-        None => {}
     }
+    let kind =
+        if axis.is_some() { CorrectionKind::HeadingAndLateral } else { CorrectionKind::Heading };
     Ok(Correction { pose, bands: new_bands, kind })
 }
 
