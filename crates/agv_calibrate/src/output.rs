@@ -31,7 +31,7 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use agv_guidance::sonar::notch::GradientThresholdTable;
+use agv_types::calibration::GradientThresholdTable;
 use agv_types::calibration::{CharacterisationManifest, MANIFEST_FILE, MEAN_FILE, STD_FILE};
 use polars::prelude::*;
 use serde::Serialize;

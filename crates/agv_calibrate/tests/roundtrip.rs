@@ -157,14 +157,16 @@ fn held_out_final_error_m(calibration: &SonarCharacterisation, seed: u64) -> f64
          [initial_estimate_error]\ny_m = 0.02\nheading_rad = 0.01\n"
     );
     let scenario = agv_sim::Scenario::from_toml_str(&text, "held-out").unwrap();
-    let thresholds = agv_guidance::sonar::notch::GradientThresholdTable::from_csv_str(
-        agv_guidance::sonar::notch::SHIPPED_THRESHOLD_CSV,
-    )
-    .unwrap();
+    let (mean_csv, std_csv) = calibration.to_csv_strings();
     let tables = Tables {
         truth: SonarCharacterisation::pears1989().unwrap(),
-        calibration: calibration.clone(),
-        thresholds,
+        calibration: agv_types::calibration::Calibration::from_texts(
+            "under test",
+            &mean_csv,
+            &std_csv,
+            agv_types::calibration::SHIPPED_THRESHOLD_CSV,
+        )
+        .unwrap(),
     };
     let prepared =
         prepare(&scenario, "held-out", agv_types::VehicleConfig::default(), boards, &tables)

@@ -17,6 +17,7 @@ pub mod guidance;
 pub mod local_frame;
 pub mod odometry;
 pub mod planner;
+pub mod prepare;
 pub mod queue;
 pub mod sonar;
 pub mod sound;

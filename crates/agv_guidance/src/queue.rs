@@ -194,6 +194,12 @@ impl PreparedQueue {
     pub fn ends_with_stop(&self) -> bool {
         self.commands.last().is_some_and(|c| c.command.is_stop())
     }
+
+    /// The goal: the end of the last moving command (the path start for a
+    /// queue of stops).
+    pub fn goal(&self) -> Pose {
+        self.commands.iter().rev().find(|c| c.geometry.is_some()).map_or(self.initial, |c| c.end)
+    }
 }
 
 /// Limits and tolerances of validation. [`ValidationLimits::from_config`]

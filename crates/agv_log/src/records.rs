@@ -4,6 +4,8 @@
 //! so a record written and read back compares equal (floats are written
 //! with shortest round-trip formatting).
 
+pub use agv_types::TruthSample;
+pub use agv_types::calibration::CalibrationRecord;
 use agv_types::state::{PoseBands, StepState};
 use agv_types::{BoardMap, Command, EncoderSample, Pose, SonarEcho, VehicleConfig, WheelOutput};
 use schemars::JsonSchema;
@@ -116,35 +118,11 @@ pub struct RunRecord {
     pub calibration: CalibrationRecord,
 }
 
-/// The calibration tables of a run, in their file formats.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
-pub struct CalibrationRecord {
-    /// Name of the set, e.g. `pears1989`.
-    pub name: String,
-    /// `mean_range_cm.csv` and `std_range_cm.csv` (Tables 4.1, 4.2 format).
-    pub mean_range_cm_csv: String,
-    pub std_range_cm_csv: String,
-    /// The notch gradient-threshold table (8.6), CSV.
-    pub notch_threshold_csv: String,
-}
-
 /// `/agv/wheels`: wheel speed outputs as commanded, with their time.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct StampedWheels {
     pub stamp_ns: u64,
     pub wheels: WheelOutput,
-}
-
-/// `/sim/truth`: the simulator's ground-truth pose, optionally with the
-/// true distances travelled by each wheel since the start of the run.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
-pub struct TruthSample {
-    pub stamp_ns: u64,
-    pub pose: Pose,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub left_wheel_distance_m: Option<f64>,
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub right_wheel_distance_m: Option<f64>,
 }
 
 /// One message of a log, typed by its channel.

@@ -12,13 +12,12 @@
 
 pub mod compare;
 pub mod overrides;
-pub mod record;
 pub mod replay;
 pub mod sink;
 pub mod summary;
 pub mod table;
 
 pub use overrides::{OverrideError, apply_set};
-pub use replay::{Calibration, LogInput, Overrides, ReplayError, Window, goal, replay, setup};
+pub use replay::{LogInput, Overrides, ReplayError, Window, replay, setup};
 pub use sink::{FrameRecord, Scene, Sink, SinkError};
 pub use summary::{Determinism, Mismatch, PoseError, Summary};

@@ -1,10 +1,11 @@
 //! The replay driver: log records → frames → the guidance core → sinks.
 //!
-//! The setup comes from the log: vehicle configuration (`/agv/vehicle`),
-//! queue text (`/agv/commands`), boards (`/agv/boards`), and the run
-//! record (`/agv/run`: path start, initial estimate and bands, whether
-//! board search ran, the calibration tables). Overrides replace the
-//! configuration, single parameters or the calibration.
+//! The setup comes from the log, through the core's one set-up path
+//! ([`agv_guidance::prepare`]): vehicle configuration (`/agv/vehicle`),
+//! the commands the core ran (`/agv/commands`), boards (`/agv/boards`),
+//! and the run record (`/agv/run`: path start, initial estimate and bands,
+//! whether board search ran, the calibration tables). Overrides replace
+//! the configuration, single parameters or the calibration.
 //!
 //! Invariants: the replay is a pure function of (records, overrides); the
 //! core is always stepped from the first frame (so that its state is
@@ -13,17 +14,12 @@
 
 use std::collections::BTreeMap;
 
-use agv_guidance::board_search::board_search;
-use agv_guidance::guidance::{Guidance, GuidanceSetup, StepOutput};
-use agv_guidance::queue::{self, PreparedQueue};
-use agv_guidance::sonar::notch::{GradientThresholdTable, SHIPPED_THRESHOLD_CSV};
-use agv_log::{
-    CalibrationRecord, CommandQueue, LogRecord, ReadReport, RunRecord, TimedRecord, TruthSample,
-};
-use agv_types::calibration::{SonarCharacterisation, pears1989};
-use agv_types::command::parse_queue;
+use agv_guidance::guidance::{Guidance, GuidanceSetup, SetupError, StepOutput};
+use agv_guidance::prepare::{PrepareError, QueueSource, SetupRequest, prepare};
+use agv_log::{CommandQueue, LogRecord, ReadReport, RunRecord, TimedRecord};
+use agv_types::calibration::{Calibration, CalibrationSetError};
 use agv_types::state::StepState;
-use agv_types::{BoardMap, ControlFrame, Pose, VehicleConfig};
+use agv_types::{BoardMap, ControlFrame, TruthSample, VehicleConfig};
 
 use crate::compare::first_difference;
 use crate::overrides::{OverrideError, apply_set};
@@ -37,69 +33,26 @@ pub enum ReplayError {
     Missing { source_name: String, topic: &'static str },
     #[error("{source_name}: the log has no encoder ticks: nothing to replay")]
     NoFrames { source_name: String },
-    #[error("{source_name}: queue: {detail}")]
-    Queue { source_name: String, detail: String },
-    #[error("{source_name}: board search: {detail}")]
-    Boards { source_name: String, detail: String },
-    #[error("{source_name}: calibration `{name}`: {detail}")]
-    Calibration { source_name: String, name: String, detail: String },
+    /// The logged queue or boards do not prepare (§6.7, §6.9).
+    #[error(transparent)]
+    Prepare(#[from] PrepareError),
+    /// The log's calibration tables do not load.
+    #[error("{source_name}: /agv/run calibration: {source}")]
+    Calibration {
+        source_name: String,
+        #[source]
+        source: CalibrationSetError,
+    },
     #[error(transparent)]
     Override(#[from] OverrideError),
-    #[error("{source_name}: guidance setup: {detail}")]
-    Setup { source_name: String, detail: String },
+    #[error("{source_name}: guidance setup: {source}")]
+    Setup {
+        source_name: String,
+        #[source]
+        source: SetupError,
+    },
     #[error(transparent)]
     Sink(#[from] SinkError),
-}
-
-/// The calibration tables a run uses.
-#[derive(Debug, Clone)]
-pub struct Calibration {
-    pub name: String,
-    pub characterisation: SonarCharacterisation,
-    pub thresholds: GradientThresholdTable,
-    /// The tables as text, for the log's run record.
-    pub record: CalibrationRecord,
-}
-
-impl Calibration {
-    /// Load from the texts of the three tables.
-    pub fn from_texts(
-        name: &str,
-        mean_csv: &str,
-        std_csv: &str,
-        threshold_csv: &str,
-    ) -> Result<Self, String> {
-        let characterisation = SonarCharacterisation::from_csv_str(mean_csv, std_csv, name)
-            .map_err(|e| e.to_string())?;
-        let thresholds = GradientThresholdTable::from_csv_str(threshold_csv)
-            .map_err(|e| format!("{name}: notch threshold table: {e}"))?;
-        Ok(Self {
-            name: name.to_string(),
-            characterisation,
-            thresholds,
-            record: CalibrationRecord {
-                name: name.to_string(),
-                mean_range_cm_csv: mean_csv.to_string(),
-                std_range_cm_csv: std_csv.to_string(),
-                notch_threshold_csv: threshold_csv.to_string(),
-            },
-        })
-    }
-
-    /// The shipped default: Tables 4.1/4.2 (`calibration/pears1989`) and the
-    /// notch threshold table (`calibration/notch_threshold`).
-    pub fn shipped() -> Result<Self, String> {
-        Self::from_texts(
-            "pears1989",
-            pears1989::MEAN_CSV,
-            pears1989::STD_CSV,
-            SHIPPED_THRESHOLD_CSV,
-        )
-    }
-
-    pub fn from_record(r: &CalibrationRecord) -> Result<Self, String> {
-        Self::from_texts(&r.name, &r.mean_range_cm_csv, &r.std_range_cm_csv, &r.notch_threshold_csv)
-    }
 }
 
 /// A log, decoded for replay.
@@ -212,43 +165,39 @@ impl Window {
     }
 }
 
-/// The core's setup for a log under overrides.
+/// The core's setup for a log under overrides, through the core's one
+/// set-up path ([`agv_guidance::prepare`]). The queue is the `commands`
+/// the log stores — what the core ran, after `stpchk` — so replay never
+/// re-derives it differently (the text `lines` are parsed only for a log
+/// that stores no commands).
 pub fn setup(input: &LogInput, overrides: &Overrides) -> Result<GuidanceSetup, ReplayError> {
-    let src = || input.source.clone();
     let base = overrides.config.clone().unwrap_or_else(|| input.config.clone());
     let config = apply_set(&base, &overrides.set)?;
     let calibration = match &overrides.calibration {
         Some(c) => c.clone(),
-        None => Calibration::from_record(&input.run.calibration).map_err(|detail| {
-            ReplayError::Calibration {
-                source_name: src(),
-                name: input.run.calibration.name.clone(),
-                detail,
-            }
+        None => Calibration::from_record(&input.run.calibration).map_err(|source| {
+            ReplayError::Calibration { source_name: input.source.clone(), source }
         })?,
     };
+    let source_name = format!("{}: /agv/commands", input.source);
     let text = input.queue.lines.join("\n");
-    let parsed = parse_queue(&text, &format!("{}: /agv/commands", input.source))
-        .map_err(|e| ReplayError::Queue { source_name: src(), detail: e.to_string() })?;
-    let mut prepared: PreparedQueue = queue::validate(&parsed, input.run.path_start, &config)
-        .map_err(|e| ReplayError::Queue { source_name: src(), detail: e.to_string() })?;
-    if input.run.board_search {
-        board_search(&mut prepared, &input.boards, &config.geometry)
-            .map_err(|e| ReplayError::Boards { source_name: src(), detail: e.to_string() })?;
-    }
-    Ok(GuidanceSetup {
-        config,
-        queue: prepared,
-        characterisation: calibration.characterisation,
-        thresholds: calibration.thresholds,
+    let queue = if input.queue.commands.is_empty() {
+        QueueSource::Text { text: &text }
+    } else {
+        QueueSource::Commands { commands: &input.queue.commands }
+    };
+    let prepared = prepare(&SetupRequest {
+        source_name: &source_name,
+        queue,
+        path_start: input.run.path_start,
         initial_estimate: input.run.initial_estimate,
         initial_bands: input.run.initial_bands,
-    })
-}
-
-/// The goal of a queue: the end of its last moving command.
-pub fn goal(queue: &PreparedQueue) -> Pose {
-    queue.commands.iter().rev().find(|c| c.geometry.is_some()).map_or(queue.initial, |c| c.end)
+        config: &config,
+        boards: &input.boards,
+        board_search: input.run.board_search,
+        calibration: &calibration,
+    })?;
+    Ok(prepared.setup)
 }
 
 /// Replay a log. `progress(done, total)` is called after every frame.
@@ -260,7 +209,7 @@ pub fn replay(
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Summary, ReplayError> {
     let setup = setup(input, overrides)?;
-    let goal = goal(&setup.queue);
+    let goal = setup.queue.goal();
     let total = input.frames.len();
     let selected = input.frames.iter().filter(|f| window.contains(f.stamp_ns)).count();
     let scene = Scene {
@@ -274,10 +223,8 @@ pub fn replay(
     for s in sinks.iter_mut() {
         s.begin(&scene)?;
     }
-    let mut core = Guidance::new(setup).map_err(|e| ReplayError::Setup {
-        source_name: input.source.clone(),
-        detail: e.to_string(),
-    })?;
+    let mut core = Guidance::new(setup)
+        .map_err(|source| ReplayError::Setup { source_name: input.source.clone(), source })?;
     let compare = overrides.is_empty() && !input.states.is_empty();
     let mut compared = 0usize;
     let mut first_mismatch: Option<Mismatch> = None;

@@ -3,21 +3,19 @@
 //! rig would record plus truth").
 //!
 //! [`prepare`] turns a scenario (with the vehicle, boards and tables the
-//! caller resolved) into the rig and the core's setup: the queue is parsed,
-//! validated (6.7), `stpchk`ed (6.10) and, when corrections are on,
-//! board-searched (6.9) — without board search the core believes it sees
-//! no board, exactly the uncorrected runs of 8.10.1. [`ClosedLoop::run`]
-//! then steps both, frame by frame.
+//! caller resolved) into the rig and the core's setup, through the core's
+//! one set-up path ([`agv_guidance::prepare`]: parsed, `stpchk`ed (§6.10),
+//! validated (§6.7), checked for obstructing boards and, when corrections
+//! are on, board-searched (§6.9) — without board search the core believes
+//! it sees no board, exactly the uncorrected runs of §8.10.1).
+//! [`ClosedLoop::run`] then steps both, frame by frame; [`crate::record`]
+//! turns the run into log records.
 //!
 //! Invariant: a run is a pure function of (scenario, seed, tables).
 
-use agv_guidance::board_search::board_search;
-use agv_guidance::clearance::obstructions;
 use agv_guidance::guidance::{Guidance, GuidanceSetup, SetupError, StepOutput};
-use agv_guidance::queue::{self, Stpchk};
-use agv_guidance::sonar::notch::GradientThresholdTable;
-use agv_types::calibration::SonarCharacterisation;
-use agv_types::command::parse_queue;
+use agv_guidance::prepare::{QueueSource, SetupRequest};
+use agv_types::calibration::{Calibration, CalibrationRecord, SonarCharacterisation};
 use agv_types::config::ConfigError;
 use agv_types::{BoardMap, ControlFrame, VehicleConfig};
 
@@ -84,14 +82,19 @@ pub fn table_query(
 /// Why a scenario cannot be run.
 #[derive(Debug, thiserror::Error)]
 pub enum PrepareError {
-    #[error("{0}")]
-    Queue(String),
-    #[error("{0}")]
-    Boards(String),
-    #[error("{0}")]
+    /// The core's set-up refused the queue or the boards.
+    #[error(transparent)]
+    Setup(#[from] agv_guidance::prepare::PrepareError),
+    /// The rig's own description is invalid.
+    #[error(transparent)]
     Rig(#[from] ConfigError),
-    #[error("guidance setup: {0}")]
-    Setup(#[from] SetupError),
+    /// The core refused the prepared set-up.
+    #[error("{source_name}: guidance setup: {source}")]
+    Guidance {
+        source_name: String,
+        #[source]
+        source: SetupError,
+    },
 }
 
 /// Tables the core and the rig use.
@@ -100,11 +103,19 @@ pub struct Tables {
     /// What the rig's sonar physically does (ground truth).
     pub truth: SonarCharacterisation,
     /// What the core compensates with (the calibration under test).
-    pub calibration: SonarCharacterisation,
-    pub thresholds: GradientThresholdTable,
+    pub calibration: Calibration,
 }
 
-/// A prepared run.
+impl Tables {
+    /// The shipped calibration, which the simulated rig also follows.
+    pub fn shipped() -> Result<Self, agv_types::calibration::CalibrationSetError> {
+        let calibration = Calibration::shipped()?;
+        Ok(Self { truth: calibration.characterisation.clone(), calibration })
+    }
+}
+
+/// A prepared run: the rig, the core's setup (from the core's one
+/// [`agv_guidance::prepare::prepare`]) and what the log's header records.
 #[derive(Debug, Clone)]
 pub struct Prepared {
     pub rig: RigSetup,
@@ -112,6 +123,14 @@ pub struct Prepared {
     pub max_frames: usize,
     /// Whether `stpchk` appended a stop.
     pub appended_stop: bool,
+    /// The queue as thesis text: the scenario's lines, plus the stop
+    /// `stpchk` appended.
+    pub queue_lines: Vec<String>,
+    pub boards: BoardMap,
+    /// Board search ran (corrections on).
+    pub board_search: bool,
+    /// The calibration tables the core compensates with.
+    pub calibration: CalibrationRecord,
 }
 
 /// Resolve a scenario into the rig and the core's setup.
@@ -123,36 +142,38 @@ pub fn prepare(
     tables: &Tables,
 ) -> Result<Prepared, PrepareError> {
     vehicle.correction.enabled = scenario.corrections;
-    let mut q = parse_queue(&scenario.queue.join("\n"), &format!("{source}: queue"))
-        .map_err(|e| PrepareError::Queue(e.to_string()))?;
-    let appended_stop = matches!(queue::stpchk(&mut q), Stpchk::AppendedStop);
+    let text = scenario.queue.join("\n");
+    let source_name = format!("{source}: queue");
     // The AGV validates its queue from where it believes it starts (its
-    // estimate), not from the true pose it cannot see (8.10.2, 8.10.3).
-    let mut prepared = queue::validate(&q, scenario.initial_estimate(), &vehicle)
-        .map_err(|e| PrepareError::Queue(e.to_string()))?;
-    // A board in the vehicle's way is a broken scenario, corrections or not.
-    if let Some(o) = obstructions(&prepared, &boards, &vehicle.geometry).first() {
-        return Err(PrepareError::Boards(format!("{source}: {o}")));
-    }
-    if scenario.corrections {
-        board_search(&mut prepared, &boards, &vehicle.geometry)
-            .map_err(|e| PrepareError::Boards(format!("{source}: {e}")))?;
-    }
-    let rig = scenario.rig_setup(vehicle.clone(), boards);
-    rig.check(source)?;
-    let guidance = GuidanceSetup {
-        config: vehicle.clone(),
-        queue: prepared,
-        characterisation: tables.calibration.clone(),
-        thresholds: tables.thresholds.clone(),
+    // estimate), not from the true pose it cannot see (§8.10.2, §8.10.3).
+    let core = agv_guidance::prepare::prepare(&SetupRequest {
+        source_name: &source_name,
+        queue: QueueSource::Text { text: &text },
+        path_start: scenario.initial_estimate(),
         initial_estimate: scenario.initial_estimate(),
         initial_bands: scenario.initial_bands(),
-    };
+        config: &vehicle,
+        boards: &boards,
+        board_search: scenario.corrections,
+        calibration: &tables.calibration,
+    })?;
+    let rig = scenario.rig_setup(vehicle.clone(), boards.clone());
+    rig.check(source)?;
+    let mut queue_lines = scenario.queue.clone();
+    if core.appended_stop()
+        && let Some(stop) = core.setup.queue.commands.last()
+    {
+        queue_lines.push(stop.text());
+    }
     Ok(Prepared {
         max_frames: scenario.max_frames(vehicle.timing.control_interval_s),
         rig,
-        guidance,
-        appended_stop,
+        appended_stop: core.appended_stop(),
+        guidance: core.setup,
+        queue_lines,
+        boards,
+        board_search: scenario.corrections,
+        calibration: tables.calibration.record.clone(),
     })
 }
 
@@ -187,7 +208,11 @@ pub struct ClosedLoop {
 impl ClosedLoop {
     pub fn new(prepared: &Prepared, truth: SonarCharacterisation) -> Result<Self, PrepareError> {
         let rig = Rig::new(&prepared.rig, Box::new(truth))?;
-        let guidance = Guidance::new(prepared.guidance.clone())?;
+        let guidance =
+            Guidance::new(prepared.guidance.clone()).map_err(|source| PrepareError::Guidance {
+                source_name: prepared.guidance.queue.source_name.clone(),
+                source,
+            })?;
         Ok(Self { rig, guidance, settle_frames: 2 })
     }
 
@@ -219,15 +244,9 @@ impl ClosedLoop {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use agv_guidance::sonar::notch::GradientThresholdTable;
 
     fn tables() -> Tables {
-        let table = SonarCharacterisation::pears1989().unwrap();
-        let thresholds = GradientThresholdTable::from_csv_str(include_str!(
-            "../../../calibration/notch_threshold/gradient_threshold.csv"
-        ))
-        .unwrap();
-        Tables { truth: table.clone(), calibration: table, thresholds }
+        Tables::shipped().unwrap()
     }
 
     /// The vehicle placed 20 cm and 3° off the start of its queue while

@@ -7,6 +7,9 @@
 //! step rates and returns the `ControlFrame` the core consumes plus the
 //! ground truth; [`run::run`] closes the loop with any [`run::Driver`].
 //!
+//! [`record`] turns a closed-loop run into the log records the rig
+//! would write (plus truth).
+//!
 //! Invariants: no I/O, no clock; a run is a pure function of the setup,
 //! the seed and the commands, bit-identical on every platform (own PCG
 //! streams, `libm` for transcendental functions; see [`rng`]). Library
@@ -16,6 +19,7 @@
 pub mod closed_loop;
 pub mod encoders;
 pub mod faults;
+pub mod record;
 pub mod rng;
 pub mod run;
 pub mod scenario;

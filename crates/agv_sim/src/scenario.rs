@@ -7,7 +7,7 @@
 //! duration_s = 30.0
 //! corrections = true                 # overrides correction.enabled
 //! vehicle_file = "vehicle.toml"      # or an inline [vehicle] table; neither = thesis defaults
-//! boards_file = "boards.toml"        # or inline [[boards]]; neither = no boards
+//! boards_file = "boards.toml"        # or inline [[boards]] (board-file keys); neither = no boards
 //! queue = ["LF,F,0.2,0.0,5.0,0.0", "ST,0"]   # thesis text lines, parsed by the core
 //! initial_counters = [0, 0]          # encoder counters at power-up (left, right)
 //!
@@ -80,8 +80,14 @@ pub struct Scenario {
     pub vehicle: Option<VehicleConfig>,
     #[serde(default)]
     pub vehicle_file: Option<String>,
+    /// Inline `[[boards]]`, in the board-file vocabulary
+    /// (`agv_types::board`): parsed by [`BoardMap::from_toml_document`]
+    /// into [`Scenario::inline_boards`]; kept here only as written.
     #[serde(default)]
-    pub boards: Option<Vec<Board>>,
+    pub boards: Option<toml::Value>,
+    /// The inline boards, parsed and checked.
+    #[serde(skip)]
+    pub inline_boards: Option<BoardMap>,
     #[serde(default)]
     pub boards_file: Option<String>,
     /// Command queue lines in the thesis text format (6.2).
@@ -153,17 +159,6 @@ impl Validate for Scenario {
                 i.push(name, "must not be empty");
             }
         }
-        if let Some(boards) = &self.boards {
-            for (k, b) in boards.iter().enumerate() {
-                i.section(&format!("boards[{k}]"), |i| validate_board(b, i));
-                if boards[..k].iter().any(|o| o.name == b.name) {
-                    i.push(
-                        &format!("boards[{k}].name"),
-                        format!("duplicate board name {:?}", b.name),
-                    );
-                }
-            }
-        }
         if self.queue.is_empty() {
             i.push("queue", "must hold at least one command line");
         }
@@ -189,9 +184,26 @@ impl Scenario {
     /// Parse and validate a scenario; `source` (usually the path) names it
     /// in errors.
     pub fn from_toml_str(text: &str, source: &str) -> Result<Self, ConfigError> {
-        let scenario: Scenario = parse_toml(text, source)?;
+        let mut scenario: Scenario = parse_toml(text, source)?;
         let mut issues = Issues::default();
         scenario.validate(&mut issues);
+        // Inline boards in the board-file vocabulary, checked by the board
+        // map's own rules; their problems join the others (keys 1-based,
+        // as in a board file, with the line).
+        if scenario.boards.is_some() {
+            match BoardMap::from_toml_document(text, source) {
+                Ok(map) => scenario.inline_boards = Some(map),
+                Err(e) => {
+                    for i in e.issues {
+                        let problem = match i.line {
+                            Some(line) => format!("line {line}: {}", i.problem),
+                            None => i.problem,
+                        };
+                        issues.push(&i.key, problem);
+                    }
+                }
+            }
+        }
         issues.into_result(source)?;
         Ok(scenario)
     }
@@ -205,8 +217,8 @@ impl Scenario {
     }
 
     pub fn boards_source(&self) -> BoardsSource<'_> {
-        match (&self.boards, &self.boards_file) {
-            (Some(b), _) => BoardsSource::Inline(b),
+        match (&self.inline_boards, &self.boards_file) {
+            (Some(b), _) => BoardsSource::Inline(&b.boards),
             (None, Some(p)) => BoardsSource::File(p),
             (None, None) => BoardsSource::None,
         }
@@ -291,7 +303,7 @@ split = { patch_half_width_per_m = 0.05 }
 name = "east"
 start_x_m = 0.0
 start_y_m = 0.9
-heading_rad = 0.0
+heading_deg = 0.0
 length_m = 5.0
 notch_centres_m = [1.0, 2.0, 3.0, 4.0]
 notch_length_m = 0.10
@@ -339,8 +351,7 @@ end_s = 8.0
         assert!((est.y_m - 0.05).abs() < 1e-12);
         assert!((est.heading_rad - (std::f64::consts::TAU - 0.02)).abs() < 1e-12);
         assert_eq!(s.max_frames(0.1), 300);
-        let setup =
-            s.rig_setup(VehicleConfig::default(), BoardMap { boards: s.boards.clone().unwrap() });
+        let setup = s.rig_setup(VehicleConfig::default(), s.inline_boards.clone().unwrap());
         assert_eq!(setup.initial_counters, (65530, 3));
         setup.check("s.toml").unwrap();
     }
@@ -400,7 +411,7 @@ end_s = 8.0
         for key in [
             "duration_s",
             "odometry.left_diameter_scale",
-            "boards[0].notch_centres_m",
+            "boards[1].notch_centres_m",
             "faults.crossings[0].end_s",
             "queue",
             "sonar.enabled",

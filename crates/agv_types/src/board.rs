@@ -219,6 +219,14 @@ struct RawMap {
     boards: Vec<RawBoard>,
 }
 
+/// The `boards` of a document that has other keys too (unknown keys are
+/// skipped here, not buffered, so the spans stay those of the document).
+#[derive(Deserialize)]
+struct RawDocument {
+    #[serde(default)]
+    boards: Vec<RawBoard>,
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawBoard {
@@ -239,17 +247,38 @@ impl BoardMap {
     /// `source_name` names the text in errors, which carry the line and
     /// the key of each problem.
     pub fn from_toml_str(text: &str, source_name: &str) -> Result<Self, BoardMapError> {
-        let err = |issues| BoardMapError { source_name: source_name.to_string(), issues };
-        let raw: RawMap = toml::from_str(text).map_err(|e| {
-            err(vec![BoardIssue {
+        let raw: RawMap = Self::parse(text, source_name)?;
+        Self::from_raw(&raw.boards, text, source_name)
+    }
+
+    /// The `[[boards]]` of a larger TOML document (a simulator scenario, a
+    /// rig set-up): the same keys, defaults, checks and line numbers as a
+    /// board file (one vocabulary for a board wherever it is written);
+    /// the document's other keys are left to its own parser.
+    pub fn from_toml_document(text: &str, source_name: &str) -> Result<Self, BoardMapError> {
+        let raw: RawDocument = Self::parse(text, source_name)?;
+        Self::from_raw(&raw.boards, text, source_name)
+    }
+
+    fn parse<T: serde::de::DeserializeOwned>(
+        text: &str,
+        source_name: &str,
+    ) -> Result<T, BoardMapError> {
+        toml::from_str(text).map_err(|e| BoardMapError {
+            source_name: source_name.to_string(),
+            issues: vec![BoardIssue {
                 line: e.span().map(|s| line_of(text, s.start)),
                 key: "document".to_string(),
                 problem: e.message().trim().to_string(),
-            }])
-        })?;
-        let mut boards = Vec::with_capacity(raw.boards.len());
+            }],
+        })
+    }
+
+    fn from_raw(raw: &[RawBoard], text: &str, source_name: &str) -> Result<Self, BoardMapError> {
+        let err = |issues| BoardMapError { source_name: source_name.to_string(), issues };
+        let mut boards = Vec::with_capacity(raw.len());
         let mut issues = Vec::new();
-        for (index, rb) in raw.boards.iter().enumerate() {
+        for (index, rb) in raw.iter().enumerate() {
             let mut lines: BTreeMap<&str, usize> = BTreeMap::new();
             let mut at = |key: &'static str, span: std::ops::Range<usize>| {
                 lines.insert(key, line_of(text, span.start));
@@ -342,7 +371,7 @@ impl BoardMap {
         for (key, problem) in map.duplicate_names() {
             let line = key
                 .checked_sub(1)
-                .and_then(|i| raw.boards.get(i))
+                .and_then(|i| raw.get(i))
                 .map(|rb| line_of(text, rb.name.span().start));
             issues.push(BoardIssue { line, key: format!("boards[{key}].name"), problem });
         }

@@ -33,5 +33,5 @@ pub use board::{Board, BoardMap};
 pub use command::{Command, Direction};
 pub use config::VehicleConfig;
 pub use frame::{LocalPose, Pose};
-pub use samples::{ControlFrame, EncoderSample, SonarEcho, WheelOutput};
+pub use samples::{ControlFrame, EncoderSample, SonarEcho, TruthSample, WheelOutput};
 pub use sensor::{SensorId, Side};

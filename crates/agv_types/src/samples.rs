@@ -8,6 +8,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use crate::frame::Pose;
 use crate::sensor::SensorId;
 
 /// Cumulative encoder counter values of both drive wheels, latched at a
@@ -46,4 +47,17 @@ pub struct ControlFrame {
     pub encoders: EncoderSample,
     /// Transmits since the previous frame, in time order.
     pub echoes: Vec<SonarEcho>,
+}
+
+// The doc comments below are part of the log's JSON schema (`/sim/truth`).
+/// `/sim/truth`: the simulator's ground-truth pose, optionally with the
+/// true distances travelled by each wheel since the start of the run.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
+pub struct TruthSample {
+    pub stamp_ns: u64,
+    pub pose: Pose,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub left_wheel_distance_m: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub right_wheel_distance_m: Option<f64>,
 }

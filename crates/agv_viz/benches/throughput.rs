@@ -21,7 +21,7 @@ fn main() {
         std::env::var("AGV_VIZ_BENCH_REPEAT").ok().and_then(|v| v.parse().ok()).unwrap_or(100);
     let base = common::five_metre_run();
     let run = base.repeated(repeat);
-    let frames = run.frames.len();
+    let frames = run.frames();
     let path = std::env::temp_dir().join(format!("agv_viz_bench_{}.rrd", std::process::id()));
     for block_frames in [RerunOptions::default().block_frames, 100] {
         let options = RerunOptions { block_frames, ..RerunOptions::default() };
@@ -33,7 +33,7 @@ fn main() {
         let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
         println!(
             "save, block_frames {block_frames:>5}: {frames} frames ({:.0} s of log) in {secs:.3} s = {:.0} frames/s, {:.1} MB",
-            run.frames.last().map_or(0.0, |f| f.stamp_ns as f64 * 1e-9),
+            run.input.frames.last().map_or(0.0, |f| f.stamp_ns as f64 * 1e-9),
             frames as f64 / secs,
             bytes as f64 / 1e6
         );

@@ -13,5 +13,5 @@ fn main() {
     let run = common::five_metre_run();
     let mut sink = agv_viz::RerunSink::save(&path, agv_viz::RerunOptions::default()).unwrap();
     run.replay_into(&mut sink).unwrap();
-    println!("{} frames -> {path}", run.frames.len());
+    println!("{} frames -> {path}", run.frames());
 }

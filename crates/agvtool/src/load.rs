@@ -3,7 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
-use agv_replay::Calibration;
+use agv_types::calibration::{
+    Calibration, MEAN_FILE, SHIPPED_THRESHOLD_CSV, STD_FILE, THRESHOLD_FILE,
+};
 use agv_types::{BoardMap, VehicleConfig};
 use anyhow::{Context, Result};
 
@@ -28,17 +30,17 @@ pub fn boards(path: &Path) -> Result<BoardMap> {
 /// `gradient_threshold.csv` (the shipped threshold table when absent).
 pub fn calibration(dir: &Path) -> Result<Calibration> {
     let file = |name: &str| -> PathBuf { dir.join(name) };
-    let mean = read_text(&file("mean_range_cm.csv"))?;
-    let std = read_text(&file("std_range_cm.csv"))?;
-    let thresholds_path = file("gradient_threshold.csv");
+    let mean = read_text(&file(MEAN_FILE))?;
+    let std = read_text(&file(STD_FILE))?;
+    let thresholds_path = file(THRESHOLD_FILE);
     let thresholds = if thresholds_path.exists() {
         read_text(&thresholds_path)?
     } else {
-        agv_guidance::sonar::notch::SHIPPED_THRESHOLD_CSV.to_string()
+        SHIPPED_THRESHOLD_CSV.to_string()
     };
     let name = dir.display().to_string();
     Calibration::from_texts(&name, &mean, &std, &thresholds)
-        .map_err(|e| anyhow::Error::new(Invalid(e)))
+        .map_err(|e| anyhow::Error::new(Invalid(e.to_string())))
         .with_context(|| format!("calibration directory {}", dir.display()))
 }
 
@@ -46,7 +48,7 @@ pub fn calibration(dir: &Path) -> Result<Calibration> {
 pub fn calibration_or_shipped(dir: Option<&Path>) -> Result<Calibration> {
     match dir {
         Some(d) => calibration(d),
-        None => Calibration::shipped().map_err(|e| anyhow::anyhow!("shipped calibration: {e}")),
+        None => Calibration::shipped().context("shipped calibration"),
     }
 }
 

@@ -40,7 +40,7 @@ fn a_missing_board_file_is_named() {
     assert!(e.contains("no-such-board.toml"), "{e}");
 }
 
-const ACROSS: &str = "[[boards]]\nname = \"across\"\nstart_x_m = 2.0\nstart_y_m = -1.0\nheading_rad = 1.5707963\nlength_m = 2.0\nnotch_centres_m = []\nnotch_length_m = 0.1\nnotch_depth_m = 0.04\n";
+const ACROSS: &str = "[[boards]]\nname = \"across\"\nstart_x_m = 2.0\nstart_y_m = -1.0\nheading_deg = 90.0\nlength_m = 2.0\nnotch_centres_m = []\n";
 
 fn with_board(t: &str, board: &str) -> String {
     t.replace("boards_file = \"../boards/section-8.10.1.toml\"\n", "") + "\n" + board
@@ -51,8 +51,8 @@ fn with_board(t: &str, board: &str) -> String {
 #[test]
 fn a_board_on_the_path_is_refused() {
     let on_path = ACROSS.replace(
-        "start_x_m = 2.0\nstart_y_m = -1.0\nheading_rad = 1.5707963",
-        "start_x_m = 1.0\nstart_y_m = 0.0\nheading_rad = 0.0",
+        "start_x_m = 2.0\nstart_y_m = -1.0\nheading_deg = 90.0",
+        "start_x_m = 1.0\nstart_y_m = 0.0\nheading_deg = 0.0",
     );
     let e = error_of(|t| with_board(t, &on_path));
     assert!(e.contains("across"), "{e}");

@@ -93,8 +93,8 @@ fn generated_grid_reproduces_table_4_1() {
                 let line = match line.split(" = ").next() {
                     Some("start_x_m") => format!("start_x_m = {sx}"),
                     Some("start_y_m") => format!("start_y_m = {sy}"),
-                    Some("heading_rad") if text.contains("[[boards]]") => {
-                        format!("heading_rad = {h}")
+                    Some("heading_deg") if text.contains("[[boards]]") => {
+                        format!("heading_deg = {}", h.to_degrees())
                     }
                     Some("duration_s") => "duration_s = 6.0".to_string(),
                     Some("queue") => "queue = [\"ST,5\"]".to_string(),

@@ -10,5 +10,6 @@ mod chapter7;
 mod chapter8;
 mod characterisation;
 mod determinism;
+mod replay;
 mod sequencing;
 mod support;

@@ -6,24 +6,18 @@
 use std::path::{Path, PathBuf};
 
 use agv_guidance::guidance::{GuidanceEvent, StepOutput};
-use agv_guidance::sonar::notch::GradientThresholdTable;
 use agv_sim::Scenario;
 use agv_sim::closed_loop::{ClosedLoop, Prepared, SimSummary, Tables, prepare};
 use agv_sim::scenario::{BoardsSource, VehicleSource};
-use agv_types::calibration::SonarCharacterisation;
 use agv_types::{BoardMap, Pose, VehicleConfig};
 
 pub fn scenario_path(name: &str) -> PathBuf {
     agv_system_tests::workspace_root().join("data/scenarios").join(name)
 }
 
+/// The shipped calibration, which the simulated rig also follows.
 pub fn tables() -> Tables {
-    let table = SonarCharacterisation::pears1989().unwrap();
-    let thresholds = GradientThresholdTable::from_csv_str(include_str!(
-        "../../../calibration/notch_threshold/gradient_threshold.csv"
-    ))
-    .unwrap();
-    Tables { truth: table.clone(), calibration: table, thresholds }
+    Tables::shipped().unwrap()
 }
 
 /// Parse, resolve and prepare a scenario given as text; every error names

@@ -17,10 +17,11 @@ use agv_types::{LocalPose, Pose, SensorId, SonarEcho};
 
 use crate::queue::BoardView;
 use crate::sonar::confidence::{LineStats, position_interval};
+use crate::sonar::notch::SensorMount;
 use crate::sonar::notch::track::{IntervalResult, SensorTrack};
-use crate::sonar::notch::{GradientThresholdTable, SensorMount};
 use crate::sonar::offset::{OffsetCompensation, compensate_offsets, position_from_ranges};
 use crate::sonar::ranging::Ranger;
+use agv_types::calibration::GradientThresholdTable;
 
 use super::report::{
     CorrectionKind, CorrectionRefusal, DatprocReport, GuidanceEvent, Measurement, SensorReport,

@@ -42,11 +42,11 @@ use crate::control::{ControlInput, ControlOutput, Controller, SteeringScale};
 use crate::local_frame::PathSegment;
 use crate::odometry::counts_delta;
 use crate::queue::{PreparedCommand, PreparedQueue};
-use crate::sonar::notch::GradientThresholdTable;
 use crate::sonar::ranging::Ranger;
 use crate::sound::speed_of_sound_m_s;
 use crate::speed::{ObstacleMonitor, SpeedInput, SpeedPhase, SpeedState};
 use crate::wheels::{steps_per_metre, wheel_outputs};
+use agv_types::calibration::GradientThresholdTable;
 
 use datproc::{Interval, NotchMatch, Tracks};
 

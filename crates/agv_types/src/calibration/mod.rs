@@ -1,4 +1,8 @@
-//! Sonar characterisation (thesis 4.6.3–4.6.5, tables 4.1 and 4.2): the
+//! The sonar tables, all in one place: the characterisation of this
+//! module, the notch gradient-threshold table (`thresholds`, §8.6) and
+//! the [`Calibration`] bundle a run uses (`bundle`, with the one loader).
+//!
+//! Sonar characterisation (thesis §4.6.3–§4.6.5, Tables 4.1 and 4.2): the
 //! mean and standard deviation of the filtered range a transducer pair
 //! measures at a true perpendicular distance and incidence angle to a
 //! correction board, and the offset `mean − true` that offset
@@ -30,11 +34,15 @@
 //! The incidence angle's sign is ignored (`|θ|`): the thesis measured
 //! positive angles only and the reflection is specular (4.5.2, 4.6.4).
 
+mod bundle;
 mod csv;
 mod error;
+mod thresholds;
 
+pub use bundle::{Calibration, CalibrationRecord, CalibrationSetError, THRESHOLD_FILE};
 pub use csv::CORNER_CELL;
 pub use error::{CalibrationError, CalibrationProblem, TableFile};
+pub use thresholds::{GradientThresholdTable, SHIPPED_THRESHOLD_CSV, ThresholdTableError};
 
 use serde::{Deserialize, Serialize};
 

@@ -8,11 +8,11 @@
 
 use std::time::Instant;
 
-use agv_log::{LogReader, LogWriter, TimedRecord};
-use agv_replay::record::{frame_records, header_records};
-use agv_replay::{Calibration, LogInput, Overrides, Window, replay};
+use agv_log::{LogReader, LogRecord, LogWriter};
+use agv_replay::{LogInput, Overrides, Window, replay};
 use agv_sim::Scenario;
-use agv_sim::closed_loop::{ClosedLoop, Tables, prepare};
+use agv_sim::closed_loop::{Tables, prepare};
+use agv_sim::record::record_run;
 use agv_types::{Board, BoardMap, VehicleConfig};
 use anyhow::{Context, Result, anyhow};
 use clap::{Args, Subcommand};
@@ -116,31 +116,28 @@ pub fn run(cmd: BenchCommand) -> Result<Outcome> {
         queue
     );
     let scenario = Scenario::from_toml_str(&text, "bench").map_err(|e| anyhow!("{e}"))?;
-    let calibration = Calibration::shipped().map_err(|e| anyhow!(e))?;
-    let tables = Tables {
-        truth: calibration.characterisation.clone(),
-        calibration: calibration.characterisation.clone(),
-        thresholds: calibration.thresholds.clone(),
-    };
+    let tables = Tables::shipped().context("shipped calibration")?;
     // The bench measures throughput, not guidance: on laps of an hour the
     // odometric bands along a board eventually pass ±0.5 m (the thesis saw
     // long runs "deem itself to be lost", 8.11), so the lost threshold is
     // widened to drive the whole hour.
     let mut vehicle = VehicleConfig::default();
     vehicle.bands.lost_half_width_m = 1e3;
-    let prepared = prepare(&scenario, "bench", vehicle, boards.clone(), &tables)
-        .map_err(|e| anyhow!("{e}"))?;
+    let prepared =
+        prepare(&scenario, "bench", vehicle, boards, &tables).map_err(|e| anyhow!("{e}"))?;
 
     let t = Instant::now();
-    let mut records: Vec<TimedRecord> =
-        header_records(&prepared, &queue, &boards, true, &calibration);
-    let mut sim = ClosedLoop::new(&prepared, tables.truth.clone()).map_err(|e| anyhow!("{e}"))?;
-    let mut final_status = String::new();
-    let summary = sim.run(prepared.max_frames, |s| {
-        final_status = format!("{:?}", s.output.state.status);
-        records.extend(frame_records(s.frame, s.output, s.truth))
-    });
+    let run = record_run(&prepared, &tables, prepared.max_frames).map_err(|e| anyhow!("{e}"))?;
     let simulate_s = t.elapsed().as_secs_f64();
+    let (records, summary) = (run.records, run.summary);
+    let final_status = records
+        .iter()
+        .rev()
+        .find_map(|r| match &r.record {
+            LogRecord::State(s) => Some(format!("{:?}", s.status)),
+            _ => None,
+        })
+        .unwrap_or_default();
 
     let dir = tempfile_dir()?;
     let path = dir.join("bench.mcap");

@@ -4,10 +4,9 @@
 use std::path::{Path, PathBuf};
 
 use agv_log::LogWriter;
-use agv_replay::goal;
-use agv_replay::record::{frame_records, header_records};
 use agv_sim::Scenario;
 use agv_sim::closed_loop::{ClosedLoop, Tables, prepare};
+use agv_sim::record::{frame_records, header_records};
 use agv_sim::scenario::{BoardsSource, VehicleSource};
 use agv_types::BoardMap;
 use anyhow::{Context, Result};
@@ -58,13 +57,9 @@ pub fn run(args: SimulateArgs) -> Result<Outcome> {
     };
     let calibration = load::calibration_or_shipped(args.calibration.as_deref())?;
     let truth = load::calibration_or_shipped(args.truth.as_deref())?;
-    let tables = Tables {
-        truth: truth.characterisation.clone(),
-        calibration: calibration.characterisation.clone(),
-        thresholds: calibration.thresholds.clone(),
-    };
-    let prepared = prepare(&scenario, &name, vehicle, boards.clone(), &tables)
-        .map_err(|e| Invalid(e.to_string()))?;
+    let tables = Tables { truth: truth.characterisation, calibration };
+    let prepared =
+        prepare(&scenario, &name, vehicle, boards, &tables).map_err(|e| Invalid(e.to_string()))?;
     if prepared.appended_stop {
         eprintln!("note: {name}: the queue did not end with a stop; appended ST,0 (stpchk, 6.10)");
     }
@@ -72,8 +67,7 @@ pub fn run(args: SimulateArgs) -> Result<Outcome> {
         .map_err(|e| Invalid(format!("{name}: {e}")))?;
     let mut writer = LogWriter::create(&args.output)
         .with_context(|| format!("cannot create {}", args.output.display()))?;
-    for r in header_records(&prepared, &scenario.queue, &boards, scenario.corrections, &calibration)
-    {
+    for r in header_records(&prepared) {
         writer.write_at(r.log_time_ns, &r.record)?;
     }
     let bar = progress::bar(prepared.max_frames as u64, "simulating");
@@ -110,7 +104,7 @@ fn report(
 ) {
     println!("{}: {frames} frames, {messages} messages", path.display());
     if let Some((state, truth)) = last {
-        let g = goal(&prepared.guidance.queue);
+        let g = prepared.guidance.queue.goal();
         let e = agv_replay::PoseError::between(truth.pose, g);
         println!(
             "  status {:?}; true final pose minus goal: dx {:+.4} m, dy {:+.4} m, dθ {:+.3}°",

@@ -21,7 +21,9 @@ use crate::sonar::regression::{
 };
 
 use super::events::SonarEvent;
-use super::{GradientThresholdTable, NotchDetector, NotchLimits, NotchObservation, SensorMount};
+use agv_types::calibration::GradientThresholdTable;
+
+use super::{NotchDetector, NotchLimits, NotchObservation, SensorMount};
 
 /// What one interval produced for one sensor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -1,0 +1,174 @@
+//! Simulate → log → replay: a simulated run written as a log replays bit
+//! for bit through the one set-up path (also when `stpchk` changed the
+//! queue), a board in the way is refused by the simulator and by replay
+//! alike, and an override changes what it should.
+
+use agv_log::{LogReader, LogRecord, LogWriter, TimedRecord};
+use agv_replay::table::{ColumnData, TableSink};
+use agv_replay::{Determinism, LogInput, Overrides, ReplayError, Summary, Window, replay};
+use agv_sim::record::record_run;
+use agv_types::Board;
+
+use crate::support::{prepare_file, prepare_text, scenario_path, tables};
+
+const SCENARIO: &str = r#"
+seed = 11
+duration_s = 45.0
+corrections = true
+queue = ["LF,F,0.2,0.0,5.0,0.0", "ST,0"]
+boards_file = "../boards/section-8.10.1.toml"
+# The vehicle stands 3 cm and 0.01 rad off the start of its path, which
+# it believes it is on (the path starts at the estimate).
+[initial_pose]
+x_m = 0.0
+y_m = -0.03
+heading_rad = -0.01
+[initial_estimate_error]
+y_m = 0.03
+heading_rad = 0.01
+[sonar]
+spurious_low_rate = 0.01
+"#;
+
+fn simulate() -> Vec<TimedRecord> {
+    let prepared = prepare_text(SCENARIO, "test.toml", &scenario_path("")).unwrap();
+    record_run(&prepared, &tables(), prepared.max_frames).unwrap().records
+}
+
+/// Write records to an MCAP file, read them back, and decode for replay.
+fn through_a_log(records: &[TimedRecord]) -> LogInput {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("run.mcap");
+    let mut w = LogWriter::create(&path).unwrap();
+    for r in records {
+        w.write_at(r.log_time_ns, &r.record).unwrap();
+    }
+    w.finish().unwrap();
+    let contents = LogReader::default().read_path(&path).unwrap();
+    assert!(contents.report.is_clean(), "{:?}", contents.report);
+    LogInput::from_records("run.mcap", &contents.records, Some(&contents.report)).unwrap()
+}
+
+fn replay_plain(input: &LogInput) -> Summary {
+    replay(input, &Overrides::default(), Window::default(), &mut [], &mut |_, _| {}).unwrap()
+}
+
+fn assert_identical(summary: &Summary, frames: usize) {
+    match &summary.determinism {
+        Determinism::Identical { frames_compared } => assert_eq!(*frames_compared, frames),
+        other => panic!("not identical: {other:?}"),
+    }
+}
+
+#[test]
+fn simulated_log_replays_bit_for_bit_and_overrides_change_it() {
+    let input = through_a_log(&simulate());
+    let none = &mut |_: usize, _: usize| {};
+    let base = replay_plain(&input);
+    assert_identical(&base, input.frames.len());
+    assert!(base.corrections.heading_and_lateral > 10, "{:?}", base.corrections);
+    assert_eq!(base.final_status, agv_types::state::Status::Finished, "{base:#?}");
+    // Twice: the same summary.
+    let again = replay_plain(&input);
+    assert_eq!(base, again);
+
+    // Corrections off: no corrections, and the comparison is not made.
+    let off = Overrides { set: vec!["correction.enabled=false".into()], ..Default::default() };
+    let s = replay(&input, &off, Window::default(), &mut [], none).unwrap();
+    assert_eq!(s.determinism, Determinism::NotChecked);
+    assert_eq!(s.corrections.heading + s.corrections.heading_and_lateral + s.corrections.full, 0);
+    // The notches are still seen (datproc runs), only not used.
+    assert_eq!(s.notches.accepted, base.notches.accepted);
+
+    // A time window selects frames for the summary only.
+    let w = Window { from_ns: Some(5_000_000_000), to_ns: Some(10_000_000_000) };
+    let s = replay(&input, &Overrides::default(), w, &mut [], none).unwrap();
+    assert_eq!(s.frames, 51);
+    assert!(s.corrections.heading_and_lateral < base.corrections.heading_and_lateral);
+}
+
+#[test]
+fn frame_table_rows_match_the_summary() {
+    let input = LogInput::from_records("run", &simulate(), None).unwrap();
+    let mut sink = TableSink::default();
+    let s =
+        replay(&input, &Overrides::default(), Window::default(), &mut [&mut sink], &mut |_, _| {})
+            .unwrap();
+    let t = &sink.table;
+    assert_eq!(t.rows(), s.frames);
+    assert!(t.columns().iter().all(|c| c.data.len() == s.frames), "ragged columns");
+    let col = |name: &str| t.columns().iter().find(|c| c.name == name).unwrap().data.clone();
+    let ColumnData::Str(kinds) = col("correction") else { panic!("correction is text") };
+    let count = |k: &str| kinds.iter().flat_map(|x| x.split('+')).filter(|x| *x == k).count();
+    assert_eq!(count("heading_and_lateral"), s.corrections.heading_and_lateral);
+    assert_eq!(count("full"), s.corrections.full);
+    let ColumnData::F64(truth_x) = col("truth_x_m") else { panic!("truth is numeric") };
+    assert!(truth_x.iter().all(Option::is_some));
+    let ColumnData::F64(x) = col("x_m") else { panic!() };
+    assert_eq!(x.last().copied().flatten(), Some(s.final_estimate.x_m));
+}
+
+/// A queue that `stpchk` alters (§6.10: the 8.10.3 queue without its final
+/// `ST,0`) simulates with the stop appended, and the log replays bit for
+/// bit: the log stores the commands the core ran, and replay prepares
+/// them through the same path.
+#[test]
+fn a_queue_stpchk_alters_replays_bit_for_bit() {
+    let path = scenario_path("section-8.10.3-complex.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let without_stop = text.replacen(r#", "ST,0"]"#, "]", 1);
+    assert_ne!(text, without_stop, "the scenario's queue ends with ST,0");
+    let name = path.display().to_string();
+    let prepared = prepare_text(&without_stop, &name, path.parent().unwrap()).unwrap();
+    assert!(prepared.appended_stop);
+    assert_eq!(prepared.queue_lines.last().map(String::as_str), Some("ST,0"));
+    let run = record_run(&prepared, &tables(), prepared.max_frames).unwrap();
+    let input = through_a_log(&run.records);
+    assert_eq!(input.queue.commands.len(), 4, "the appended stop is logged");
+    let summary = replay_plain(&input);
+    assert_identical(&summary, input.frames.len());
+    assert_eq!(summary.final_status, agv_types::state::Status::Finished, "{summary:#?}");
+
+    // The same run from the unaltered scenario: the same queue, so the same
+    // on-board states.
+    let with_stop = prepare_file("section-8.10.3-complex.toml").unwrap();
+    let commands = |p: &agv_sim::closed_loop::Prepared| {
+        p.guidance.queue.commands.iter().map(|c| c.command.clone()).collect::<Vec<_>>()
+    };
+    assert_eq!(commands(&with_stop), commands(&prepared));
+}
+
+/// A board across the path: the simulator refuses the scenario, and a log
+/// whose board map gained such a board is refused by replay with the same
+/// error, naming the board.
+#[test]
+fn a_board_across_the_path_is_refused_by_simulate_and_replay() {
+    let blocking = Board {
+        name: "across".into(),
+        start_x_m: 2.5,
+        start_y_m: -0.5,
+        heading_rad: std::f64::consts::FRAC_PI_2,
+        length_m: 1.0,
+        notch_centres_m: vec![],
+        notch_length_m: 0.1,
+        notch_depth_m: 0.04,
+    };
+    let inline = format!(
+        "{}\n[[boards]]\nname = \"across\"\nstart_x_m = 2.5\nstart_y_m = -0.5\nheading_deg = 90.0\nlength_m = 1.0\nnotch_centres_m = []\n",
+        SCENARIO.replace("boards_file = \"../boards/section-8.10.1.toml\"\n", ""),
+    );
+    let e = prepare_text(&inline, "blocked.toml", &scenario_path("")).unwrap_err();
+    assert!(e.contains("across"), "{e}");
+
+    let mut records = simulate();
+    for r in &mut records {
+        if let LogRecord::Boards(map) = &mut r.record {
+            map.boards.push(blocking.clone());
+        }
+    }
+    let input = LogInput::from_records("blocked.mcap", &records, None).unwrap();
+    let e = replay(&input, &Overrides::default(), Window::default(), &mut [], &mut |_, _| {})
+        .unwrap_err();
+    assert!(matches!(e, ReplayError::Prepare(_)), "{e}");
+    assert!(e.to_string().contains("across"), "{e}");
+}
