@@ -2,9 +2,8 @@
 //! figures 8.4–8.9.
 mod sonar_support;
 use agv_guidance::sonar::notch::events::{NotchRejection, SonarEvent};
-use agv_guidance::sonar::notch::{
-    GradientThresholdTable, NotchObservation, SensorMount, track::SensorTrack,
-};
+use agv_guidance::sonar::notch::{NotchObservation, SensorMount, track::SensorTrack};
+use agv_types::calibration::GradientThresholdTable;
 use agv_types::{Side, config::SonarConfig};
 use sonar_support::*;
 
