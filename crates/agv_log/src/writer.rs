@@ -1,15 +1,18 @@
 //! [`LogWriter`]: typed records into one MCAP file, atomically.
 //!
 //! Invariants: the file appears at its final path only after a successful
-//! [`LogWriter::finish`] (written to `.<name>.<pid>.partial` in the same
-//! directory, synced, then renamed); the bytes are a pure function of the
-//! records written (no wall-clock time, fixed channel ids and order);
-//! within a channel, log times never decrease.
+//! [`LogWriter::finish`] (written through [`agv_fs::AtomicFile`]: a
+//! temporary `.<name>.<random>.tmp` in the same directory, synced, then
+//! renamed; dropping the writer unfinished removes it), so the path holds
+//! either its old content or the complete new log; the bytes are a pure
+//! function of the records written (no wall-clock time, fixed channel ids
+//! and order); within a channel, log times never decrease.
 
 use std::collections::BTreeMap;
-use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+
+use agv_fs::{AtomicError, AtomicFile};
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
@@ -25,12 +28,19 @@ const CHUNK_SIZE_BYTES: u64 = 1 << 20;
 pub enum WriteError {
     #[error("{path}: {source}")]
     Io { path: PathBuf, source: std::io::Error },
+    /// Creating, syncing or renaming the file into place failed.
+    #[error(transparent)]
+    Atomic(#[from] AtomicError),
+    /// The writer was used after an earlier failure of [`LogWriter::finish`]'s
+    /// MCAP step (cannot happen through the public API).
+    #[error("{path}: the log writer is already closed")]
+    Closed { path: PathBuf },
     #[error("{path}: MCAP writer: {source}")]
     Mcap { path: PathBuf, source: mcap::McapError },
     /// The record cannot be encoded so that it decodes again (e.g. a NaN,
     /// which JSON has no number for).
-    #[error("{path}: {topic} record at log time {log_time_ns} ns cannot be encoded: {reason}")]
-    Unencodable { path: PathBuf, topic: &'static str, log_time_ns: u64, reason: String },
+    #[error("{path}: {topic} record at log time {log_time_ns} ns cannot be encoded: {source}")]
+    Unencodable { path: PathBuf, topic: &'static str, log_time_ns: u64, source: serde_json::Error },
     /// A stamped record written at a log time other than its stamp.
     #[error("{path}: {topic} record stamped {stamp_ns} ns written at log time {log_time_ns} ns")]
     StampMismatch { path: PathBuf, topic: &'static str, log_time_ns: u64, stamp_ns: u64 },
@@ -52,7 +62,7 @@ pub struct WriteSummary {
 pub struct LogWriter {
     path: PathBuf,
     partial_path: PathBuf,
-    inner: Option<Writer<BufWriter<File>>>,
+    inner: Option<Writer<BufWriter<AtomicFile>>>,
     channel_ids: [u16; Topic::ALL.len()],
     next_sequence: [u32; Topic::ALL.len()],
     last_time_ns: [Option<u64>; Topic::ALL.len()],
@@ -62,11 +72,6 @@ impl std::fmt::Debug for LogWriter {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LogWriter").field("path", &self.path).finish_non_exhaustive()
     }
-}
-
-fn partial_path_for(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    path.with_file_name(format!(".{name}.{}.partial", std::process::id()))
 }
 
 impl LogWriter {
@@ -85,9 +90,8 @@ impl LogWriter {
         chunk_size_bytes: u64,
     ) -> Result<Self, WriteError> {
         let path = path.as_ref().to_path_buf();
-        let partial_path = partial_path_for(&path);
-        let file = File::create(&partial_path)
-            .map_err(|source| WriteError::Io { path: partial_path.clone(), source })?;
+        let file = AtomicFile::create(&path)?;
+        let partial_path = file.temp_path().to_path_buf();
         let mut this = Self {
             path,
             partial_path,
@@ -149,11 +153,11 @@ impl LogWriter {
                 stamp_ns,
             });
         }
-        let unencodable = |reason: String| WriteError::Unencodable {
+        let unencodable = |source| WriteError::Unencodable {
             path: self.path.clone(),
             topic: topic.name(),
             log_time_ns,
-            reason,
+            source,
         };
         if let Some(previous_ns) = self.last_time_ns[topic.index()]
             && log_time_ns < previous_ns
@@ -165,10 +169,10 @@ impl LogWriter {
                 previous_ns,
             });
         }
-        let data = record.to_json().map_err(|e| unencodable(e.to_string()))?;
+        let data = record.to_json().map_err(unencodable)?;
         // JSON has no NaN or infinity (serde_json writes null): refuse a
         // message that would not decode back rather than log garbage.
-        LogRecord::from_json(topic, &data).map_err(|e| unencodable(e.to_string()))?;
+        LogRecord::from_json(topic, &data).map_err(unencodable)?;
         let header = MessageHeader {
             channel_id: self.channel_ids[topic.index()],
             sequence: self.next_sequence[topic.index()],
@@ -187,7 +191,7 @@ impl LogWriter {
         };
         let partial = self.partial_path.clone();
         let Some(writer) = self.inner.as_mut() else {
-            return Err(WriteError::Io { path: partial, source: std::io::ErrorKind::Other.into() });
+            return Err(WriteError::Closed { path: self.path.clone() });
         };
         let mcap_err = |source| WriteError::Mcap { path: partial.clone(), source };
         if let Some(m) = metadata {
@@ -204,17 +208,14 @@ impl LogWriter {
         let partial = self.partial_path.clone();
         let io_err = |source| WriteError::Io { path: partial.clone(), source };
         let Some(mut writer) = self.inner.take() else {
-            return Err(io_err(std::io::ErrorKind::Other.into()));
+            return Err(WriteError::Closed { path: self.path.clone() });
         };
         let summary =
             writer.finish().map_err(|source| WriteError::Mcap { path: partial.clone(), source })?;
         let mut buffered = writer.into_inner();
         buffered.flush().map_err(io_err)?;
         let file = buffered.into_inner().map_err(|e| io_err(e.into_error()))?;
-        file.sync_all().map_err(io_err)?;
-        drop(file);
-        std::fs::rename(&self.partial_path, &self.path)
-            .map_err(|source| WriteError::Io { path: self.path.clone(), source })?;
+        file.commit()?;
         let stats = summary.stats.unwrap_or_default();
         Ok(WriteSummary {
             path: self.path.clone(),
@@ -226,10 +227,8 @@ impl LogWriter {
 
 impl Drop for LogWriter {
     fn drop(&mut self) {
-        if let Some(writer) = self.inner.take() {
-            // Unfinished: discard the partial file; the target is untouched.
-            drop(writer);
-            let _ = std::fs::remove_file(&self.partial_path);
-        }
+        // Unfinished: dropping the writer drops its `AtomicFile`, which
+        // removes the temporary file; the target is untouched.
+        drop(self.inner.take());
     }
 }
