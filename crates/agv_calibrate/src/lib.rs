@@ -3,7 +3,8 @@
 //! filtered range, table 4.2), their statistics (4.6.3–4.6.5, 8.2) and the
 //! notch gradient-change threshold table (8.6), and writes them in the
 //! layout the core loads (`calibration/pears1989/`,
-//! `calibration/notch_threshold/`). The only crate that knows polars.
+//! `calibration/notch_threshold/`). An analysis crate: polars is used only
+//! here and in the table crate `agv_table`, which writes its tables.
 //!
 //! Pipeline: [`load_inputs`] (logs → [`input::EchoSample`]s with their
 //! true distance and angle, per log errors collected, not fatal) →
@@ -12,9 +13,9 @@
 //!
 //! Invariants: no wall clock and no randomness — the same inputs and
 //! options give byte-identical outputs; library code does not panic on
-//! input data.
+//! input data (unwrap/expect/panic are denied outside tests).
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
-pub mod export;
 pub mod fit;
 pub mod frame;
 pub mod geometry;

@@ -17,7 +17,7 @@
 //! a comment.
 //!
 //! **Atomicity.** Everything is written into a fresh directory beside
-//! the target (`.NAME.tmp-PID`), each file synced, and every table is
+//! the target (`agv_fs::AtomicDir`), each file synced, and every table is
 //! loaded back through the core's loader before the swap: the old set is
 //! renamed aside, the new one renamed into place, and the old one removed.
 //! A failure before the swap removes the temporary directory and leaves
@@ -31,8 +31,11 @@ use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use agv_guidance::sonar::notch::GradientThresholdTable;
+use agv_fs::{AtomicDir, AtomicError};
+use agv_guidance::sonar::notch::{GradientThresholdTable, ThresholdTableError};
+use agv_table::{TableError, TableFormat};
 use agv_types::calibration::{CharacterisationManifest, MANIFEST_FILE, MEAN_FILE, STD_FILE};
+use agv_types::config::ConfigError;
 use polars::prelude::*;
 use serde::Serialize;
 
@@ -55,27 +58,31 @@ pub struct SetMeta {
     pub tool_version: String,
 }
 
-/// Why a set could not be written.
+/// Why a set could not be written. The target is unchanged.
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
     #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io { path: PathBuf, source: std::io::Error },
     #[error(
         "the fitted table would not load in the core: {0} (try the monotone model, or drop the offending logs)"
     )]
     Table(#[from] agv_types::calibration::CalibrationError),
+    #[error("cannot write {file} as TOML: {source}")]
+    Toml { file: &'static str, source: toml::ser::Error },
     #[error("the written manifest would not load: {0}")]
-    Manifest(String),
+    Manifest(#[source] ConfigError),
     #[error("the threshold table would not load: {0}")]
-    Thresholds(String),
+    Thresholds(#[source] ThresholdTableError),
     #[error("cell table: {0}")]
     Frame(#[from] PolarsError),
-    #[error("{0}: the target has no file name")]
-    BadTarget(String),
+    #[error(transparent)]
+    CellTable(#[from] TableError),
+    #[error(transparent)]
+    Atomic(#[from] AtomicError),
 }
 
 fn io(path: &Path) -> impl Fn(std::io::Error) -> OutputError + '_ {
-    move |source| OutputError::Io { path: path.display().to_string(), source }
+    move |source| OutputError::Io { path: path.to_path_buf(), source }
 }
 
 /// Days since 1970-01-01 → (year, month, day) (proleptic Gregorian).
@@ -166,9 +173,9 @@ fn manifest_text(
         filter_alpha: cal.options.alpha,
         readings_per_cell: readings,
     };
-    let body = toml::to_string(&manifest).map_err(|e| OutputError::Manifest(e.to_string()))?;
-    CharacterisationManifest::from_toml_str(&body, MANIFEST_FILE)
-        .map_err(|e| OutputError::Manifest(e.to_string()))?;
+    let body = toml::to_string(&manifest)
+        .map_err(|source| OutputError::Toml { file: MANIFEST_FILE, source })?;
+    CharacterisationManifest::from_toml_str(&body, MANIFEST_FILE).map_err(OutputError::Manifest)?;
     Ok(format!(
         "# Sonar characterisation fitted by agvtool calibrate; inputs, checksums and\n# counts are in provenance.toml. readings_per_cell is the median over present cells.\n{body}"
     ))
@@ -279,17 +286,6 @@ fn thresholds_full_csv(rows: &[crate::ThresholdRow]) -> String {
     out
 }
 
-/// Removes a directory on drop unless disarmed.
-struct TempDir(Option<PathBuf>);
-
-impl Drop for TempDir {
-    fn drop(&mut self) {
-        if let Some(p) = self.0.take() {
-            let _ = fs::remove_dir_all(p);
-        }
-    }
-}
-
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     let mut f = fs::File::create(path).map_err(io(path))?;
     f.write_all(bytes).map_err(io(path))?;
@@ -315,18 +311,10 @@ pub fn write_set(
     meta: &SetMeta,
     extra: &[(String, Vec<u8>)],
 ) -> Result<(), OutputError> {
-    let name = target
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .ok_or_else(|| OutputError::BadTarget(target.display().to_string()))?;
     let parent = target.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     fs::create_dir_all(parent).map_err(io(parent))?;
-    let tmp = parent.join(format!(".{name}.tmp-{}", std::process::id()));
-    if tmp.exists() {
-        fs::remove_dir_all(&tmp).map_err(io(&tmp))?;
-    }
-    fs::create_dir(&tmp).map_err(io(&tmp))?;
-    let mut guard = TempDir(Some(tmp.clone()));
+    let set = AtomicDir::create(target)?;
+    let tmp = set.path();
 
     let present: Vec<f64> = cal
         .fits
@@ -337,7 +325,7 @@ pub fn write_set(
         .collect();
     let readings = stats::median(&present).map_or(0, |m| m.round() as u32);
     write_tables(
-        &tmp,
+        tmp,
         &cal.tables,
         &meta.name,
         &manifest_text("fitted cells", meta, cal, readings)?,
@@ -351,20 +339,14 @@ pub fn write_set(
     if !cal.thresholds.is_empty() {
         let csv = notch::thresholds_csv(&cal.thresholds);
         if cal.thresholds.iter().any(|r| r.threshold.is_some()) {
-            GradientThresholdTable::from_csv_str(&csv)
-                .map_err(|e| OutputError::Thresholds(e.to_string()))?;
+            GradientThresholdTable::from_csv_str(&csv).map_err(OutputError::Thresholds)?;
             write_file(&tmp.join(THRESHOLD_FILE), csv.as_bytes())?;
         }
         write_file(&tmp.join("thresholds.csv"), thresholds_full_csv(&cal.thresholds).as_bytes())?;
     }
     let mut cells = cells_frame(cal)?;
-    let path = tmp.join("cells.csv");
-    let mut f = fs::File::create(&path).map_err(io(&path))?;
-    CsvWriter::new(&mut f).finish(&mut cells)?;
-    f.sync_all().map_err(io(&path))?;
-    let path = tmp.join("cells.parquet");
-    let f = fs::File::create(&path).map_err(io(&path))?;
-    ParquetWriter::new(f).finish(&mut cells)?;
+    agv_table::write_dataframe_as(&mut cells, &tmp.join("cells.csv"), TableFormat::Csv)?;
+    agv_table::write_dataframe_as(&mut cells, &tmp.join("cells.parquet"), TableFormat::Parquet)?;
 
     let missing =
         cal.fits.cells.iter().filter(|c| c.source == cal.table_source && !c.present).count();
@@ -412,31 +394,14 @@ pub fn write_set(
             .map(|f| FailedRecord { path: f.path.display().to_string(), error: f.error.clone() })
             .collect(),
     };
-    let text = toml::to_string(&provenance).map_err(|e| OutputError::Manifest(e.to_string()))?;
+    let text = toml::to_string(&provenance)
+        .map_err(|source| OutputError::Toml { file: "provenance.toml", source })?;
     write_file(&tmp.join("provenance.toml"), text.as_bytes())?;
     for (file, bytes) in extra {
         write_file(&tmp.join(file), bytes)?;
     }
 
-    // Swap.
-    let old = parent.join(format!(".{name}.old-{}", std::process::id()));
-    let had_old = target.exists();
-    if had_old {
-        if old.exists() {
-            fs::remove_dir_all(&old).map_err(io(&old))?;
-        }
-        fs::rename(target, &old).map_err(io(target))?;
-    }
-    if let Err(e) = fs::rename(&tmp, target) {
-        if had_old {
-            let _ = fs::rename(&old, target);
-        }
-        return Err(io(target)(e));
-    }
-    guard.0 = None;
-    if had_old {
-        fs::remove_dir_all(&old).map_err(io(&old))?;
-    }
+    set.commit()?;
     Ok(())
 }
 

@@ -24,15 +24,21 @@ use crate::{Calibration, InputFailure};
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 const SANS: &str = "sans-serif";
 
+/// What plotters' bitmap backend fails with.
+pub type PlotError =
+    plotters::drawing::DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>;
+
 /// Why the report could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
     #[error("{path}: {source}")]
     Io { path: String, source: std::io::Error },
-    #[error("{file}: plotting failed: {message}")]
-    Plot { file: String, message: String },
+    #[error("{file}: plotting failed: {source}")]
+    Plot { file: String, source: PlotError },
     #[error("the embedded font did not load")]
     Font,
+    #[error(transparent)]
+    Atomic(#[from] agv_fs::AtomicError),
 }
 
 fn font() -> Result<(), ReportError> {
@@ -42,13 +48,13 @@ fn font() -> Result<(), ReportError> {
     if ok { Ok(()) } else { Err(ReportError::Font) }
 }
 
-fn plot_err(file: &Path) -> impl Fn(String) -> ReportError + '_ {
-    move |message| ReportError::Plot { file: file.display().to_string(), message }
+fn plot_err(file: &Path) -> impl Fn(PlotError) -> ReportError + '_ {
+    move |source| ReportError::Plot { file: file.display().to_string(), source }
 }
 
 macro_rules! tryp {
     ($e:expr, $f:expr) => {
-        $e.map_err(|e| $f(format!("{e:?}")))?
+        $e.map_err(&$f)?
     };
 }
 
@@ -481,5 +487,7 @@ pub fn write_report(
     if !cal.thresholds.is_empty() {
         thresholds_plot(cal, &dir.join("thresholds.png"))?;
     }
-    std::fs::write(dir.join("report.md"), markdown(cal, failures, compare)).map_err(io)
+    let text = markdown(cal, failures, compare);
+    agv_fs::write_bytes_atomic(&dir.join("report.md"), text.as_bytes())?;
+    Ok(())
 }

@@ -116,13 +116,9 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
     });
     bar.finish_and_clear();
     drop(sinks);
-    let summary = match summary {
-        Ok(s) => s,
-        Err(e @ agv_replay::ReplayError::Sink(_)) => return Err(e.into()),
-        Err(e) => return Err(Invalid(e.to_string()).into()),
-    };
+    let summary = summary?;
     if let (Some(path), Some(t)) = (&args.out, &table) {
-        agv_calibrate::export::write_frame_table(&t.table, path)?;
+        agv_table::write_frame_table(&t.table, path)?;
         eprintln!("wrote {} rows to {}", t.table.rows(), path.display());
     }
     if let Some(path) = &args.save {
