@@ -34,7 +34,7 @@ use std::path::{Path, PathBuf};
 pub use fit::{CellFit, CellFits, FitOptions, Normality};
 pub use grid::Grid;
 pub use input::{EchoSample, InputError, LogInput, SampleSource};
-pub use manifest::{ManifestError, RunManifest, RunSpec};
+pub use manifest::{DateError, LoadError, ManifestError, RunManifest, RunSpec};
 pub use notch::{NotchOptions, ThresholdRow};
 pub use tables::{CellDiff, Tables};
 

@@ -107,9 +107,25 @@ fn valid_date(s: &str) -> bool {
         && s.get(8..10).and_then(|d| d.parse::<u32>().ok()).is_some_and(|d| (1..=31).contains(&d))
 }
 
+/// A date that is not `YYYY-MM-DD`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("`{text}` is not a date YYYY-MM-DD")]
+pub struct DateError {
+    pub text: String,
+}
+
 /// Check a `YYYY-MM-DD` date (used for `--date` too).
-pub fn check_date(s: &str) -> Result<(), String> {
-    if valid_date(s) { Ok(()) } else { Err(format!("`{s}` is not a date YYYY-MM-DD")) }
+pub fn check_date(s: &str) -> Result<(), DateError> {
+    if valid_date(s) { Ok(()) } else { Err(DateError { text: s.to_string() }) }
+}
+
+/// Why a manifest file could not be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum LoadError {
+    #[error("{path}: cannot read the run manifest: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error(transparent)]
+    Invalid(#[from] ManifestError),
 }
 
 impl RunManifest {
@@ -132,11 +148,7 @@ impl RunManifest {
         };
         let date = raw.date.map(|d| {
             if !valid_date(d.get_ref()) {
-                push(
-                    d.span(),
-                    "date".into(),
-                    format!("`{}` is not a date YYYY-MM-DD", d.get_ref()),
-                );
+                push(d.span(), "date".into(), DateError { text: d.get_ref().clone() }.to_string());
             }
             d.into_inner()
         });
@@ -218,12 +230,10 @@ impl RunManifest {
     }
 
     /// Read and parse the manifest at `path`.
-    pub fn load(path: &Path) -> Result<Self, ManifestError> {
-        let text = std::fs::read_to_string(path).map_err(|e| ManifestError {
-            file: path.display().to_string(),
-            issues: vec![ManifestIssue { line: None, key: "file".into(), problem: e.to_string() }],
-        })?;
-        Self::from_toml_str(&text, path)
+    pub fn load(path: &Path) -> Result<Self, LoadError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| LoadError::Io { path: path.to_path_buf(), source })?;
+        Ok(Self::from_toml_str(&text, path)?)
     }
 
     /// The entries for `log` (compared as given and canonicalised).

@@ -21,25 +21,27 @@ pub(crate) struct Framed<'a> {
 }
 
 /// Why a record could not be framed at some offset.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub(crate) enum FrameError {
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FrameError {
     /// Fewer than 9 bytes remain for opcode and length.
+    #[error("record header needs 9 bytes, {available} remain")]
     ShortHeader { available: usize },
     /// The length field claims more bytes than remain.
+    #[error("record claims {claimed} bytes, {available} remain")]
     TooLong { claimed: u64, available: usize },
 }
 
-impl std::fmt::Display for FrameError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            FrameError::ShortHeader { available } => {
-                write!(f, "record header needs 9 bytes, {available} remain")
-            }
-            FrameError::TooLong { claimed, available } => {
-                write!(f, "record claims {claimed} bytes, {available} remain")
-            }
-        }
-    }
+/// Why a record body's variable-length fields do not fit in it.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum LayoutError {
+    #[error("length field at +{at} cut off")]
+    LengthCutOff { at: usize },
+    #[error("field at +{at} claims {claimed} bytes, {available} remain")]
+    FieldTooLong { at: usize, claimed: u32, available: usize },
+    #[error("needs {needed} bytes, has {available}")]
+    TooShort { needed: usize, available: usize },
+    #[error("map at +{at} overruns its length")]
+    MapOverrun { at: usize },
 }
 
 fn read_u64(buf: &[u8], at: usize) -> Option<u64> {
@@ -103,18 +105,18 @@ fn layout(opcode: u8) -> Option<&'static [Field]> {
 }
 
 /// Skip a u32-length-prefixed run at `at`; the offset after it.
-fn skip_len32(body: &[u8], at: usize) -> Result<usize, String> {
-    let len = read_u32(body, at).ok_or_else(|| format!("length field at +{at} cut off"))?;
+fn skip_len32(body: &[u8], at: usize) -> Result<usize, LayoutError> {
+    let len = read_u32(body, at).ok_or(LayoutError::LengthCutOff { at })?;
     let start = at + 4;
-    let end = start.checked_add(len as usize).filter(|&e| e <= body.len()).ok_or_else(|| {
-        format!("field at +{at} claims {len} bytes, {} remain", body.len() - start)
-    })?;
+    let end = start.checked_add(len as usize).filter(|&e| e <= body.len()).ok_or(
+        LayoutError::FieldTooLong { at, claimed: len, available: body.len().saturating_sub(start) },
+    )?;
     Ok(end)
 }
 
 /// Check that the variable-length fields of a record of type `opcode` fit
 /// in `body`. Records of other types pass unchecked (we do not parse them).
-pub(crate) fn prevalidate(opcode: u8, body: &[u8]) -> Result<(), String> {
+pub(crate) fn prevalidate(opcode: u8, body: &[u8]) -> Result<(), LayoutError> {
     let Some(fields) = layout(opcode) else { return Ok(()) };
     let mut at = 0usize;
     for field in fields {
@@ -122,7 +124,7 @@ pub(crate) fn prevalidate(opcode: u8, body: &[u8]) -> Result<(), String> {
             Field::Fixed(n) => {
                 let end = at + n;
                 if end > body.len() {
-                    return Err(format!("needs {end} bytes, has {}", body.len()));
+                    return Err(LayoutError::TooShort { needed: end, available: body.len() });
                 }
                 end
             }
@@ -135,7 +137,7 @@ pub(crate) fn prevalidate(opcode: u8, body: &[u8]) -> Result<(), String> {
                     inner = skip_len32(body, inner)?;
                 }
                 if inner != end {
-                    return Err(format!("map at +{at} overruns its length"));
+                    return Err(LayoutError::MapOverrun { at });
                 }
                 end
             }

@@ -28,12 +28,14 @@ mod schema;
 mod writer;
 
 pub use frames::{FrameAssembly, assemble_frames};
+pub use layout::{FrameError, LayoutError};
 pub use reader::{LogContents, LogReader, ReadMode, ReadOptions};
 pub use records::{
     CalibrationRecord, CommandQueue, LogRecord, RunRecord, StampedWheels, TimedRecord, Topic,
     TruthSample, VehicleRecord,
 };
 pub use report::{ReadError, ReadIssue, ReadPath, ReadReport};
+pub use scan::{Panicked, RecordError, SummaryError};
 pub use writer::{LogWriter, WriteError, WriteSummary};
 
 /// Version of the log format (channels, schemas, metadata). Readers accept

@@ -125,12 +125,12 @@ impl LogReader {
             ReadMode::LinearOnly => (scanner.linear(), ReadPath::Linear),
             ReadMode::IndexedOnly => match scanner.indexed() {
                 Ok(scan) => (scan, ReadPath::Indexed),
-                Err(reason) => return Err(ReadError::NoSummary { path: name.to_string(), reason }),
+                Err(source) => return Err(ReadError::NoSummary { path: name.to_string(), source }),
             },
             ReadMode::Auto => match scanner.indexed() {
-                Err(reason) => {
+                Err(e) => {
                     let mut scan = scanner.linear();
-                    scan.issues.insert(0, ReadIssue::SummaryUnusable { reason });
+                    scan.issues.insert(0, ReadIssue::SummaryUnusable { reason: e.to_string() });
                     (scan, ReadPath::Linear)
                 }
                 Ok(indexed) if indexed.is_complete() => (indexed, ReadPath::Indexed),
@@ -271,7 +271,9 @@ fn decode(
                 offset: m.offset,
                 reason: e.to_string(),
             }),
-            Err(message) => issues.push(ReadIssue::ContainedPanic { offset: m.offset, message }),
+            Err(panic) => {
+                issues.push(ReadIssue::ContainedPanic { offset: m.offset, message: panic.message })
+            }
         }
     }
     for (channel_id, (topic, messages, reason)) in unknown {

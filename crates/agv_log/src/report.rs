@@ -140,8 +140,8 @@ pub enum ReadError {
     )]
     UnsupportedVersion { path: String, offset: u64, found: u32, supported: u32 },
     /// `ReadMode::IndexedOnly` and the summary cannot be used.
-    #[error("{path}: no usable summary: {reason}")]
-    NoSummary { path: String, reason: String },
+    #[error("{path}: no usable summary: {source}")]
+    NoSummary { path: String, source: crate::scan::SummaryError },
     /// A panic escaped every inner guard (a bug); contained here.
     #[error("{path}: reader panicked: {message}")]
     Panic { path: String, message: String },

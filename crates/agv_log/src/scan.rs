@@ -12,7 +12,7 @@ use mcap::records::{ChunkIndex, MetadataIndex, Record, op};
 
 use crate::METADATA_FORMAT;
 use crate::PROFILE;
-use crate::layout::{FRAME_LEN, frame_at, prevalidate};
+use crate::layout::{FRAME_LEN, FrameError, LayoutError, frame_at, prevalidate};
 use crate::report::{ReadError, ReadIssue};
 
 pub(crate) fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
@@ -25,9 +25,74 @@ pub(crate) fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
     }
 }
 
-/// Run a dependency call, turning a panic into an error message.
-pub(crate) fn contained<T>(f: impl FnOnce() -> T) -> Result<T, String> {
-    catch_unwind(AssertUnwindSafe(f)).map_err(|p| panic_message(&*p))
+/// A panic of a dependency, caught; its payload's message.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{message}")]
+pub struct Panicked {
+    pub message: String,
+}
+
+/// Run a dependency call, turning a panic into an error.
+pub(crate) fn contained<T>(f: impl FnOnce() -> T) -> Result<T, Panicked> {
+    catch_unwind(AssertUnwindSafe(f)).map_err(|p| Panicked { message: panic_message(&*p) })
+}
+
+/// Why a record body could not be parsed.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error(transparent)]
+    Layout(#[from] LayoutError),
+    #[error(transparent)]
+    Mcap(#[from] mcap::McapError),
+    #[error(transparent)]
+    Panicked(#[from] Panicked),
+}
+
+/// Why the summary section (footer, summary records, indexes) cannot be
+/// used.
+#[derive(Debug, thiserror::Error)]
+pub enum SummaryError {
+    #[error("file too short for a footer")]
+    TooShort,
+    #[error("no end magic (truncated file?)")]
+    NoEndMagic,
+    #[error("footer: {0}")]
+    FooterFrame(#[source] FrameError),
+    #[error("no footer record at offset {offset}")]
+    NoFooter { offset: usize },
+    #[error("summary offset overflows")]
+    OffsetOverflow,
+    #[error("file has no summary section")]
+    NoSummarySection,
+    #[error("summary offset {offset} outside the file")]
+    OffsetOutside { offset: usize },
+    #[error("summary CRC range")]
+    CrcRange,
+    #[error("summary CRC {computed:#010x} != stored {stored:#010x}")]
+    Crc { computed: u32, stored: u32 },
+    #[error("summary record at {at}: {source}")]
+    RecordFrame { at: usize, source: FrameError },
+    #[error("summary record at {at} overruns the footer")]
+    RecordOverrun { at: usize },
+    #[error("summary record at {at}: {source}")]
+    BadRecord { at: usize, source: RecordError },
+    #[error("summary has no chunk indexes (unchunked file?)")]
+    NoChunkIndexes,
+}
+
+/// Why the record an index points at is not the one it should be.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum IndexedRecordError {
+    #[error("offset overflows")]
+    OffsetOverflow,
+    #[error("data section")]
+    DataSection,
+    #[error(transparent)]
+    Frame(#[from] FrameError),
+    #[error("index points at opcode {found:#04x}, expected {expected:#04x}")]
+    Opcode { found: u8, expected: u8 },
+    #[error("record is {actual} bytes, index says {indexed}")]
+    Length { actual: usize, indexed: u64 },
 }
 
 /// A message as found in the file, before decoding.
@@ -69,18 +134,18 @@ impl Scan {
 /// Outcome of parsing one record body.
 enum Parsed<'a> {
     Ok(Record<'a>),
-    Bad(String),
-    Panicked(String),
+    Bad(RecordError),
+    Panicked(Panicked),
 }
 
 fn parse(opcode: u8, body: &[u8]) -> Parsed<'_> {
-    if let Err(reason) = prevalidate(opcode, body) {
-        return Parsed::Bad(reason);
+    if let Err(e) = prevalidate(opcode, body) {
+        return Parsed::Bad(e.into());
     }
     match contained(|| mcap::parse_record(opcode, body)) {
         Ok(Ok(record)) => Parsed::Ok(record),
-        Ok(Err(e)) => Parsed::Bad(e.to_string()),
-        Err(message) => Parsed::Panicked(message),
+        Ok(Err(e)) => Parsed::Bad(e.into()),
+        Err(panic) => Parsed::Panicked(panic),
     }
 }
 
@@ -121,7 +186,11 @@ impl Scanner<'_> {
                 Ok(Some(ReadIssue::ForeignProfile { profile: h.profile }))
             }
             Parsed::Ok(_) => Err(bad("header record did not parse as a header".into())),
-            Parsed::Bad(reason) | Parsed::Panicked(reason) => Ok(Some(ReadIssue::BadRecord {
+            Parsed::Bad(reason) => Ok(Some(ReadIssue::BadRecord {
+                offset: at as u64,
+                reason: format!("header: {reason}"),
+            })),
+            Parsed::Panicked(reason) => Ok(Some(ReadIssue::BadRecord {
                 offset: at as u64,
                 reason: format!("header: {reason}"),
             })),
@@ -170,7 +239,7 @@ impl Scanner<'_> {
     }
 
     /// Parse the footer and summary section. `Err` means it is unusable.
-    fn summary(&self) -> Result<SummaryIndex, String> {
+    fn summary(&self) -> Result<SummaryIndex, SummaryError> {
         let buf = self.buf;
         let magic = mcap::MAGIC.len();
         let footer_len = FRAME_LEN + 20;
@@ -178,43 +247,40 @@ impl Scanner<'_> {
             .len()
             .checked_sub(magic + footer_len)
             .filter(|&f| f >= magic)
-            .ok_or("file too short for a footer")?;
+            .ok_or(SummaryError::TooShort)?;
         if buf.get(buf.len() - magic..) != Some(mcap::MAGIC) {
-            return Err("no end magic (truncated file?)".into());
+            return Err(SummaryError::NoEndMagic);
         }
-        let (rec, _) = frame_at(buf, footer_at).map_err(|e| format!("footer: {e}"))?;
+        let (rec, _) = frame_at(buf, footer_at).map_err(SummaryError::FooterFrame)?;
         let footer = match (rec.opcode, parse(rec.opcode, rec.body)) {
             (op::FOOTER, Parsed::Ok(Record::Footer(f))) => f,
-            _ => return Err(format!("no footer record at offset {footer_at}")),
+            _ => return Err(SummaryError::NoFooter { offset: footer_at }),
         };
         let summary_start =
-            usize::try_from(footer.summary_start).map_err(|_| "summary offset overflows")?;
+            usize::try_from(footer.summary_start).map_err(|_| SummaryError::OffsetOverflow)?;
         if summary_start == 0 {
-            return Err("file has no summary section".into());
+            return Err(SummaryError::NoSummarySection);
         }
         if summary_start < magic || summary_start > footer_at {
-            return Err(format!("summary offset {summary_start} outside the file"));
+            return Err(SummaryError::OffsetOutside { offset: summary_start });
         }
         if footer.summary_crc != 0 {
             // Spec: CRC of the summary section through the footer's
             // summary_offset_start field.
             let covered =
-                buf.get(summary_start..footer_at + FRAME_LEN + 16).ok_or("summary CRC range")?;
+                buf.get(summary_start..footer_at + FRAME_LEN + 16).ok_or(SummaryError::CrcRange)?;
             let crc = crc32fast::hash(covered);
             if crc != footer.summary_crc {
-                return Err(format!(
-                    "summary CRC {crc:#010x} != stored {:#010x}",
-                    footer.summary_crc
-                ));
+                return Err(SummaryError::Crc { computed: crc, stored: footer.summary_crc });
             }
         }
         let mut index = SummaryIndex { data_end: summary_start, ..SummaryIndex::default() };
         let mut at = summary_start;
         while at < footer_at {
             let (rec, next) =
-                frame_at(buf, at).map_err(|e| format!("summary record at {at}: {e}"))?;
+                frame_at(buf, at).map_err(|source| SummaryError::RecordFrame { at, source })?;
             if next > footer_at {
-                return Err(format!("summary record at {at} overruns the footer"));
+                return Err(SummaryError::RecordOverrun { at });
             }
             if matches!(
                 rec.opcode,
@@ -233,22 +299,26 @@ impl Scanner<'_> {
                         index.expected_messages = Some(st.message_count)
                     }
                     Parsed::Ok(_) => {}
-                    Parsed::Bad(reason) | Parsed::Panicked(reason) => {
-                        return Err(format!("summary record at {at}: {reason}"));
+                    Parsed::Bad(source) => return Err(SummaryError::BadRecord { at, source }),
+                    Parsed::Panicked(p) => {
+                        return Err(SummaryError::BadRecord {
+                            at,
+                            source: RecordError::Panicked(p),
+                        });
                     }
                 }
             }
             at = next;
         }
         if index.chunk_indexes.is_empty() && index.expected_messages.is_some_and(|n| n > 0) {
-            return Err("summary has no chunk indexes (unchunked file?)".into());
+            return Err(SummaryError::NoChunkIndexes);
         }
         index.chunk_indexes.sort_by_key(|ci| ci.chunk_start_offset);
         Ok(index)
     }
 
     /// Through the footer, summary and chunk indexes.
-    pub(crate) fn indexed(&self) -> Result<Scan, String> {
+    pub(crate) fn indexed(&self) -> Result<Scan, SummaryError> {
         let index = self.summary()?;
         let mut scan = Scan {
             channels: index.channels,
@@ -258,16 +328,19 @@ impl Scanner<'_> {
         for mi in &index.metadata_indexes {
             match self.record_at(mi.offset, mi.length, index.data_end, op::METADATA) {
                 Ok(body) => top_level(mi.offset, op::METADATA, body, &mut scan),
-                Err(reason) => scan.issues.push(ReadIssue::BadRecord { offset: mi.offset, reason }),
+                Err(e) => scan
+                    .issues
+                    .push(ReadIssue::BadRecord { offset: mi.offset, reason: e.to_string() }),
             }
         }
         for ci in &index.chunk_indexes {
             match self.record_at(ci.chunk_start_offset, ci.chunk_length, index.data_end, op::CHUNK)
             {
                 Ok(body) => self.chunk(ci.chunk_start_offset, body, &mut scan),
-                Err(reason) => {
-                    scan.issues.push(ReadIssue::BadChunk { offset: ci.chunk_start_offset, reason })
-                }
+                Err(e) => scan.issues.push(ReadIssue::BadChunk {
+                    offset: ci.chunk_start_offset,
+                    reason: e.to_string(),
+                }),
             }
         }
         Ok(scan)
@@ -281,18 +354,15 @@ impl Scanner<'_> {
         length: u64,
         data_end: usize,
         opcode: u8,
-    ) -> Result<&[u8], String> {
-        let at = usize::try_from(offset).map_err(|_| "offset overflows".to_string())?;
-        let region = self.buf.get(..data_end).ok_or("data section")?;
-        let (rec, next) = frame_at(region, at).map_err(|e| e.to_string())?;
+    ) -> Result<&[u8], IndexedRecordError> {
+        let at = usize::try_from(offset).map_err(|_| IndexedRecordError::OffsetOverflow)?;
+        let region = self.buf.get(..data_end).ok_or(IndexedRecordError::DataSection)?;
+        let (rec, next) = frame_at(region, at)?;
         if rec.opcode != opcode {
-            return Err(format!(
-                "index points at opcode {:#04x}, expected {opcode:#04x}",
-                rec.opcode
-            ));
+            return Err(IndexedRecordError::Opcode { found: rec.opcode, expected: opcode });
         }
         if (next - at) as u64 != length {
-            return Err(format!("record is {} bytes, index says {length}", next - at));
+            return Err(IndexedRecordError::Length { actual: next - at, indexed: length });
         }
         Ok(rec.body)
     }
@@ -304,9 +374,9 @@ impl Scanner<'_> {
         let (header, data) = match parse(op::CHUNK, body) {
             Parsed::Ok(Record::Chunk { header, data }) => (header, data),
             Parsed::Ok(_) => return scan.issues.push(bad("not a chunk".into())),
-            Parsed::Bad(reason) => return scan.issues.push(bad(reason)),
-            Parsed::Panicked(message) => {
-                return scan.issues.push(ReadIssue::ContainedPanic { offset, message });
+            Parsed::Bad(e) => return scan.issues.push(bad(e.to_string())),
+            Parsed::Panicked(p) => {
+                return scan.issues.push(ReadIssue::ContainedPanic { offset, message: p.message });
             }
         };
         let size = header.uncompressed_size;
@@ -390,9 +460,9 @@ fn top_level(offset: u64, opcode: u8, body: &[u8], scan: &mut Scan) {
             }
         }
         Parsed::Ok(_) => {}
-        Parsed::Bad(reason) => scan.issues.push(ReadIssue::BadRecord { offset, reason }),
-        Parsed::Panicked(message) => {
-            scan.issues.push(ReadIssue::ContainedPanic { offset, message })
+        Parsed::Bad(e) => scan.issues.push(ReadIssue::BadRecord { offset, reason: e.to_string() }),
+        Parsed::Panicked(p) => {
+            scan.issues.push(ReadIssue::ContainedPanic { offset, message: p.message })
         }
     }
 }

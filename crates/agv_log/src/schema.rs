@@ -78,15 +78,18 @@ mod tests {
         }
     }
 
-    /// Validate `value` against `schema`; the first errors, joined.
-    fn validate(schema: &Value, value: &Value) -> Result<(), String> {
-        let validator = jsonschema::draft202012::new(schema).map_err(|e| e.to_string())?;
-        let errors: Vec<String> = validator
+    /// The first violations of `schema` by `value` (none: it conforms).
+    /// A schema that does not compile fails the test.
+    fn violations(schema: &Value, value: &Value) -> Vec<String> {
+        let validator = match jsonschema::draft202012::new(schema) {
+            Ok(v) => v,
+            Err(e) => panic!("schema does not compile: {e}"),
+        };
+        validator
             .iter_errors(value)
             .take(3)
             .map(|e| format!("{e} at {}", e.instance_path()))
-            .collect();
-        if errors.is_empty() { Ok(()) } else { Err(errors.join("; ")) }
+            .collect()
     }
 
     #[test]
@@ -106,20 +109,20 @@ mod tests {
     fn validation_rejects_unknown_keys_wrong_types_and_missing_keys() {
         let s = closed(&schema_value(Topic::Encoders));
         let good = json!({"stamp_ns": 1, "left_counter": 2, "right_counter": 3});
-        assert!(validate(&s, &good).is_ok());
+        assert!(violations(&s, &good).is_empty());
         let extra = json!({"stamp_ns": 1, "left_counter": 2, "right_counter": 3, "x": 1});
-        assert!(validate(&s, &extra).is_err());
+        assert!(!violations(&s, &extra).is_empty());
         let fractional = json!({"stamp_ns": 1.5, "left_counter": 2, "right_counter": 3});
-        assert!(validate(&s, &fractional).is_err());
+        assert!(!violations(&s, &fractional).is_empty());
         let negative = json!({"stamp_ns": 1, "left_counter": -2, "right_counter": 3});
-        assert!(validate(&s, &negative).is_err());
+        assert!(!violations(&s, &negative).is_empty());
         let missing = json!({"stamp_ns": 1, "left_counter": 2});
-        assert!(validate(&s, &missing).is_err());
+        assert!(!violations(&s, &missing).is_empty());
         let s = schema_value(Topic::Commands);
         let stop = json!({"lines": [], "commands": [{"kind": "stop", "wait_s": 0.0}]});
-        assert!(validate(&s, &stop).is_ok());
+        assert!(violations(&s, &stop).is_empty());
         let unknown_kind = json!({"lines": [], "commands": [{"kind": "halt", "wait_s": 0.0}]});
-        assert!(validate(&s, &unknown_kind).is_err());
+        assert!(!violations(&s, &unknown_kind).is_empty());
     }
 
     #[test]
@@ -132,17 +135,16 @@ mod tests {
         })
         .unwrap();
         let schema = schema_value(Topic::Vehicle);
-        assert!(validate(&schema, &value).is_ok());
+        assert!(violations(&schema, &value).is_empty());
         value["config"]["geometry"]["wheelbase_mm"] = json!(723.6);
-        assert!(validate(&schema, &value).is_err());
+        assert!(!violations(&schema, &value).is_empty());
     }
 
     fn conforms(record: &LogRecord) {
         let value: Value = serde_json::from_slice(&record.to_json().unwrap()).unwrap();
         let schema = closed(&schema_value(record.topic()));
-        if let Err(e) = validate(&schema, &value) {
-            panic!("{}: {e}\n{value}", record.topic().name());
-        }
+        let errors = violations(&schema, &value);
+        assert!(errors.is_empty(), "{}: {}\n{value}", record.topic().name(), errors.join("; "));
     }
 
     #[test]

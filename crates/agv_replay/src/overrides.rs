@@ -7,6 +7,7 @@
 //! the assignment.
 
 use agv_types::VehicleConfig;
+use agv_types::config::ConfigError;
 use toml::Value;
 
 /// A `--set` that could not be applied.
@@ -18,8 +19,10 @@ pub enum OverrideError {
     UnknownKey { assignment: String, key: String, hint: String },
     #[error("--set {assignment:?}: `{key}` is a table; set one of its keys")]
     NotALeaf { assignment: String, key: String },
+    #[error("--set: the configuration cannot be written as TOML: {0}")]
+    Serialize(#[source] toml::ser::Error),
     #[error("--set: the result is not a valid configuration: {0}")]
-    Invalid(String),
+    Invalid(#[source] ConfigError),
 }
 
 /// Parse the value of an assignment as TOML (number, bool, string,
@@ -95,7 +98,7 @@ pub fn apply_set(
     if assignments.is_empty() {
         return Ok(config.clone());
     }
-    let mut root = Value::try_from(config).map_err(|e| OverrideError::Invalid(e.to_string()))?;
+    let mut root = Value::try_from(config).map_err(OverrideError::Serialize)?;
     for a in assignments {
         let (key, value) = a.split_once('=').ok_or_else(|| OverrideError::Syntax(a.clone()))?;
         let key = key.trim();
@@ -104,8 +107,8 @@ pub fn apply_set(
         }
         set_path(&mut root, key, parse_value(value.trim()), a)?;
     }
-    let text = toml::to_string(&root).map_err(|e| OverrideError::Invalid(e.to_string()))?;
-    VehicleConfig::from_toml_str(&text, "--set").map_err(|e| OverrideError::Invalid(e.to_string()))
+    let text = toml::to_string(&root).map_err(OverrideError::Serialize)?;
+    VehicleConfig::from_toml_str(&text, "--set").map_err(OverrideError::Invalid)
 }
 
 #[cfg(test)]

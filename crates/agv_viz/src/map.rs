@@ -13,7 +13,7 @@ use rerun::datatypes::Rgba32;
 use rerun::{Arrows2D, Boxes2D, LineStrips2D, Points2D, RecordingStream};
 
 use crate::paths;
-use crate::series::Index;
+use crate::series::{Index, SendError, serialize_err, stream_err};
 
 /// A pose drawn as the vehicle outline and a heading arrow.
 #[derive(Debug, Clone, Copy, Default)]
@@ -71,37 +71,38 @@ pub struct MapStyle {
 }
 
 impl MapBuffer {
-    pub fn log_styles(rec: &RecordingStream, style: MapStyle) -> Result<(), String> {
-        let e = |r: rerun::RecordingStreamResult<()>| r.map_err(|e| e.to_string());
-        e(rec.log_static(
+    pub fn log_styles(rec: &RecordingStream, style: MapStyle) -> Result<(), SendError> {
+        rec.log_static(
             paths::ESTIMATE_OUTLINE,
             &LineStrips2D::update_fields().with_colors([style.estimate]),
-        ))?;
-        e(rec.log_static(
+        )
+        .map_err(stream_err(paths::ESTIMATE_OUTLINE))?;
+        rec.log_static(
             paths::ESTIMATE_HEADING,
             &Arrows2D::update_fields().with_colors([style.estimate]),
-        ))?;
-        e(rec.log_static(
-            paths::ESTIMATE_BAND,
-            &Boxes2D::update_fields().with_colors([style.band]),
-        ))?;
-        e(rec.log_static(
+        )
+        .map_err(stream_err(paths::ESTIMATE_HEADING))?;
+        rec.log_static(paths::ESTIMATE_BAND, &Boxes2D::update_fields().with_colors([style.band]))
+            .map_err(stream_err(paths::ESTIMATE_BAND))?;
+        rec.log_static(
             paths::ESTIMATE_HEADING_BAND,
             &Arrows2D::update_fields().with_colors([style.band]),
-        ))?;
-        e(rec.log_static(
+        )
+        .map_err(stream_err(paths::ESTIMATE_HEADING_BAND))?;
+        rec.log_static(
             paths::TRUTH_OUTLINE,
             &LineStrips2D::update_fields().with_colors([style.truth]),
-        ))?;
-        e(rec.log_static(
-            paths::TRUTH_HEADING,
-            &Arrows2D::update_fields().with_colors([style.truth]),
-        ))?;
-        e(rec.log_static(paths::SENSOR_RAYS, &Arrows2D::update_fields().with_colors([style.ray])))?;
-        e(rec.log_static(
+        )
+        .map_err(stream_err(paths::TRUTH_OUTLINE))?;
+        rec.log_static(paths::TRUTH_HEADING, &Arrows2D::update_fields().with_colors([style.truth]))
+            .map_err(stream_err(paths::TRUTH_HEADING))?;
+        rec.log_static(paths::SENSOR_RAYS, &Arrows2D::update_fields().with_colors([style.ray]))
+            .map_err(stream_err(paths::SENSOR_RAYS))?;
+        rec.log_static(
             paths::LINE_ENDS,
             &Points2D::update_fields().with_colors([style.fit]).with_radii([0.015]),
-        ))
+        )
+        .map_err(stream_err(paths::LINE_ENDS))
     }
 
     pub fn push(&mut self, stamp_ns: u64, frame: u64, m: MapFrame) {
@@ -128,55 +129,60 @@ impl MapBuffer {
         }
     }
 
-    pub fn send(&mut self, rec: &RecordingStream) -> Result<(), String> {
-        let s = |e: rerun::SerializationError| e.to_string();
-        let r = |e: rerun::RecordingStreamError| e.to_string();
+    pub fn send(&mut self, rec: &RecordingStream) -> Result<(), SendError> {
         if !self.estimate.is_empty() {
             let n = self.estimate.len();
             let index = self.estimate.take_columns();
             let outlines = LineStrips2D::new(std::mem::take(&mut self.outlines))
                 .columns_of_unit_batches()
-                .map_err(s)?;
-            rec.send_columns(paths::ESTIMATE_OUTLINE, index.clone(), outlines).map_err(r)?;
+                .map_err(serialize_err(paths::ESTIMATE_OUTLINE))?;
+            rec.send_columns(paths::ESTIMATE_OUTLINE, index.clone(), outlines)
+                .map_err(stream_err(paths::ESTIMATE_OUTLINE))?;
             let arrows = Arrows2D::from_vectors(std::mem::take(&mut self.headings))
                 .with_origins(std::mem::take(&mut self.positions))
                 .columns_of_unit_batches()
-                .map_err(s)?;
-            rec.send_columns(paths::ESTIMATE_HEADING, index.clone(), arrows).map_err(r)?;
+                .map_err(serialize_err(paths::ESTIMATE_HEADING))?;
+            rec.send_columns(paths::ESTIMATE_HEADING, index.clone(), arrows)
+                .map_err(stream_err(paths::ESTIMATE_HEADING))?;
             let bands = Boxes2D::from_mins_and_sizes(
                 std::mem::take(&mut self.band_mins),
                 std::mem::take(&mut self.band_sizes),
             )
             .columns_of_unit_batches()
-            .map_err(s)?;
-            rec.send_columns(paths::ESTIMATE_BAND, index.clone(), bands).map_err(r)?;
+            .map_err(serialize_err(paths::ESTIMATE_BAND))?;
+            rec.send_columns(paths::ESTIMATE_BAND, index.clone(), bands)
+                .map_err(stream_err(paths::ESTIMATE_BAND))?;
             let heading_bands = Arrows2D::from_vectors(std::mem::take(&mut self.heading_bands))
                 .with_origins(std::mem::take(&mut self.heading_band_origins))
                 .columns(std::iter::repeat_n(2, n))
-                .map_err(s)?;
+                .map_err(serialize_err(paths::ESTIMATE_HEADING_BAND))?;
             rec.send_columns(paths::ESTIMATE_HEADING_BAND, index.clone(), heading_bands)
-                .map_err(r)?;
+                .map_err(stream_err(paths::ESTIMATE_HEADING_BAND))?;
             let rays = Arrows2D::from_vectors(std::mem::take(&mut self.ray_vectors))
                 .with_origins(std::mem::take(&mut self.ray_origins))
                 .columns(std::mem::take(&mut self.ray_counts))
-                .map_err(s)?;
-            rec.send_columns(paths::SENSOR_RAYS, index.clone(), rays).map_err(r)?;
+                .map_err(serialize_err(paths::SENSOR_RAYS))?;
+            rec.send_columns(paths::SENSOR_RAYS, index.clone(), rays)
+                .map_err(stream_err(paths::SENSOR_RAYS))?;
             let ends = Points2D::new(std::mem::take(&mut self.line_ends))
                 .columns(std::mem::take(&mut self.line_end_counts))
-                .map_err(s)?;
-            rec.send_columns(paths::LINE_ENDS, index, ends).map_err(r)?;
+                .map_err(serialize_err(paths::LINE_ENDS))?;
+            rec.send_columns(paths::LINE_ENDS, index, ends)
+                .map_err(stream_err(paths::LINE_ENDS))?;
         }
         if !self.truth.is_empty() {
             let index = self.truth.take_columns();
             let outlines = LineStrips2D::new(std::mem::take(&mut self.truth_outlines))
                 .columns_of_unit_batches()
-                .map_err(s)?;
-            rec.send_columns(paths::TRUTH_OUTLINE, index.clone(), outlines).map_err(r)?;
+                .map_err(serialize_err(paths::TRUTH_OUTLINE))?;
+            rec.send_columns(paths::TRUTH_OUTLINE, index.clone(), outlines)
+                .map_err(stream_err(paths::TRUTH_OUTLINE))?;
             let arrows = Arrows2D::from_vectors(std::mem::take(&mut self.truth_headings))
                 .with_origins(std::mem::take(&mut self.truth_positions))
                 .columns_of_unit_batches()
-                .map_err(s)?;
-            rec.send_columns(paths::TRUTH_HEADING, index, arrows).map_err(r)?;
+                .map_err(serialize_err(paths::TRUTH_HEADING))?;
+            rec.send_columns(paths::TRUTH_HEADING, index, arrows)
+                .map_err(stream_err(paths::TRUTH_HEADING))?;
         }
         Ok(())
     }

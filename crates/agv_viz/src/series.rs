@@ -9,7 +9,26 @@
 use std::collections::BTreeMap;
 
 use rerun::log::TimeColumn;
-use rerun::{RecordingStream, Scalars, TextLog};
+use rerun::{RecordingStream, RecordingStreamError, Scalars, SerializationError, TextLog};
+
+/// Why buffered rows could not be sent to the recording; names the entity.
+#[derive(Debug, thiserror::Error)]
+pub enum SendError {
+    #[error("{path}: cannot serialise the columns: {source}")]
+    Serialize { path: String, source: SerializationError },
+    #[error("{path}: {source}")]
+    Stream { path: String, source: RecordingStreamError },
+}
+
+/// Map a serialisation error of entity `path`.
+pub(crate) fn serialize_err(path: &str) -> impl FnOnce(SerializationError) -> SendError + '_ {
+    move |source| SendError::Serialize { path: path.to_string(), source }
+}
+
+/// Map a recording-stream error of entity `path`.
+pub(crate) fn stream_err(path: &str) -> impl FnOnce(RecordingStreamError) -> SendError + '_ {
+    move |source| SendError::Stream { path: path.to_string(), source }
+}
 
 /// Timeline of the frame stamps (ns from the start of the run).
 pub const LOG_TIME: &str = "log_time";
@@ -85,15 +104,16 @@ impl SeriesBuffer {
     }
 
     /// Send everything buffered, one chunk per entity.
-    pub fn send(&mut self, rec: &RecordingStream) -> Result<(), String> {
+    pub fn send(&mut self, rec: &RecordingStream) -> Result<(), SendError> {
         for (path, column) in &mut self.series {
             if column.values.is_empty() {
                 continue;
             }
             let values = std::mem::take(&mut column.values);
-            let data = Scalars::new(values).columns_of_unit_batches().map_err(|e| e.to_string())?;
+            let data =
+                Scalars::new(values).columns_of_unit_batches().map_err(serialize_err(path))?;
             rec.send_columns(path.as_str(), column.index.take_columns(), data)
-                .map_err(|e| format!("{path}: {e}"))?;
+                .map_err(stream_err(path))?;
         }
         self.rows = 0;
         Ok(())
@@ -139,7 +159,7 @@ impl TextBuffer {
         self.texts.len()
     }
 
-    pub fn send(&mut self, rec: &RecordingStream, path: &str) -> Result<(), String> {
+    pub fn send(&mut self, rec: &RecordingStream, path: &str) -> Result<(), SendError> {
         if self.texts.is_empty() {
             return Ok(());
         }
@@ -149,8 +169,8 @@ impl TextBuffer {
             .with_many_text(texts)
             .with_many_level(levels)
             .columns_of_unit_batches()
-            .map_err(|e| e.to_string())?;
-        rec.send_columns(path, self.index.take_columns(), data).map_err(|e| format!("{path}: {e}"))
+            .map_err(serialize_err(path))?;
+        rec.send_columns(path, self.index.take_columns(), data).map_err(stream_err(path))
     }
 }
 

@@ -104,13 +104,15 @@ impl Default for RerunOptions {
 #[derive(Debug, thiserror::Error)]
 pub enum VizError {
     #[error("cannot start the Rerun viewer: {0} (install it with `pip install rerun-sdk==0.36.3`)")]
-    Spawn(String),
+    Spawn(#[source] rerun::SpawnError),
     #[error(transparent)]
     Connect(#[from] ConnectError),
-    #[error("cannot write the Rerun recording {path}: {detail}")]
-    Save { path: String, detail: String },
+    #[error("cannot write the Rerun recording {path}: {source}")]
+    Save { path: String, source: rerun::RecordingStreamError },
+    #[error("invalid Rerun application id {id:?} (it must not be empty)")]
+    ApplicationId { id: String },
     #[error("cannot create the Rerun recording: {0}")]
-    Stream(String),
+    Stream(#[source] rerun::RecordingStreamError),
     #[error("invalid real-time factor {0}: must be finite and > 0")]
     Realtime(f64),
 }
@@ -210,7 +212,7 @@ impl RerunSink {
         };
         let builder = RecordingStreamBuilder::new(
             rerun::ApplicationId::try_new(options.application_id.clone())
-                .map_err(|e| VizError::Stream(e.to_string()))?,
+                .map_err(|_| VizError::ApplicationId { id: options.application_id.clone() })?,
         )
         .with_blueprint(crate::blueprint::layout());
         let (rec, grpc, target, save) = match output {
@@ -218,7 +220,7 @@ impl RerunSink {
                 let target = path.display().to_string();
                 let rec = builder
                     .save(&path)
-                    .map_err(|e| VizError::Save { path: target.clone(), detail: e.to_string() })?;
+                    .map_err(|source| VizError::Save { path: target.clone(), source })?;
                 (rec, None, target, true)
             }
             Output::Connect(url) => {
@@ -228,7 +230,7 @@ impl RerunSink {
             }
             Output::Spawn => {
                 let opts = rerun::SpawnOptions { wait_for_bind: true, ..Default::default() };
-                let info = rerun::spawn(&opts).map_err(|e| VizError::Spawn(e.to_string()))?;
+                let info = rerun::spawn(&opts).map_err(VizError::Spawn)?;
                 let url = format!("rerun+http://127.0.0.1:{}/proxy", info.port);
                 let grpc = WatchedGrpc::connect(&url, options.connect_timeout)?;
                 (stream_to(builder, &grpc)?, Some(grpc), url, false)
@@ -563,9 +565,9 @@ fn stream_to(
 ) -> Result<RecordingStream, VizError> {
     let (_enabled, store_info, properties, batcher, hooks, blueprint) = builder.into_args();
     let rec = RecordingStream::new(store_info, properties, batcher, hooks, grpc.log_sink())
-        .map_err(|e| VizError::Stream(e.to_string()))?;
+        .map_err(VizError::Stream)?;
     if let Some(bp) = blueprint {
-        bp.send(&rec).map_err(|e| VizError::Stream(e.to_string()))?;
+        bp.send(&rec).map_err(VizError::Stream)?;
     }
     Ok(rec)
 }
