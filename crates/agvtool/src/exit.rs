@@ -1,7 +1,22 @@
 //! Exit codes, in one place. Commands return `anyhow::Result<Outcome>`;
-//! errors that carry an [`Invalid`] marker exit with code 3, others with 1;
-//! a replay that differs from its log exits with 4.
+//! the code of an error comes from its *type*: [`code_of`] walks the
+//! error chain from the outermost error in (context layers added with
+//! anyhow are skipped) and the first error of a type listed in
+//! [`class_of`] decides. Commands never mark errors by hand.
+//!
+//! | code | meaning | error types |
+//! |---|---|---|
+//! | 0 | success | — |
+//! | 1 | error: unreadable or corrupt input, I/O failure | `ReadError`, `WriteError`, `AtomicError`, `TableError`, `io::Error`, `VizError`, `SinkError`, calibrate's `OutputError`, `ReportError`, `CalibrateError`, a manifest that cannot be read; any type not listed |
+//! | 2 | usage error | `clap::Error` (clap itself exits with 2 on bad arguments) |
+//! | 3 | invalid input: a queue, configuration, scenario, table or argument broke a rule | `ConfigError`, `QueueError`, `BoardMapError`, `CalibrationError`, `ValidationError`, `BoardSearchError`, `ThresholdTableError`, `OverrideError`, `ReplayError` (but a sink failure), `PrepareError`, `ManifestError`, `DateError`, [`ArgError`] |
+//! | 4 | replay differs from the on-board state recorded in the log | [`Outcome::Differs`] |
+//!
+//! A new library error type that means "invalid input" gets a line in
+//! [`class_of`]; unlisted types exit with 1.
 
+use std::error::Error;
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// What a successful command run concluded.
@@ -13,18 +28,100 @@ pub enum Outcome {
     Differs,
 }
 
-/// Marker error: the input broke a rule (queue, config, table). The
-/// message is the rule; context says where.
+/// Rules the CLI itself checks in its arguments and inputs (exit code 3).
+#[derive(Debug, thiserror::Error)]
+pub enum ArgError {
+    #[error("--realtime needs --spawn, --connect or --save")]
+    RealtimeWithoutViewer,
+    #[error("{flag} {value}: must be a non-negative number of seconds")]
+    NotSeconds { flag: &'static str, value: f64 },
+    #[error("--alpha must lie in (0, 1), got {0}")]
+    Alpha(f64),
+    #[error("--snap-cm and --snap-deg must be positive")]
+    Snap,
+    #[error("{queue}: the queue has no commands")]
+    EmptyQueue { queue: String },
+    #[error("{queue} with {boards}: {obstruction}")]
+    Obstructed { queue: String, boards: PathBuf, obstruction: agv_guidance::clearance::Obstruction },
+}
+
+/// Legacy marker for library functions that still return `String` errors
+/// (`agv_replay::Calibration::from_texts`, which is being moved and typed
+/// in `agv_types::calibration`); remove it with them. Exit code 3.
 #[derive(Debug, thiserror::Error)]
 #[error("{0}")]
 pub struct Invalid(pub String);
 
 pub const OK: u8 = 0;
 pub const ERROR: u8 = 1;
+pub const USAGE: u8 = 2;
 pub const INVALID: u8 = 3;
 pub const DIFFERS: u8 = 4;
 
-/// Print an error chain to stderr and map it to an exit code.
+/// The exit code an error of this type decides, if its type is listed.
+fn class_of(e: &(dyn Error + 'static)) -> Option<u8> {
+    use agv_calibrate::manifest::LoadError;
+    use agv_replay::ReplayError;
+
+    macro_rules! any_of {
+        ($($t:ty),+ $(,)?) => { $(e.is::<$t>())||+ };
+    }
+    if let Some(r) = e.downcast_ref::<ReplayError>() {
+        return Some(match r {
+            ReplayError::Sink(_) => ERROR,
+            _ => INVALID,
+        });
+    }
+    if let Some(l) = e.downcast_ref::<LoadError>() {
+        return Some(match l {
+            LoadError::Io { .. } => ERROR,
+            LoadError::Invalid(_) => INVALID,
+        });
+    }
+    if any_of!(
+        agv_types::config::ConfigError,
+        agv_types::command::QueueError,
+        agv_types::board::BoardMapError,
+        agv_types::calibration::CalibrationError,
+        agv_guidance::queue::ValidationError,
+        agv_guidance::board_search::BoardSearchError,
+        agv_guidance::sonar::notch::ThresholdTableError,
+        agv_replay::OverrideError,
+        agv_sim::closed_loop::PrepareError,
+        agv_calibrate::ManifestError,
+        agv_calibrate::DateError,
+        ArgError,
+        Invalid,
+    ) {
+        return Some(INVALID);
+    }
+    if e.is::<clap::Error>() {
+        return Some(USAGE);
+    }
+    if any_of!(
+        agv_log::ReadError,
+        agv_log::WriteError,
+        agv_fs::AtomicError,
+        agv_table::TableError,
+        std::io::Error,
+        agv_viz::VizError,
+        agv_replay::SinkError,
+        agv_calibrate::CalibrateError,
+        agv_calibrate::output::OutputError,
+        agv_calibrate::report::ReportError,
+    ) {
+        return Some(ERROR);
+    }
+    None
+}
+
+/// The exit code of a failed command: that of the outermost error in the
+/// chain whose type is listed, else [`ERROR`].
+pub fn code_of(err: &anyhow::Error) -> u8 {
+    err.chain().find_map(class_of).unwrap_or(ERROR)
+}
+
+/// Print an error chain to stderr and map the result to an exit code.
 pub fn report(result: anyhow::Result<Outcome>) -> ExitCode {
     match result {
         Ok(Outcome::Ok) => ExitCode::from(OK),
@@ -34,11 +131,28 @@ pub fn report(result: anyhow::Result<Outcome>) -> ExitCode {
             for cause in err.chain().skip(1) {
                 eprintln!("  caused by: {cause}");
             }
-            if err.chain().any(|c| c.is::<Invalid>()) {
-                ExitCode::from(INVALID)
-            } else {
-                ExitCode::from(ERROR)
-            }
+            ExitCode::from(code_of(&err))
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use anyhow::Context;
+
+    #[test]
+    fn the_outermost_listed_type_decides_through_context() {
+        let invalid = agv_types::VehicleConfig::from_toml_str("[geometry]\nx = 1\n", "v.toml")
+            .map_err(anyhow::Error::new)
+            .context("loading the vehicle")
+            .unwrap_err();
+        assert_eq!(code_of(&invalid), INVALID);
+        let io = std::fs::read("/no/such/file").context("reading").unwrap_err();
+        assert_eq!(code_of(&io), ERROR);
+        assert_eq!(code_of(&anyhow::anyhow!("plain message")), ERROR);
+        assert_eq!(code_of(&anyhow::Error::new(ArgError::Snap)), INVALID);
+        let sink = agv_replay::ReplayError::Sink(agv_replay::SinkError::new("rerun", "gone"));
+        assert_eq!(code_of(&anyhow::Error::new(sink)), ERROR);
     }
 }

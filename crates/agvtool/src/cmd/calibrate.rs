@@ -20,7 +20,7 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use crate::exit::{Invalid, Outcome};
+use crate::exit::{ArgError, Outcome};
 use crate::io::read_text;
 
 const AFTER: &str = "\
@@ -84,16 +84,15 @@ pub struct CalibrateArgs {
 fn load_set(dir: &Path) -> Result<SonarCharacterisation> {
     let mean = read_text(&dir.join(MEAN_FILE))?;
     let std = read_text(&dir.join(STD_FILE))?;
-    SonarCharacterisation::from_csv_str(&mean, &std, &dir.display().to_string())
-        .map_err(|e| Invalid(e.to_string()).into())
+    Ok(SonarCharacterisation::from_csv_str(&mean, &std, &dir.display().to_string())?)
 }
 
 pub fn run(args: CalibrateArgs) -> Result<Outcome> {
     if let Some(d) = &args.date {
-        manifest::check_date(d).map_err(Invalid)?;
+        manifest::check_date(d)?;
     }
     if !(args.alpha > 0.0 && args.alpha < 1.0) {
-        bail!(Invalid(format!("--alpha must lie in (0, 1), got {}", args.alpha)));
+        return Err(ArgError::Alpha(args.alpha).into());
     }
     let grid_set = load_set(&args.grid).context("cannot load the --grid set")?;
     let grid = Grid::new(
@@ -102,9 +101,9 @@ pub fn run(args: CalibrateArgs) -> Result<Outcome> {
         args.snap_cm / 100.0,
         args.snap_deg.to_radians(),
     )
-    .ok_or_else(|| Invalid("--snap-cm and --snap-deg must be positive".into()))?;
+    .ok_or(ArgError::Snap)?;
     let run_manifest = match &args.manifest {
-        Some(p) => Some(RunManifest::load(p).map_err(|e| Invalid(e.to_string()))?),
+        Some(p) => Some(RunManifest::load(p)?),
         None => None,
     };
     let reference = match &args.compare {

@@ -6,7 +6,7 @@ use agv_types::VehicleConfig;
 use anyhow::Result;
 use clap::Subcommand;
 
-use crate::exit::{Invalid, Outcome};
+use crate::exit::Outcome;
 use crate::io::read_text;
 
 #[derive(Debug, Subcommand)]
@@ -20,8 +20,7 @@ pub enum ConfigCommand {
 /// Load and validate a vehicle configuration file.
 pub fn load(path: &std::path::Path) -> Result<VehicleConfig> {
     let text = read_text(path)?;
-    VehicleConfig::from_toml_str(&text, &path.display().to_string())
-        .map_err(|e| Invalid(e.to_string()).into())
+    Ok(VehicleConfig::from_toml_str(&text, &path.display().to_string())?)
 }
 
 pub fn run(cmd: ConfigCommand) -> Result<Outcome> {

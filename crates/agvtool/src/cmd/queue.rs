@@ -9,10 +9,10 @@ use agv_guidance::queue::{self, Stpchk};
 use agv_types::angle::rad_to_deg;
 use agv_types::command::parse_queue;
 use agv_types::{Pose, VehicleConfig};
-use anyhow::{Result, bail};
+use anyhow::{Context, Result};
 use clap::Subcommand;
 
-use crate::exit::{Invalid, Outcome};
+use crate::exit::{ArgError, Outcome};
 use crate::io::read_text;
 use crate::load;
 
@@ -61,19 +61,20 @@ pub fn run(cmd: QueueCommand) -> Result<Outcome> {
     };
     let name = file.display().to_string();
     let text = read_text(&file)?;
-    let mut q = parse_queue(&text, &name).map_err(|e| Invalid(e.to_string()))?;
+    let mut q = parse_queue(&text, &name)?;
     let appended = queue::stpchk(&mut q);
     if appended == Stpchk::Empty {
-        bail!(Invalid(format!("{name}: the queue has no commands")));
+        return Err(ArgError::EmptyQueue { queue: name }.into());
     }
-    let mut prepared = queue::validate(&q, start, &cfg).map_err(|e| Invalid(e.to_string()))?;
+    let mut prepared = queue::validate(&q, start, &cfg)?;
     if let Some(b) = &boards {
         let map = load::boards(b)?;
         if let Some(o) = obstructions(&prepared, &map, &cfg.geometry).first() {
-            bail!(Invalid(format!("{name} with {}: {o}", b.display())));
+            let obstruction = o.clone();
+            return Err(ArgError::Obstructed { queue: name, boards: b.clone(), obstruction }.into());
         }
         board_search(&mut prepared, &map, &cfg.geometry)
-            .map_err(|e| Invalid(format!("{}: {e}", b.display())))?;
+            .with_context(|| b.display().to_string())?;
     }
     if json {
         println!("{}", serde_json::to_string_pretty(&prepared)?);

@@ -9,7 +9,7 @@ use agv_replay::{Determinism, LogInput, Overrides, Sink, Summary, Window, replay
 use anyhow::{Context, Result};
 use clap::Args;
 
-use crate::exit::{Invalid, Outcome};
+use crate::exit::{ArgError, Outcome};
 use crate::io::write_atomic;
 use crate::{load, progress};
 
@@ -67,20 +67,18 @@ fn rerun_sink(args: &ReplayArgs) -> Result<Option<agv_viz::RerunSink>> {
         agv_viz::Output::Save(path.clone())
     } else {
         if args.realtime.is_some() {
-            return Err(Invalid("--realtime needs --spawn, --connect or --save".into()).into());
+            return Err(ArgError::RealtimeWithoutViewer.into());
         }
         return Ok(None);
     };
     Ok(Some(agv_viz::RerunSink::open(output, opts).context("Rerun viewer")?))
 }
 
-fn seconds_to_ns(s: Option<f64>, flag: &str) -> Result<Option<u64>> {
+fn seconds_to_ns(s: Option<f64>, flag: &'static str) -> Result<Option<u64>> {
     match s {
         None => Ok(None),
         Some(v) if v.is_finite() && v >= 0.0 => Ok(Some((v * 1e9).round() as u64)),
-        Some(v) => {
-            Err(Invalid(format!("{flag} {v}: must be a non-negative number of seconds")).into())
-        }
+        Some(value) => Err(ArgError::NotSeconds { flag, value }.into()),
     }
 }
 
@@ -90,8 +88,7 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
     for issue in &contents.report.issues {
         eprintln!("warning: {name}: {issue}");
     }
-    let input = LogInput::from_records(&name, &contents.records, Some(&contents.report))
-        .map_err(|e| Invalid(e.to_string()))?;
+    let input = LogInput::from_records(&name, &contents.records, Some(&contents.report))?;
     let overrides = Overrides {
         config: args.config.as_deref().map(load::vehicle).transpose()?,
         set: args.set.clone(),
@@ -134,10 +131,7 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
     let baseline = if overrides.is_empty() {
         None
     } else {
-        Some(
-            replay(&input, &Overrides::default(), window, &mut [], &mut |_, _| {})
-                .map_err(|e| Invalid(e.to_string()))?,
-        )
+        Some(replay(&input, &Overrides::default(), window, &mut [], &mut |_, _| {})?)
     };
     print_summary(&summary, baseline.as_ref());
     if let Some(path) = &args.json {

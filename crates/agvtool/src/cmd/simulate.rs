@@ -13,7 +13,7 @@ use agv_types::BoardMap;
 use anyhow::{Context, Result};
 use clap::Args;
 
-use crate::exit::{Invalid, Outcome};
+use crate::exit::Outcome;
 use crate::io::read_text;
 use crate::{load, progress};
 
@@ -42,7 +42,7 @@ pub struct SimulateArgs {
 pub fn run(args: SimulateArgs) -> Result<Outcome> {
     let name = args.scenario.display().to_string();
     let text = read_text(&args.scenario)?;
-    let mut scenario = Scenario::from_toml_str(&text, &name).map_err(|e| Invalid(e.to_string()))?;
+    let mut scenario = Scenario::from_toml_str(&text, &name)?;
     if let Some(seed) = args.seed {
         scenario.seed = seed;
     }
@@ -63,13 +63,11 @@ pub fn run(args: SimulateArgs) -> Result<Outcome> {
         calibration: calibration.characterisation.clone(),
         thresholds: calibration.thresholds.clone(),
     };
-    let prepared = prepare(&scenario, &name, vehicle, boards.clone(), &tables)
-        .map_err(|e| Invalid(e.to_string()))?;
+    let prepared = prepare(&scenario, &name, vehicle, boards.clone(), &tables)?;
     if prepared.appended_stop {
         eprintln!("note: {name}: the queue did not end with a stop; appended ST,0 (stpchk, 6.10)");
     }
-    let mut loop_ = ClosedLoop::new(&prepared, tables.truth.clone())
-        .map_err(|e| Invalid(format!("{name}: {e}")))?;
+    let mut loop_ = ClosedLoop::new(&prepared, tables.truth.clone()).context(name.clone())?;
     let mut writer = LogWriter::create(&args.output)
         .with_context(|| format!("cannot create {}", args.output.display()))?;
     for r in header_records(&prepared, &scenario.queue, &boards, scenario.corrections, &calibration)
