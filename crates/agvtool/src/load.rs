@@ -9,21 +9,18 @@ use agv_types::calibration::{
 use agv_types::{BoardMap, VehicleConfig};
 use anyhow::{Context, Result};
 
-use crate::exit::Invalid;
 use crate::io::read_text;
 
 /// A vehicle configuration file, validated.
 pub fn vehicle(path: &Path) -> Result<VehicleConfig> {
     let text = read_text(path)?;
-    VehicleConfig::from_toml_str(&text, &path.display().to_string())
-        .map_err(|e| Invalid(e.to_string()).into())
+    Ok(VehicleConfig::from_toml_str(&text, &path.display().to_string())?)
 }
 
 /// A board map file, validated.
 pub fn boards(path: &Path) -> Result<BoardMap> {
     let text = read_text(path)?;
-    BoardMap::from_toml_str(&text, &path.display().to_string())
-        .map_err(|e| Invalid(e.to_string()).into())
+    Ok(BoardMap::from_toml_str(&text, &path.display().to_string())?)
 }
 
 /// A calibration directory: `mean_range_cm.csv`, `std_range_cm.csv` and
@@ -40,7 +37,6 @@ pub fn calibration(dir: &Path) -> Result<Calibration> {
     };
     let name = dir.display().to_string();
     Calibration::from_texts(&name, &mean, &std, &thresholds)
-        .map_err(|e| anyhow::Error::new(Invalid(e.to_string())))
         .with_context(|| format!("calibration directory {}", dir.display()))
 }
 
