@@ -2,7 +2,7 @@
 //! rig logs take their set-points from a manifest; writing is atomic and
 //! reproducible.
 
-mod support;
+use crate::support;
 
 use std::path::PathBuf;
 

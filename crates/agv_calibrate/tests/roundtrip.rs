@@ -3,7 +3,7 @@
 //! but the expected few percent, σ within 10 %, missing cells missing, and
 //! board passes agreeing with the static tests.
 
-mod support;
+use crate::support;
 
 use std::path::PathBuf;
 

@@ -1,5 +1,5 @@
 //! Filter properties of thesis 8.2 and 8.3 (figures 8.1–8.3).
-mod sonar_support;
+use crate::sonar_support;
 use agv_guidance::sonar::filter::{FilterVerdict, SpikeFilter};
 use sonar_support::Rng;
 

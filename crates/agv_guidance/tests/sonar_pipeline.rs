@@ -1,6 +1,6 @@
 //! The per-sensor pipeline on synthetic board passes shaped like thesis
 //! figures 8.4–8.9.
-mod sonar_support;
+use crate::sonar_support;
 use agv_guidance::sonar::notch::events::{NotchRejection, SonarEvent};
 use agv_guidance::sonar::notch::{
     GradientThresholdTable, NotchObservation, SensorMount, track::SensorTrack,

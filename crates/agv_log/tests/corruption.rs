@@ -2,7 +2,7 @@
 //! Every case must return (no panic, no abort) with either partial data and
 //! a report naming the damage, or a typed error naming the offset.
 
-mod common;
+use crate::common;
 
 use std::collections::BTreeMap;
 

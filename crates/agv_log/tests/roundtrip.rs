@@ -1,6 +1,6 @@
 //! Round trip, determinism, both read paths, atomic writing.
 
-mod common;
+use crate::common;
 
 use agv_log::{
     LogReader, LogRecord, LogWriter, ReadMode, ReadOptions, ReadPath, WriteError, assemble_frames,
