@@ -7,7 +7,7 @@ use agv_log::{LogReader, LogRecord, LogWriter, TimedRecord};
 use agv_replay::table::{ColumnData, TableSink};
 use agv_replay::{Determinism, LogInput, Overrides, ReplayError, Summary, Window, replay};
 use agv_sim::record::record_run;
-use agv_types::Board;
+use agv_types::BoardMap;
 
 use crate::support::{prepare_file, prepare_text, scenario_path, tables};
 
@@ -143,18 +143,12 @@ fn a_queue_stpchk_alters_replays_bit_for_bit() {
 /// error, naming the board.
 #[test]
 fn a_board_across_the_path_is_refused_by_simulate_and_replay() {
-    let blocking = Board {
-        name: "across".into(),
-        start_x_m: 2.5,
-        start_y_m: -0.5,
-        heading_rad: std::f64::consts::FRAC_PI_2,
-        length_m: 1.0,
-        notch_centres_m: vec![],
-        notch_length_m: 0.1,
-        notch_depth_m: 0.04,
-    };
+    // One board, written once in the board-file vocabulary: inline in the
+    // scenario for the simulator, and as a board map for the log.
+    const ACROSS: &str = "[[boards]]\nname = \"across\"\nstart_x_m = 2.5\nstart_y_m = -0.5\nheading_deg = 90.0\nlength_m = 1.0\nnotch_centres_m = []\n";
+    let blocking = BoardMap::from_toml_str(ACROSS, "across.toml").unwrap().boards.remove(0);
     let inline = format!(
-        "{}\n[[boards]]\nname = \"across\"\nstart_x_m = 2.5\nstart_y_m = -0.5\nheading_deg = 90.0\nlength_m = 1.0\nnotch_centres_m = []\n",
+        "{}\n{ACROSS}",
         SCENARIO.replace("boards_file = \"../boards/section-8.10.1.toml\"\n", ""),
     );
     let e = prepare_text(&inline, "blocked.toml", &scenario_path("")).unwrap_err();
