@@ -41,7 +41,7 @@ pub enum ReplayError {
     Calibration {
         source_name: String,
         #[source]
-        source: CalibrationSetError,
+        source: Box<CalibrationSetError>,
     },
     #[error(transparent)]
     Override(#[from] OverrideError),
@@ -176,7 +176,7 @@ pub fn setup(input: &LogInput, overrides: &Overrides) -> Result<GuidanceSetup, R
     let calibration = match &overrides.calibration {
         Some(c) => c.clone(),
         None => Calibration::from_record(&input.run.calibration).map_err(|source| {
-            ReplayError::Calibration { source_name: input.source.clone(), source }
+            ReplayError::Calibration { source_name: input.source.clone(), source: Box::new(source) }
         })?,
     };
     let source_name = format!("{}: /agv/commands", input.source);
