@@ -17,6 +17,7 @@ Examples:
   agvtool replay data/sample-8.10.3.mcap --spawn --realtime 2
   agvtool replay data/sample-8.10.3.mcap --set sonar.filter_alpha=0.3 --json summary.json
   agvtool simulate data/scenarios/section-8.10.3-complex.toml -o run.mcap --seed 7
+  agvtool simulate data/scenarios/section-8.10.1-corrected.toml --seeds 1..100 -o runs/
   agvtool info run.mcap
   agvtool queue check data/queues/section-8.10.3-complex.txt --boards data/boards/section-8.10.3.toml
   agvtool config show > vehicle.toml

@@ -130,6 +130,43 @@ fn simulate_then_replay_is_identical_and_overrides_are_reported() {
     assert!(err.contains("filter_alfa") && err.contains("filter_alpha"), "{err}");
 }
 
+/// `--seeds`: one log per seed, in parallel, each byte for byte the log of
+/// the single run with that seed; bad seed lists are usage errors.
+#[test]
+fn simulate_seeds_writes_one_log_per_seed_identical_to_single_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = scenario(dir.path());
+    let out = dir.path().join("batch");
+    let o =
+        agvtool(&["simulate", s.to_str().unwrap(), "--seeds", "4..6", "-o", out.to_str().unwrap()]);
+    let (stdout, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(stdout.contains("3 logs in"), "{stdout}");
+    let mut names: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["s-seed4.mcap", "s-seed5.mcap", "s-seed6.mcap"], "no temp files left");
+    let single = dir.path().join("single.mcap");
+    let o =
+        agvtool(&["simulate", s.to_str().unwrap(), "--seed", "5", "-o", single.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    assert_eq!(std::fs::read(&single).unwrap(), std::fs::read(out.join("s-seed5.mcap")).unwrap());
+    assert_ne!(std::fs::read(out.join("s-seed4.mcap")).unwrap(), std::fs::read(&single).unwrap());
+    for bad in ["6..4", "x", "1,1"] {
+        let o = agvtool(&[
+            "simulate",
+            s.to_str().unwrap(),
+            "--seeds",
+            bad,
+            "-o",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(code(&o), 2, "{bad}: {:?}", text(&o));
+    }
+}
+
 #[test]
 fn a_log_whose_state_disagrees_exits_4_naming_frame_and_field() {
     let dir = tempfile::tempdir().unwrap();

@@ -1,16 +1,25 @@
 //! `agvtool simulate`: run a scenario in closed loop on the simulated rig
 //! and write the log the rig would record, plus ground truth.
+//!
+//! With `--seeds A..B` (or a list `1,5,9`) the scenario runs once per seed,
+//! in parallel on all cores (rayon), one log per seed in the output
+//! directory, `<scenario>-seed<N>.mcap`; each log is written atomically,
+//! so an interrupted batch leaves only whole logs. A run is a pure function
+//! of (scenario, seed): the batch's logs are those of the single runs.
 
 use std::path::{Path, PathBuf};
 
 use agv_log::LogWriter;
 use agv_sim::Scenario;
-use agv_sim::closed_loop::{ClosedLoop, Tables, prepare};
+use agv_sim::Truth;
+use agv_sim::closed_loop::{ClosedLoop, Prepared, Tables, prepare};
 use agv_sim::record::{frame_records, header_records};
 use agv_sim::scenario::{BoardsSource, VehicleSource};
-use agv_types::BoardMap;
+use agv_types::state::StepState;
+use agv_types::{BoardMap, Pose};
 use anyhow::{Context, Result};
 use clap::Args;
+use rayon::prelude::*;
 
 use crate::exit::Outcome;
 use crate::io::read_text;
@@ -21,12 +30,18 @@ pub struct SimulateArgs {
     /// Scenario file (TOML): vehicle, boards, queue, initial pose and
     /// errors, odometry and sonar noise, faults, duration, seed.
     pub scenario: PathBuf,
-    /// Output log (MCAP). Written atomically.
+    /// Output log (MCAP), written atomically; with --seeds, the directory
+    /// the logs go to (created if missing).
     #[arg(short, long)]
     pub output: PathBuf,
     /// Override the scenario's seed.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "seeds")]
     pub seed: Option<u64>,
+    /// Run once per seed: an inclusive range `A..B` (`1..100` is 100 runs)
+    /// or a comma-separated list; one log per seed in the --output
+    /// directory, in parallel.
+    #[arg(long, value_name = "A..B|LIST", value_parser = parse_seeds)]
+    pub seeds: Option<Seeds>,
     /// Calibration the guidance core compensates with (a directory with
     /// mean_range_cm.csv, std_range_cm.csv[, gradient_threshold.csv]);
     /// default: the shipped calibration/pears1989.
@@ -36,6 +51,37 @@ pub struct SimulateArgs {
     /// format); default: the thesis' Tables 4.1/4.2.
     #[arg(long)]
     pub truth: Option<PathBuf>,
+}
+
+/// The seeds of a batch, in the order given.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Seeds(pub Vec<u64>);
+
+/// Most runs one batch may ask for.
+const MAX_SEEDS: u64 = 100_000;
+
+fn parse_seeds(text: &str) -> std::result::Result<Seeds, String> {
+    let number = |s: &str| {
+        s.trim().parse::<u64>().map_err(|_| format!("`{s}` is not a seed (a whole number ≥ 0)"))
+    };
+    let seeds: Vec<u64> = if let Some((a, b)) = text.split_once("..") {
+        let (a, b) = (number(a)?, number(b.trim_start_matches('='))?);
+        if b < a {
+            return Err(format!("empty range {text}: the end is below the start"));
+        }
+        if b - a >= MAX_SEEDS {
+            return Err(format!("{text} is {} runs; at most {MAX_SEEDS} per batch", b - a + 1));
+        }
+        (a..=b).collect()
+    } else {
+        text.split(',').map(number).collect::<std::result::Result<_, _>>()?
+    };
+    let mut sorted = seeds.clone();
+    sorted.sort_unstable();
+    if sorted.windows(2).any(|w| w[0] == w[1]) {
+        return Err(format!("{text}: a seed is listed twice"));
+    }
+    Ok(Seeds(seeds))
 }
 
 pub fn run(args: SimulateArgs) -> Result<Outcome> {
@@ -58,21 +104,89 @@ pub fn run(args: SimulateArgs) -> Result<Outcome> {
     let calibration = load::calibration_or_shipped(args.calibration.as_deref())?;
     let truth = load::calibration_or_shipped(args.truth.as_deref())?;
     let tables = Tables { truth: truth.characterisation, calibration };
-    let prepared = prepare(&scenario, &name, vehicle, boards, &tables)?;
-    if prepared.appended_stop {
-        eprintln!("note: {name}: the queue did not end with a stop; appended ST,0 (stpchk, 6.10)");
+    let Some(Seeds(seeds)) = &args.seeds else {
+        let prepared = prepare(&scenario, &name, vehicle, boards, &tables)?;
+        if prepared.appended_stop {
+            eprintln!(
+                "note: {name}: the queue did not end with a stop; appended ST,0 (stpchk, §6.10)"
+            );
+        }
+        let bar = progress::bar(prepared.max_frames as u64, "simulating");
+        let run = simulate_to(&prepared, &tables, &args.output, &|| bar.inc(1))?;
+        bar.finish_and_clear();
+        run.print();
+        return Ok(Outcome::Ok);
+    };
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("cannot create the directory {}", args.output.display()))?;
+    let stem = args.scenario.file_stem().map_or("run".into(), |s| s.to_string_lossy());
+    let mut jobs = Vec::with_capacity(seeds.len());
+    for &seed in seeds {
+        let mut s = scenario.clone();
+        s.seed = seed;
+        let prepared = prepare(&s, &name, vehicle.clone(), boards.clone(), &tables)?;
+        jobs.push((prepared, args.output.join(format!("{stem}-seed{seed}.mcap"))));
     }
-    let mut loop_ = ClosedLoop::new(&prepared, tables.truth.clone()).context(name.clone())?;
-    let mut writer = LogWriter::create(&args.output)
-        .with_context(|| format!("cannot create {}", args.output.display()))?;
-    for r in header_records(&prepared) {
+    if jobs.first().is_some_and(|(p, _)| p.appended_stop) {
+        eprintln!("note: {name}: the queue did not end with a stop; appended ST,0 (stpchk, §6.10)");
+    }
+    let bar = progress::bar(jobs.len() as u64, "simulating");
+    let runs: Vec<Result<Simulated>> = jobs
+        .par_iter()
+        .map(|(prepared, path)| {
+            let run = simulate_to(prepared, &tables, path, &|| {});
+            bar.inc(1);
+            run
+        })
+        .collect();
+    bar.finish_and_clear();
+    let mut failed = 0usize;
+    for run in &runs {
+        match run {
+            Ok(r) => r.print(),
+            Err(e) => {
+                failed += 1;
+                eprintln!("error: {e:#}");
+            }
+        }
+    }
+    if let Some(Err(first)) = runs.into_iter().find(Result::is_err) {
+        return Err(first.context(format!("{failed} of {} runs failed", seeds.len())));
+    }
+    println!("{} logs in {}", seeds.len(), args.output.display());
+    Ok(Outcome::Ok)
+}
+
+/// What one simulated run wrote.
+#[derive(Debug)]
+struct Simulated {
+    path: PathBuf,
+    frames: usize,
+    messages: u64,
+    /// The last on-board state and the truth at it.
+    last: Option<(StepState, Truth)>,
+    goal: Pose,
+}
+
+/// Run a prepared scenario and write its log to `path` (atomically);
+/// `tick` after every frame.
+fn simulate_to(
+    prepared: &Prepared,
+    tables: &Tables,
+    path: &Path,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Simulated> {
+    let name = &prepared.guidance.queue.source_name;
+    let mut loop_ = ClosedLoop::new(prepared, tables.truth.clone()).context(name.clone())?;
+    let mut writer =
+        LogWriter::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    for r in header_records(prepared) {
         writer.write_at(r.log_time_ns, &r.record)?;
     }
-    let bar = progress::bar(prepared.max_frames as u64, "simulating");
     let mut write_error = None;
     let mut last = None;
     let summary = loop_.run(prepared.max_frames, |step| {
-        bar.inc(1);
+        tick();
         if write_error.is_some() {
             return;
         }
@@ -84,32 +198,47 @@ pub fn run(args: SimulateArgs) -> Result<Outcome> {
         }
         last = Some((step.output.state.clone(), *step.truth));
     });
-    bar.finish_and_clear();
     if let Some(e) = write_error {
-        return Err(anyhow::Error::new(e).context(format!("writing {}", args.output.display())));
+        return Err(anyhow::Error::new(e).context(format!("writing {}", path.display())));
     }
-    let written = writer.finish().with_context(|| format!("writing {}", args.output.display()))?;
-    report(&args.output, &prepared, summary.frames, written.message_count, last.as_ref());
-    Ok(Outcome::Ok)
+    let written = writer.finish().with_context(|| format!("writing {}", path.display()))?;
+    Ok(Simulated {
+        path: path.to_path_buf(),
+        frames: summary.frames,
+        messages: written.message_count,
+        last,
+        goal: prepared.guidance.queue.goal(),
+    })
 }
 
-fn report(
-    path: &Path,
-    prepared: &agv_sim::closed_loop::Prepared,
-    frames: usize,
-    messages: u64,
-    last: Option<&(agv_types::state::StepState, agv_sim::Truth)>,
-) {
-    println!("{}: {frames} frames, {messages} messages", path.display());
-    if let Some((state, truth)) = last {
-        let g = prepared.guidance.queue.goal();
-        let e = agv_replay::PoseError::between(truth.pose, g);
-        println!(
-            "  status {:?}; true final pose minus goal: dx {:+.4} m, dy {:+.4} m, dθ {:+.3}°",
-            state.status,
-            e.dx_m,
-            e.dy_m,
-            e.dheading_rad.to_degrees()
-        );
+impl Simulated {
+    fn print(&self) {
+        println!("{}: {} frames, {} messages", self.path.display(), self.frames, self.messages);
+        if let Some((state, truth)) = &self.last {
+            let e = agv_replay::PoseError::between(truth.pose, self.goal);
+            println!(
+                "  status {:?}; true final pose minus goal: dx {:+.4} m, dy {:+.4} m, dθ {:+.3}°",
+                state.status,
+                e.dx_m,
+                e.dy_m,
+                e.dheading_rad.to_degrees()
+            );
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_parse_as_inclusive_ranges_or_lists() {
+        assert_eq!(parse_seeds("1..100").unwrap().0.len(), 100);
+        assert_eq!(parse_seeds("3..=5").unwrap(), Seeds(vec![3, 4, 5]));
+        assert_eq!(parse_seeds("7").unwrap(), Seeds(vec![7]));
+        assert_eq!(parse_seeds("9,2,5").unwrap(), Seeds(vec![9, 2, 5]));
+        for bad in ["5..1", "a..3", "1,,2", "1,1", "-1", "0..100000"] {
+            assert!(parse_seeds(bad).is_err(), "{bad}");
+        }
     }
 }
