@@ -3,14 +3,15 @@
 //! hit the board; 6.7's validation is about the queue alone, this is about
 //! the queue in its environment).
 //!
-//! The path of every moving command is sampled every centimetre; a board
+//! The path of every moving command is sampled every centimetre
+//! ([`agv_types::geometry::PathSegment::point_at`], §5.7); a board
 //! obstructs it where the board face comes within `w/2` of the reference
 //! point's track (the vehicle's half width, 4.2). Invariant: pure and
 //! total; a non-finite board or path yields no obstruction rather than a
 //! panic (board maps and queues are validated on load).
 
+use agv_types::BoardMap;
 use agv_types::config::Geometry;
-use agv_types::{BoardMap, LocalPose};
 use serde::{Deserialize, Serialize};
 
 use crate::queue::PreparedQueue;
@@ -76,12 +77,10 @@ pub fn obstructions(
             continue;
         }
         let steps = (length_m / STEP_M).ceil().min(1e7) as usize;
-        let d_n = cmd.direction.sign();
         for board in &boards.boards {
             let (a, b) = ((board.start_x_m, board.start_y_m), board.end_point_m());
             let hit = (0..=steps).find_map(|k| {
-                let s = (k as f64 * STEP_M).min(length_m);
-                let p = path.to_global(LocalPose { x_m: d_n * s, y_m: 0.0, heading_rad: 0.0 });
+                let p = path.point_at((k as f64 * STEP_M).min(length_m));
                 let d = point_segment_distance((p.x_m, p.y_m), a, b);
                 (d < half_width_m).then_some((p, d))
             });

@@ -27,7 +27,8 @@
 //! fits. Left turns are the mirror image ("inside" is then the left).
 
 use agv_types::config::Geometry;
-use agv_types::{Command, Direction};
+use agv_types::frame::LocalFrame;
+use agv_types::{Command, Direction, LocalPose};
 use std::f64::consts::{FRAC_1_SQRT_2, FRAC_PI_2, TAU};
 
 /// Why no corner plan could be made.
@@ -232,12 +233,12 @@ pub fn plan_corner(
     let r = corner_radius_m(request.aisle_m, request.clearance_m, body, limits)?.radius_m;
     let (x_s, y_s) = curve_start_offsets_m(r, request.clearance_m, body);
     let side = request.turn.sign();
-    // Approach frame → global: x along (cos θ, sin θ), y to the right
-    // (−sin θ, cos θ); the inside of the turn is at y·side > 0.
-    let (dx, dy) = (heading.cos(), heading.sin());
+    // Approach frame → global by eq. 4.3: x along (cos θ, sin θ), y to the
+    // right (−sin θ, cos θ); the inside of the turn is at y·side > 0.
     let to_global = |ox: f64, oy: f64, x: f64, y: f64| -> (f64, f64) {
-        let y = side * y;
-        (ox + x * dx - y * dy, oy + x * dy + y * dx)
+        let frame = LocalFrame { origin_x_m: ox, origin_y_m: oy, heading_rad: heading };
+        let p = frame.to_global(LocalPose { x_m: x, y_m: side * y, heading_rad: 0.0 });
+        (p.x_m, p.y_m)
     };
     let start = to_global(px, py, -x_s, -y_s);
     let centre = to_global(start.0, start.1, 0.0, r);

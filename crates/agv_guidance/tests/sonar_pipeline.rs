@@ -5,7 +5,7 @@ use agv_guidance::sonar::notch::events::{NotchRejection, SonarEvent};
 use agv_guidance::sonar::notch::{
     GradientThresholdTable, NotchObservation, SensorMount, track::SensorTrack,
 };
-use agv_types::{Side, config::SonarConfig};
+use agv_types::{SensorId, config::SonarConfig};
 use sonar_support::*;
 
 const TABLE: &str = include_str!("../../../calibration/notch_threshold/gradient_threshold.csv");
@@ -19,7 +19,12 @@ fn track(mount: SensorMount) -> SensorTrack {
 }
 
 fn left(along_m: f64) -> SensorMount {
-    SensorMount { along_m, lateral_m: -0.4, side: Side::Left }
+    SensorMount {
+        sensor: SensorId::FrontLeft,
+        forward_m: along_m,
+        lateral_m: -0.4,
+        beam_rad: -std::f64::consts::FRAC_PI_2,
+    }
 }
 
 struct Run {

@@ -1,7 +1,9 @@
-//! Global pose and the path-dependent local frame (thesis 4.3, 5.7).
+//! Global pose and the path-dependent local frame (thesis §4.3, §5.7).
 //!
 //! See the crate docs for the sign conventions. `LocalFrame::to_global` is
-//! equation 4.3; `LocalFrame::to_local` is its inverse (5.20–5.21).
+//! eq. 4.3, the one place it is coded (sensor placement and the path
+//! segments of [`crate::geometry`] call it); `LocalFrame::to_local` is its
+//! inverse (eqs. 5.20–5.21).
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -50,9 +52,21 @@ pub struct LocalFrame {
 }
 
 impl LocalFrame {
-    /// Equation 4.3: `[X Y θ] = [X₀ Y₀ θ₀] + R(θ₀) [x y θ']`.
+    /// A frame at `pose`: origin at its position, oriented along its
+    /// heading (the vehicle frame of [`crate::geometry::SensorMount`]).
+    pub const fn at(pose: Pose) -> Self {
+        Self { origin_x_m: pose.x_m, origin_y_m: pose.y_m, heading_rad: pose.heading_rad }
+    }
+
+    /// Eq. 4.3: `[X Y θ] = [X₀ Y₀ θ₀] + R(θ₀) [x y θ']`.
     pub fn to_global(&self, local: LocalPose) -> Pose {
-        let (s, c) = self.heading_rad.sin_cos();
+        self.to_global_rotated(self.heading_rad.sin_cos(), local)
+    }
+
+    /// Eq. 4.3 with `(sin θ₀, cos θ₀)` evaluated by the caller (the
+    /// simulator's truth geometry evaluates them with `libm`, see
+    /// [`crate::geometry`]).
+    pub(crate) fn to_global_rotated(&self, (s, c): (f64, f64), local: LocalPose) -> Pose {
         Pose {
             x_m: self.origin_x_m + c * local.x_m - s * local.y_m,
             y_m: self.origin_y_m + s * local.x_m + c * local.y_m,

@@ -1,5 +1,6 @@
-//! Shared vocabulary of agvtool: units, frames, sensor samples, commands,
-//! boards, the per-step guidance state and the vehicle configuration.
+//! Shared vocabulary of agvtool: units, frames, geometry (sensor mounts,
+//! path segments), sensor samples, commands, boards, the per-step guidance
+//! state and the vehicle configuration.
 //!
 //! # Conventions (thesis 5.6, 5.7; written once, here)
 //!
@@ -25,6 +26,7 @@ pub mod calibration;
 pub mod command;
 pub mod config;
 pub mod frame;
+pub mod geometry;
 pub mod samples;
 pub mod sensor;
 pub mod state;

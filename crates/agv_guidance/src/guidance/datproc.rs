@@ -50,27 +50,12 @@ fn corner_index(sensor: SensorId) -> Option<usize> {
     }
 }
 
-/// Where a corner sensor sits (figure 3.1a, 4.1, 4.2): the rear pair
-/// `s_r` behind the reference point, the front pair `s_f` ahead, both
-/// `w/2` out to their side.
-pub fn mount(sensor: SensorId, cfg: &VehicleConfig) -> Option<SensorMount> {
-    let g = &cfg.geometry;
-    let side = sensor.side()?;
-    let along_m =
-        if sensor.is_front_corner() { g.front_sensor_offset_m } else { -g.rear_sensor_offset_m };
-    let lateral_m = match side {
-        agv_types::Side::Left => -0.5 * g.width_m,
-        agv_types::Side::Right => 0.5 * g.width_m,
-    };
-    Some(SensorMount { along_m, lateral_m, side })
-}
-
 impl Tracks {
     pub fn new(cfg: &VehicleConfig, thresholds: &GradientThresholdTable) -> Self {
         let tracks =
             [SensorId::RearLeft, SensorId::FrontLeft, SensorId::RearRight, SensorId::FrontRight]
                 .into_iter()
-                .filter_map(|s| mount(s, cfg))
+                .filter_map(|s| SensorMount::corner(s, &cfg.geometry))
                 .map(|m| SensorTrack::new(&cfg.sonar, thresholds.clone(), m))
                 .collect();
         Self { tracks }

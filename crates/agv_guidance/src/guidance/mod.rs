@@ -25,7 +25,7 @@
 mod datproc;
 pub mod report;
 
-pub use datproc::{LocalBands, NOTCH_X_HALF_WIDTH_M, local_bands, mount};
+pub use datproc::{LocalBands, NOTCH_X_HALF_WIDTH_M, local_bands};
 pub use report::{
     CorrectionKind, CorrectionRefusal, DatprocReport, GuidanceEvent, Measurement, SensorReport,
     StepOutput,

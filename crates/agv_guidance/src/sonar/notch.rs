@@ -68,7 +68,6 @@
 pub mod events;
 pub mod track;
 
-use agv_types::Side;
 use agv_types::config::SonarConfig;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -212,37 +211,9 @@ impl GradientThresholdTable {
 pub const SHIPPED_THRESHOLD_CSV: &str =
     include_str!("../../../../calibration/notch_threshold/gradient_threshold.csv");
 
-/// Where a sensor sits on the vehicle and which side it looks out of.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct SensorMount {
-    /// Offset ahead of the reference point along the vehicle axis
-    /// (6.9: s_r = 0.10 m rear, s_f front).
-    pub along_m: f64,
-    /// Offset to the right of the vehicle axis (left sensors negative).
-    pub lateral_m: f64,
-    /// The side the sensor (and its board) is on.
-    pub side: Side,
-}
-
-impl SensorMount {
-    /// The range gradient d(range)/dx of a board parallel to the path
-    /// when the vehicle runs at relative heading θ' (y to the right grows
-    /// by tan θ' per metre): `−tan θ'` for a board on the right, `+tan θ'`
-    /// on the left.
-    pub fn board_gradient(&self, theta_local_rad: f64) -> f64 {
-        let t = theta_local_rad.tan();
-        match self.side {
-            Side::Right => -t,
-            Side::Left => t,
-        }
-    }
-
-    /// The along-path offset of the sensor from the reference point at
-    /// relative heading θ' (8.7): `a cos θ' − b sin θ'`.
-    pub fn x_offset_m(&self, theta_local_rad: f64) -> f64 {
-        self.along_m * theta_local_rad.cos() - self.lateral_m * theta_local_rad.sin()
-    }
-}
+/// Where a sensor sits on the vehicle (the one mount type, with its
+/// §8.6 board gradient and §8.7 x offset).
+pub use agv_types::geometry::SensorMount;
 
 /// The notch limits of 8.6 (from [`SonarConfig`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -557,16 +528,5 @@ mod tests {
             Err(ThresholdTableError::Empty)
         );
         assert_eq!(GradientThresholdTable::from_rows(&[]), Err(ThresholdTableError::Empty));
-    }
-
-    #[test]
-    fn mount_geometry() {
-        let m = SensorMount { along_m: 0.8, lateral_m: -0.4, side: Side::Left };
-        assert!((m.x_offset_m(0.0) - 0.8).abs() < 1e-12);
-        let th = 10f64.to_radians();
-        assert!((m.x_offset_m(th) - (0.8 * th.cos() + 0.4 * th.sin())).abs() < 1e-12);
-        assert!((m.board_gradient(th) - th.tan()).abs() < 1e-12);
-        let r = SensorMount { side: Side::Right, ..m };
-        assert!((r.board_gradient(th) + th.tan()).abs() < 1e-12);
     }
 }
