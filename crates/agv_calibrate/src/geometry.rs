@@ -1,61 +1,19 @@
-//! What a corner sensor truly sees: its place on the vehicle (thesis 3.2,
-//! figure 3.1a), and its true perpendicular distance and incidence angle
-//! to the board it faces (4.5.2: reflection off a board is specular, so
-//! the range is the perpendicular from the sensor to the face whatever
-//! the sensor's orientation, and the incidence angle is the angle between
-//! the sensor axis and the face normal).
+//! What a corner sensor truly sees: its true perpendicular distance and
+//! incidence angle to the board it faces (§4.5.2: reflection off a board
+//! is specular, so the range is the perpendicular from the sensor to the
+//! face whatever the sensor's orientation, and the incidence angle is the
+//! angle between the sensor axis and the face normal).
 //!
-//! The placement is the simulator's (`agv_sim::sonar::SensorMount::all`,
-//! checked equal in the tests): rear sensors `s_r` behind and front
-//! sensors `s_f` ahead of the reference point, at `∓w/2` laterally (left
-//! at local y = −w/2, y positive to the right), looking straight out of
-//! their side (axis at heading ∓ π/2, clockwise like θ).
+//! The sensor's place (§3.2, figure 3.1a) is [`SensorMount`], the one
+//! placement the simulator and the core also use, so the truth here is
+//! exactly where the simulator put the sensor.
 //!
 //! Invariant: every function returns `None` rather than a non-finite
 //! value.
 
-use std::f64::consts::FRAC_PI_2;
-
 use agv_log::TruthSample;
-use agv_types::config::Geometry;
-use agv_types::{Board, Pose, SensorId};
-
-/// A corner sensor's place on the vehicle.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Mount {
-    /// Ahead of the reference point (m).
-    pub forward_m: f64,
-    /// To the right of the reference point (local y, m).
-    pub lateral_m: f64,
-    /// Axis relative to the heading (rad, clockwise).
-    pub axis_rad: f64,
-}
-
-impl Mount {
-    /// The mount of a corner sensor; `None` for the obstacle sensor,
-    /// which looks forward and is not characterised (6.17).
-    pub fn of(sensor: SensorId, geometry: &Geometry) -> Option<Self> {
-        let (s_r, s_f, half_w) =
-            (geometry.rear_sensor_offset_m, geometry.front_sensor_offset_m, geometry.width_m / 2.0);
-        let (forward_m, lateral_m, axis_rad) = match sensor {
-            SensorId::RearLeft => (-s_r, -half_w, -FRAC_PI_2),
-            SensorId::FrontLeft => (s_f, -half_w, -FRAC_PI_2),
-            SensorId::RearRight => (-s_r, half_w, FRAC_PI_2),
-            SensorId::FrontRight => (s_f, half_w, FRAC_PI_2),
-            SensorId::Obstacle => return None,
-        };
-        Some(Self { forward_m, lateral_m, axis_rad })
-    }
-
-    /// Global position and unit axis at vehicle pose `pose`.
-    pub fn place(&self, pose: Pose) -> ((f64, f64), (f64, f64)) {
-        let (s, c) = pose.heading_rad.sin_cos();
-        let x = pose.x_m + c * self.forward_m - s * self.lateral_m;
-        let y = pose.y_m + s * self.forward_m + c * self.lateral_m;
-        let (sa, ca) = (pose.heading_rad + self.axis_rad).sin_cos();
-        ((x, y), (ca, sa))
-    }
-}
+use agv_types::geometry::SensorMount;
+use agv_types::{Board, Pose};
 
 /// A sensor's true relation to the board it faces.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -74,8 +32,9 @@ pub struct BoardView {
 
 /// The nearest board the sensor at `pose` faces with the foot of its
 /// perpendicular on the face; `None` if it faces none.
-pub fn view(mount: &Mount, pose: Pose, boards: &[Board]) -> Option<BoardView> {
-    let ((px, py), (ax, ay)) = mount.place(pose);
+pub fn view(mount: &SensorMount, pose: Pose, boards: &[Board]) -> Option<BoardView> {
+    let at = mount.placed(pose);
+    let ((px, py), (ax, ay)) = ((at.x_m, at.y_m), (at.beam_unit_x, at.beam_unit_y));
     let mut best: Option<BoardView> = None;
     for (index, board) in boards.iter().enumerate() {
         let (tx, ty) = board.direction();
@@ -160,7 +119,8 @@ pub fn is_stationary(truth: &[TruthSample]) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use agv_sim::sonar::SensorMount;
+    use agv_types::SensorId;
+    use agv_types::config::Geometry;
 
     fn board() -> Board {
         Board {
@@ -176,31 +136,11 @@ mod tests {
     }
 
     #[test]
-    fn placement_matches_the_simulator() {
-        let g = Geometry::default();
-        for pose in [Pose::new(0.3, -0.2, 0.0), Pose::new(1.0, 2.0, 1.2), Pose::new(0.0, 0.0, 4.0)]
-        {
-            for m in SensorMount::all(&g) {
-                let ours = Mount::of(m.id, &g);
-                if m.id == SensorId::Obstacle {
-                    assert!(ours.is_none());
-                    continue;
-                }
-                let (p, a) = ours.unwrap().place(pose);
-                let (q, b) = m.place(pose);
-                for (u, v) in [(p.0, q.0), (p.1, q.1), (a.0, b.0), (a.1, b.1)] {
-                    assert!((u - v).abs() < 1e-12, "{:?}", m.id);
-                }
-            }
-        }
-    }
-
-    #[test]
     fn right_sensor_sees_a_board_on_the_right_at_its_incidence() {
         // Heading +X, board along +X at y = 1 (right of the path, y down
         // the page as drawn: heading 0 with local y to the right = +Y).
         let g = Geometry::default();
-        let m = Mount::of(SensorId::FrontRight, &g).unwrap();
+        let m = SensorMount::corner(SensorId::FrontRight, &g).unwrap();
         let v = view(&m, Pose::new(0.0, 0.0, 0.0), &[board()]).unwrap();
         assert!((v.true_distance_m - (1.0 - g.width_m / 2.0)).abs() < 1e-12);
         assert!(v.incidence_rad.abs() < 1e-12);
@@ -212,7 +152,7 @@ mod tests {
         let v = view(&m, Pose::new(0.0, 0.0, -10f64.to_radians()), &[board()]).unwrap();
         assert!((v.incidence_rad.to_degrees() - 10.0).abs() < 1e-9);
         // The left sensors face away.
-        let l = Mount::of(SensorId::FrontLeft, &g).unwrap();
+        let l = SensorMount::corner(SensorId::FrontLeft, &g).unwrap();
         assert!(view(&l, Pose::new(0.0, 0.0, 0.0), &[board()]).is_none());
         // Reversed heading: now the left sensors face it.
         assert!(view(&l, Pose::new(0.0, 0.0, std::f64::consts::PI), &[board()]).is_some());

@@ -26,10 +26,11 @@ use std::path::{Path, PathBuf};
 use agv_guidance::sonar::ranging::Ranger;
 use agv_guidance::sound::speed_of_sound_m_s;
 use agv_log::{LogReader, LogRecord, ReadError, TruthSample};
+use agv_types::geometry::SensorMount;
 use agv_types::{BoardMap, SensorId, SonarEcho, VehicleConfig};
 use sha2::{Digest, Sha256};
 
-use crate::geometry::{self, Mount};
+use crate::geometry;
 use crate::manifest::RunSpec;
 
 /// How a sample's truth was obtained.
@@ -184,8 +185,8 @@ pub fn load_log(path: &Path, log: u32, specs: &[&RunSpec]) -> Result<LogInput, I
         transmits_without_truth: 0,
     };
     let geometry = input.config.geometry.clone();
-    let mounts: Vec<(SensorId, Mount)> =
-        SensorId::ALL.into_iter().filter_map(|s| Some((s, Mount::of(s, &geometry)?))).collect();
+    let mounts: Vec<SensorMount> =
+        SensorId::ALL.into_iter().filter_map(|s| SensorMount::corner(s, &geometry)).collect();
     let sample = |e: &SonarEcho, v: (f64, f64, f64, f64), board: usize, source| EchoSample {
         log,
         sensor: e.sensor,
@@ -206,7 +207,7 @@ pub fn load_log(path: &Path, log: u32, specs: &[&RunSpec]) -> Result<LogInput, I
             let sensors: Vec<SensorId> = if spec.sensors.is_empty() {
                 mounts
                     .iter()
-                    .map(|m| m.0)
+                    .map(|m| m.sensor)
                     .filter(|s| echoes.iter().any(|e| e.sensor == *s && e.tof_ticks.is_some()))
                     .collect()
             } else {
@@ -240,10 +241,11 @@ pub fn load_log(path: &Path, log: u32, specs: &[&RunSpec]) -> Result<LogInput, I
         return Err(InputError::NoTruth { path: name });
     };
     if geometry::is_stationary(&truth) {
-        for (sensor, mount) in &mounts {
+        for mount in &mounts {
+            let sensor = mount.sensor;
             let Some(v) = geometry::view(mount, first.pose, &input.boards.boards) else { continue };
             input.setpoints.push(SetPoint {
-                sensor: *sensor,
+                sensor,
                 distance_m: v.true_distance_m,
                 incidence_rad: v.incidence_rad,
                 clearance_m: v.clearance_m,
@@ -253,7 +255,7 @@ pub fn load_log(path: &Path, log: u32, specs: &[&RunSpec]) -> Result<LogInput, I
             input.samples.extend(
                 echoes
                     .iter()
-                    .filter(|e| e.sensor == *sensor)
+                    .filter(|e| e.sensor == sensor)
                     .map(|e| sample(e, t, v.board, SampleSource::Static)),
             );
         }
@@ -264,7 +266,7 @@ pub fn load_log(path: &Path, log: u32, specs: &[&RunSpec]) -> Result<LogInput, I
     }
     input.source = SampleSource::Pass;
     for e in &echoes {
-        let Some((_, mount)) = mounts.iter().find(|m| m.0 == e.sensor) else { continue };
+        let Some(mount) = mounts.iter().find(|m| m.sensor == e.sensor) else { continue };
         let view = geometry::pose_at(&truth, e.stamp_ns)
             .and_then(|pose| geometry::view(mount, pose, &input.boards.boards));
         match view {

@@ -1,117 +1,72 @@
 //! Pure plane geometry for the top-down map: vehicle outline and sensor
-//! positions, the demand path sampled from the queue's segments, and board
+//! rays, the demand path sampled from the queue's segments, and board
 //! faces with their notches. No Rerun here, so it is tested on its own.
 //!
-//! Frames (agv_types, thesis 5.6, 5.7): global `X, Y` with heading `θ`
-//! clockwise from `+X` as drawn, direction `(cos θ, sin θ)`. The *vehicle
-//! frame* has its origin at the reference point (drive-axle centre), `x`
-//! forward and `y` positive to the vehicle's right, i.e. along
-//! `(−sin θ, cos θ)`, the same handedness as the local path frame.
-//! Rerun's 2-D views draw `+Y` downwards, so plotting `(X, Y)` unchanged
-//! reproduces the thesis' drawings (heading 90° points down the page).
+//! Frames (agv_types, thesis §5.6, §5.7): global `X, Y` with heading `θ`
+//! clockwise from `+X` as drawn, direction `(cos θ, sin θ)`. Sensor
+//! positions and beams are [`SensorMount::placed`] (§3.2, eq. 4.3) and path
+//! points [`PathSegment::point_at_offset`] (§5.7), the shared geometry of
+//! `agv_types::geometry`; nothing here re-derives them. Rerun's 2-D views
+//! draw `+Y` downwards, so plotting `(X, Y)` unchanged reproduces the
+//! thesis' drawings (heading 90° points down the page).
 
-use agv_guidance::queue::{PreparedCommand, SegmentGeometry};
+use agv_guidance::queue::PreparedCommand;
 use agv_types::config::Geometry;
+use agv_types::geometry::{PathSegment, SensorMount};
 use agv_types::{Board, Pose, SensorId};
 
 /// A point in the global frame, metres.
 pub type Point = [f64; 2];
 
-/// Maps a vehicle-frame point (`x` forward, `y` right) to global.
-pub fn vehicle_to_global(pose: Pose, x_m: f64, y_m: f64) -> Point {
-    let (c, s) = pose.direction();
-    [pose.x_m + x_m * c - y_m * s, pose.y_m + x_m * s + y_m * c]
-}
-
-/// Vehicle-frame position of a corner sensor (4.1, 4.2, figure 3.1a): the
-/// rear pair `s_r` behind the reference point, the front pair `s_f` ahead
-/// of it, each `w/2` to its side (left is `−y`). `None` for the obstacle
-/// sensor, whose range is not a lateral measurement.
-pub fn corner_sensor_offset(geometry: &Geometry, sensor: SensorId) -> Option<(f64, f64)> {
-    let half_w = geometry.width_m / 2.0;
-    let x = if sensor.is_front_corner() {
-        geometry.front_sensor_offset_m
-    } else {
-        -geometry.rear_sensor_offset_m
-    };
-    match sensor {
-        SensorId::RearLeft | SensorId::FrontLeft => Some((x, -half_w)),
-        SensorId::RearRight | SensorId::FrontRight => Some((x, half_w)),
-        SensorId::Obstacle => None,
-    }
-}
-
 /// A corner sensor's ray: from the sensor's global position, `range_m`
-/// outwards, perpendicular to the vehicle's heading (the side-looking
-/// transducers of 4.1). Returns `(origin, vector)`.
+/// along its beam, perpendicular to the vehicle's heading (the
+/// side-looking transducers of §4.3). Returns `(origin, vector)`; `None`
+/// for the obstacle sensor, whose range is not a lateral measurement.
 pub fn sensor_ray(
     geometry: &Geometry,
     pose: Pose,
     sensor: SensorId,
     range_m: f64,
 ) -> Option<(Point, Point)> {
-    let (x, y) = corner_sensor_offset(geometry, sensor)?;
-    let origin = vehicle_to_global(pose, x, y);
-    let outward = y.signum();
-    let (c, s) = pose.direction();
-    Some((origin, [-s * outward * range_m, c * outward * range_m]))
+    let at = SensorMount::corner(sensor, geometry)?.placed(pose);
+    Some(([at.x_m, at.y_m], [at.beam_unit_x * range_m, at.beam_unit_y * range_m]))
 }
 
 /// The vehicle outline: the rectangle through the four corner sensors,
 /// closed (five points).
 pub fn vehicle_outline(geometry: &Geometry, pose: Pose) -> [Point; 5] {
-    let (rear, front) = (-geometry.rear_sensor_offset_m, geometry.front_sensor_offset_m);
-    let half_w = geometry.width_m / 2.0;
-    let corners =
-        [(rear, -half_w), (front, -half_w), (front, half_w), (rear, half_w), (rear, -half_w)];
-    corners.map(|(x, y)| vehicle_to_global(pose, x, y))
+    [
+        SensorId::RearLeft,
+        SensorId::FrontLeft,
+        SensorId::FrontRight,
+        SensorId::RearRight,
+        SensorId::RearLeft,
+    ]
+    .map(|sensor| {
+        let at = SensorMount::of(sensor, geometry).placed(pose);
+        [at.x_m, at.y_m]
+    })
 }
 
 /// Points along a command's demand path, `max_step_m` apart at most on
 /// curves (lines need only their two ends). Empty for a stop. The LF
-/// distance offset (7.3.1) displaces the path to the local right.
+/// distance offset (§7.3.1) displaces the path to the local right.
 pub fn sample_segment(command: &PreparedCommand, max_step_m: f64) -> Vec<Point> {
-    let d_n = command.direction.sign();
-    match command.geometry {
-        None => Vec::new(),
-        Some(SegmentGeometry::Line { start_x_m, start_y_m, heading_rad, length_m }) => {
-            let (c, s) = (heading_rad.cos(), heading_rad.sin());
-            let off = command.offset_m;
-            let start = [start_x_m - off * s, start_y_m + off * c];
-            let end = [start[0] + d_n * length_m * c, start[1] + d_n * length_m * s];
-            vec![start, end]
+    let Some(path) = command.path() else { return Vec::new() };
+    let length_m = path.length_m();
+    let steps = match path {
+        PathSegment::Line(_) => 1,
+        PathSegment::Curve(_) if max_step_m > 0.0 && length_m.is_finite() => {
+            ((length_m / max_step_m).ceil() as usize).clamp(1, 10_000)
         }
-        Some(SegmentGeometry::Curve {
-            start_x_m,
-            start_y_m,
-            centre_x_m,
-            centre_y_m,
-            radius_m,
-            angle_rad,
-            ..
-        }) => {
-            // On a circle the heading and the polar angle of the position
-            // about the centre change together, so the position turns
-            // through the heading change d_n·sgn(r)·angle (5.19, 5.26).
-            let phi0 = (start_y_m - centre_y_m).atan2(start_x_m - centre_x_m);
-            let turn = d_n * radius_m.signum() * angle_rad;
-            let arc_m = radius_m.abs() * angle_rad.abs();
-            let steps = if max_step_m > 0.0 && arc_m.is_finite() {
-                ((arc_m / max_step_m).ceil() as usize).clamp(1, 10_000)
-            } else {
-                1
-            };
-            (0..=steps)
-                .map(|i| {
-                    let phi = phi0 + turn * i as f64 / steps as f64;
-                    [
-                        centre_x_m + radius_m.abs() * phi.cos(),
-                        centre_y_m + radius_m.abs() * phi.sin(),
-                    ]
-                })
-                .collect()
-        }
-    }
+        PathSegment::Curve(_) => 1,
+    };
+    (0..=steps)
+        .map(|i| {
+            let p = path.point_at_offset(length_m * (i as f64 / steps as f64), command.offset_m);
+            [p.x_m, p.y_m]
+        })
+        .collect()
 }
 
 /// The board's face as a line strip with each notch drawn as a
@@ -162,17 +117,6 @@ mod tests {
 
     fn pose(x: f64, y: f64, deg: f64) -> Pose {
         Pose { x_m: x, y_m: y, heading_rad: deg.to_radians() }
-    }
-
-    #[test]
-    fn vehicle_frame_right_is_plus_y_at_heading_zero_and_minus_x_at_ninety() {
-        let p = vehicle_to_global(pose(1.0, 2.0, 0.0), 0.5, 0.25);
-        assert_abs_diff_eq!(p[0], 1.5, epsilon = 1e-12);
-        assert_abs_diff_eq!(p[1], 2.25, epsilon = 1e-12);
-        // Heading 90° faces +Y; the vehicle's right is then −X.
-        let p = vehicle_to_global(pose(0.0, 0.0, 90.0), 1.0, 1.0);
-        assert_abs_diff_eq!(p[0], -1.0, epsilon = 1e-12);
-        assert_abs_diff_eq!(p[1], 1.0, epsilon = 1e-12);
     }
 
     #[test]

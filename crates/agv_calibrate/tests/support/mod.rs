@@ -70,8 +70,9 @@ pub fn static_log(
     // own sensor placement, then the board nudged by ulps), and the angle
     // 1 nrad inside (immaterial to every statistic).
     let vehicle = VehicleConfig::default();
-    let mount = agv_sim::sonar::SensorMount::all(&vehicle.geometry)[3];
-    assert_eq!(mount.id, SensorId::FrontRight);
+    let mount = agv_types::geometry::SensorMount::all(&vehicle.geometry)[3];
+    assert_eq!(mount.sensor, SensorId::FrontRight);
+    let sensor_y_m = |pose| mount.placed(pose).y_m;
     // A heading a few nrad inside θ and a vehicle y for which the
     // simulator puts the sensor at y = 0 exactly; the board at y = d is
     // then exactly d away.
@@ -79,10 +80,10 @@ pub fn static_log(
     'search: for k in 0..2000 {
         let h =
             if theta_rad > 0.0 { theta_rad - 1e-9 - k as f64 * 1e-12 } else { k as f64 * 1e-12 };
-        let ((_, y0), _) = mount.place(Pose::new(0.0, 0.0, h));
+        let y0 = sensor_y_m(Pose::new(0.0, 0.0, h));
         let mut y_vehicle = -y0;
         for _ in 0..4 {
-            let ((_, y), _) = mount.place(Pose::new(0.0, y_vehicle, h));
+            let y = sensor_y_m(Pose::new(0.0, y_vehicle, h));
             if y == 0.0 {
                 found = Some((h, y_vehicle));
                 break 'search;
