@@ -30,6 +30,6 @@ pub use encoders::{Encoder, Wheel};
 pub use faults::{Crossing, EncoderDropout, Faults, Obstacle, PoseError, SonarDropout};
 pub use run::{Driver, RunSummary, run};
 pub use scenario::Scenario;
-pub use sonar::{Characterisation, EchoSource, SonarArray, SonarNoise, speed_of_sound_m_s};
+pub use sonar::{Characterisation, EchoSource, SonarArray, SonarNoise};
 pub use vehicle::{Drive, OdometryErrors, StallConfig, Unevenness};
 pub use world::{Rig, RigSetup, Truth};

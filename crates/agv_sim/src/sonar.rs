@@ -3,8 +3,10 @@
 //! Five sensors (3.2): four corner sensors looking sideways — rear ones
 //! `s_r` and front ones `s_f` ahead of the reference point, at ∓w/2
 //! laterally (left at local y = −w/2, y being positive to the right) —
-//! and the obstacle sensor at the front centre looking forward. All fire
-//! together on a common start signal every transmit interval (3.4.1).
+//! and the obstacle sensor at the front centre looking forward
+//! ([`SensorMount`], the placement shared with the core and calibration).
+//! All fire together on a common start signal every transmit interval
+//! (3.4.1).
 //!
 //! # Echo model
 //!
@@ -59,7 +61,9 @@
 
 use std::fmt;
 
+use agv_guidance::sound::{range_m_to_tof_s, speed_of_sound_m_s, tof_s_to_range_m};
 use agv_types::config::{Geometry, Issues, SonarConfig, Timing, Validate};
+use agv_types::geometry::SensorMount;
 use agv_types::{Board, Pose, SensorId};
 use serde::{Deserialize, Serialize};
 
@@ -73,12 +77,6 @@ pub trait Characterisation: fmt::Debug {
     fn offset_m(&self, true_range_m: f64, incidence_rad: f64) -> Option<f64>;
     /// Standard deviation of the filtered range; `None` = no echo.
     fn sigma_filtered_m(&self, true_range_m: f64, incidence_rad: f64) -> Option<f64>;
-}
-
-/// Speed of sound in air, eq. 4.4: `V_s = 320.469 √(1.05569 + 0.00313 T)`
-/// (337 m/s at 16 °C). Non-physical temperatures give NaN.
-pub fn speed_of_sound_m_s(temperature_c: f64) -> f64 {
-    320.469 * (1.05569 + 0.00313 * temperature_c).sqrt()
 }
 
 /// Split-echo model parameters (8.4, figure 8.5); see the module docs.
@@ -179,48 +177,6 @@ impl Validate for SonarNoise {
     }
 }
 
-/// Where a sensor sits on the vehicle and where it looks.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SensorMount {
-    pub id: SensorId,
-    /// Ahead of the reference point.
-    pub forward_m: f64,
-    /// To the right of the reference point (local y).
-    pub lateral_m: f64,
-    /// Axis direction relative to the heading (clockwise, like θ).
-    pub axis_rad: f64,
-}
-
-impl SensorMount {
-    /// The placement of every sensor (figure 3.1a, 4.2, 6.9). The thesis
-    /// gives no position for the obstacle sensor; it sits on the front
-    /// face, level with the front corner sensors (`s_f`), on the centre line.
-    pub fn all(geometry: &Geometry) -> [SensorMount; 5] {
-        use std::f64::consts::FRAC_PI_2;
-        let (s_r, s_f, half_w) =
-            (geometry.rear_sensor_offset_m, geometry.front_sensor_offset_m, geometry.width_m / 2.0);
-        SensorId::ALL.map(|id| {
-            let (forward_m, lateral_m, axis_rad) = match id {
-                SensorId::RearLeft => (-s_r, -half_w, -FRAC_PI_2),
-                SensorId::FrontLeft => (s_f, -half_w, -FRAC_PI_2),
-                SensorId::RearRight => (-s_r, half_w, FRAC_PI_2),
-                SensorId::FrontRight => (s_f, half_w, FRAC_PI_2),
-                SensorId::Obstacle => (s_f, 0.0, 0.0),
-            };
-            SensorMount { id, forward_m, lateral_m, axis_rad }
-        })
-    }
-
-    /// Global position and unit axis of the sensor at vehicle pose `pose`.
-    pub fn place(&self, pose: Pose) -> ((f64, f64), (f64, f64)) {
-        let (s, c) = (libm::sin(pose.heading_rad), libm::cos(pose.heading_rad));
-        let x = pose.x_m + c * self.forward_m - s * self.lateral_m;
-        let y = pose.y_m + s * self.forward_m + c * self.lateral_m;
-        let axis = pose.heading_rad + self.axis_rad;
-        ((x, y), (libm::cos(axis), libm::sin(axis)))
-    }
-}
-
 /// A plane reflecting face (a board or a flat obstacle) with optional
 /// protruding notches.
 #[derive(Debug, Clone, PartialEq)]
@@ -300,7 +256,7 @@ impl EchoModel {
     pub fn new(noise: &SonarNoise, true_speed_of_sound_m_s: f64) -> Self {
         Self {
             noise: noise.clone(),
-            pulse_range_m: 0.5 * true_speed_of_sound_m_s * noise.pulse_length_s,
+            pulse_range_m: tof_s_to_range_m(noise.pulse_length_s, true_speed_of_sound_m_s),
         }
     }
 
@@ -448,7 +404,10 @@ impl SonarArray {
         noise: &SonarNoise,
         seed: u64,
     ) -> Self {
-        let true_speed_m_s = speed_of_sound_m_s(sonar.temperature_c + noise.temperature_error_c);
+        // Eq. 4.4 at the true temperature; a non-physical one gives NaN
+        // (and so no echoes).
+        let true_speed_m_s =
+            speed_of_sound_m_s(sonar.temperature_c + noise.temperature_error_c).unwrap_or(f64::NAN);
         Self {
             mounts: SensorMount::all(geometry),
             model: EchoModel::new(noise, true_speed_m_s),
@@ -482,7 +441,8 @@ impl SonarArray {
         reflectors: &[Reflector],
         characterisation: &dyn Characterisation,
     ) -> Option<EchoSource> {
-        let (position, axis) = self.mount(sensor).place(pose);
+        let at = self.mount(sensor).placed(pose);
+        let (position, axis) = ((at.x_m, at.y_m), (at.beam_unit_x, at.beam_unit_y));
         self.model.first_echo(characterisation, reflectors, position, axis)
     }
 
@@ -508,7 +468,7 @@ impl SonarArray {
             return None;
         }
         let noise = &self.model.noise;
-        let max_range_m = 0.5 * self.true_speed_m_s * self.listen_s;
+        let max_range_m = tof_s_to_range_m(self.listen_s, self.true_speed_m_s);
         let mut reading_m = echo.map(|e| e.mean_range_m + e.sigma_raw_m * z);
         let rate = noise.spurious_low_rate
             * if sensor.is_front_corner() || sensor == SensorId::Obstacle {
@@ -521,7 +481,7 @@ impl SonarArray {
             reading_m =
                 Some(noise.spurious_min_m + spurious_level * (upper - noise.spurious_min_m));
         }
-        let tof_s = 2.0 * reading_m?.max(0.0) / self.true_speed_m_s;
+        let tof_s = range_m_to_tof_s(reading_m?.max(0.0), self.true_speed_m_s);
         if tof_s.is_nan() || tof_s >= self.listen_s {
             return None;
         }
@@ -581,10 +541,15 @@ mod tests {
         )
     }
 
+    fn speed_of_sound_m_s(temperature_c: f64) -> f64 {
+        super::speed_of_sound_m_s(temperature_c).unwrap()
+    }
+
     /// Ticks → range at the configured temperature, as the core converts.
     fn to_range(ticks: u32) -> f64 {
         let v = speed_of_sound_m_s(SonarConfig::default().temperature_c);
-        f64::from(ticks) / Timing::default().sonar_timer_hz * v / 2.0
+        agv_guidance::sound::tof_ticks_to_range_m(ticks, Timing::default().sonar_timer_hz, v)
+            .unwrap()
     }
 
     fn readings(noise: &SonarNoise, sensor: SensorId, pose: Pose, n: usize) -> Vec<Option<f64>> {
@@ -601,31 +566,28 @@ mod tests {
     }
 
     #[test]
-    fn speed_of_sound_is_337_at_16_degrees() {
-        // 4.6.2 / 4.6.4: V_s = 337 m/s at 16 °C.
-        assert!((speed_of_sound_m_s(16.0) - 337.0).abs() < 0.1, "{}", speed_of_sound_m_s(16.0));
-        assert!(speed_of_sound_m_s(20.0) > speed_of_sound_m_s(16.0));
-    }
-
-    #[test]
     fn sensors_sit_at_the_corners_and_look_sideways() {
         let g = Geometry::default();
         let pose = Pose::new(1.0, 2.0, std::f64::consts::FRAC_PI_2); // heading +Y
         let mounts = SensorMount::all(&g);
-        let ((x, y), axis) = mounts[sensor_index(SensorId::FrontLeft)].place(pose);
+        let place = |m: SensorMount| {
+            let p = m.placed(pose);
+            ((p.x_m, p.y_m), (p.beam_unit_x, p.beam_unit_y))
+        };
+        let ((x, y), axis) = place(mounts[sensor_index(SensorId::FrontLeft)]);
         // Heading +Y: forward is +Y, right is −X, left is +X.
         assert!(
             (x - (1.0 + g.width_m / 2.0)).abs() < 1e-12
                 && (y - (2.0 + g.front_sensor_offset_m)).abs() < 1e-12
         );
         assert!((axis.0 - 1.0).abs() < 1e-12 && axis.1.abs() < 1e-12);
-        let ((x, y), axis) = mounts[sensor_index(SensorId::RearRight)].place(pose);
+        let ((x, y), axis) = place(mounts[sensor_index(SensorId::RearRight)]);
         assert!(
             (x - (1.0 - g.width_m / 2.0)).abs() < 1e-12
                 && (y - (2.0 - g.rear_sensor_offset_m)).abs() < 1e-12
         );
         assert!((axis.0 + 1.0).abs() < 1e-12);
-        let (_, axis) = mounts[sensor_index(SensorId::Obstacle)].place(pose);
+        let (_, axis) = place(mounts[sensor_index(SensorId::Obstacle)]);
         assert!(axis.0.abs() < 1e-12 && (axis.1 - 1.0).abs() < 1e-12);
     }
 

@@ -466,9 +466,9 @@ mod tests {
             let (f, _) = r.step(straight(0.0));
             seen.extend(f.echoes.iter().map(|e| (e.stamp_ns as f64 * 1e-9, e.tof_ticks.unwrap())));
         }
-        let v = crate::sonar::speed_of_sound_m_s(16.0);
+        let v = agv_guidance::sound::speed_of_sound_m_s(16.0).unwrap();
         for (t, ticks) in seen {
-            let range = f64::from(ticks) / 0.8e6 * v / 2.0;
+            let range = agv_guidance::sound::tof_ticks_to_range_m(ticks, 0.8e6, v).unwrap();
             if (0.3..0.6 - 1e-9).contains(&t) {
                 assert!(range < 0.3, "{t}: {range}");
             } else {

@@ -3,11 +3,11 @@
 //! The rig starts a timer at each transmit and reads it at the *first*
 //! echo only (6.17: later reflections are ignored, so [`SonarEcho`] holds
 //! at most one time of flight). Range is half the out-and-back path:
-//! `r = (ticks / f_timer) · V_s / 2`. Readings below 10 cm are ignored
-//! (6.17 (1), 8.3: transmit noise coupled onto the receive line) and
-//! readings beyond the usable range (4.6.1: ≈ 2 m) are rejected. The
-//! forward sensor is a "soft bumper": below 50 cm it flags an obstacle
-//! (6.17 (3)).
+//! `r = (ticks / f_timer) · V_s / 2` ([`crate::sound`], the one
+//! conversion). Readings below 10 cm are ignored (6.17 (1), 8.3: transmit
+//! noise coupled onto the receive line) and readings beyond the usable
+//! range (4.6.1: ≈ 2 m) are rejected. The forward sensor is a "soft
+//! bumper": below 50 cm it flags an obstacle (6.17 (3)).
 //!
 //! Invariant: every function returns a finite, positive range or a typed
 //! [`RangeRejection`]; nothing panics on any input.
@@ -16,6 +16,8 @@ use agv_types::SonarEcho;
 use agv_types::config::SonarConfig;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
+
+use crate::sound::{ticks_to_s, tof_s_to_range_m};
 
 /// Why an echo yields no usable range.
 #[derive(Debug, Clone, Copy, PartialEq, Error, Serialize, Deserialize)]
@@ -70,7 +72,8 @@ impl Ranger {
             return Err(RangeRejection::BadSpeedOfSound { speed_m_s: speed_of_sound_m_s });
         }
         // Out and back: half the path travelled during the time of flight.
-        let range_m = f64::from(tof_ticks) / self.timer_tick_hz * speed_of_sound_m_s / 2.0;
+        let range_m =
+            tof_s_to_range_m(ticks_to_s(tof_ticks, self.timer_tick_hz), speed_of_sound_m_s);
         if range_m.is_nan() || range_m < self.min_range_m {
             return Err(RangeRejection::TooClose { range_m, min_m: self.min_range_m });
         }
