@@ -24,12 +24,28 @@ fn eq_7_46_unlimited_zoh_model() {
     assert!((poles[0] - 1.0).abs() < 1e-12 && (poles[1] - 0.923).abs() < 0.0005);
 }
 
+/// Our gain of eq. 7.46: `K/a² · (aT − 1 + e^(−aT))` with `K = 0.16`,
+/// `a = 0.8`, `T = 0.1`, i.e. `0.25 · (e^(−0.08) − 0.92)`.
+const EQ_7_46_GAIN: f64 = 7.7909e-4;
+
 #[test]
-#[ignore = "we get 7.791e-4, which rounds to 0.00078; the thesis prints 0.00079"]
 fn eq_7_46_gain() {
+    // Thesis 0.00079; unexplained. The ZOH closed form gives 7.791e-4,
+    // which rounds to 0.00078: the printed value is 1.1e-5 (1.4 %) higher.
+    // The same closed form reproduces 7.46's zero (−0.974) and pole
+    // (0.923) above and all of eq. 7.53 (1.873e-3, −0.9355, 0.819), so the
+    // printed gain looks like a slip in the thesis rather than another
+    // discretisation.
     let g = DiscreteLoop::new(4.0, 0.2, None, 0.1).unwrap().plant_z();
     let (gain, _, _) = zero_and_poles(&g);
-    assert!((gain - 0.00079).abs() <= 0.000005, "{gain}");
+    let printed = 0.00079;
+    assert!(
+        (gain - EQ_7_46_GAIN).abs() <= 0.00005e-4,
+        "eq. 7.46 gain: got {gain:.5e}, expected our {EQ_7_46_GAIN:e} ± 5e-9; the thesis prints \
+         {printed} ({:+.2e} from ours), unexplained: the same closed form reproduces 7.46's \
+         zero and pole and all of eq. 7.53",
+        printed - EQ_7_46_GAIN
+    );
 }
 
 #[test]

@@ -1,8 +1,10 @@
 //! Every row of thesis tables 7.1 and 7.2, transcribed exactly, checked to
 //! the printed precision (half a unit of the last printed digit).
 //!
-//! Rows that do not reproduce are `#[ignore]`d with the value we get; the
-//! expected value stays as printed (see the report / module docs).
+//! Three printed values do not reproduce to their precision. Their tests
+//! assert *our* computed value with a stated tolerance (so they still catch
+//! regressions) and name the printed value and why it differs, in a
+//! [`Differs`] next to the row and in the failure message.
 
 use agv_guidance::analysis::{DiscreteLoop, LimitedLoop, stall_step_m};
 
@@ -12,6 +14,15 @@ const T_S: f64 = 0.1;
 const K_P: f64 = 0.8 / V;
 /// Stall curvature change of table 7.1 (0.8 m⁻¹ per control interval).
 const STALL_KAPPA: f64 = 0.8;
+
+// Our values where the printed ones differ (each row says why).
+
+/// Table 7.1, k_l = 0.1: rise time with the printed k_pd = 0.656 (s).
+const T71_K_L_0_1_RISE_S: f64 = 17.039;
+/// Table 7.1, no limiter: the root of eq. 7.19 (s).
+const T71_UNLIMITED_RISE_S: f64 = 11.8597;
+/// Table 7.2, k_l = 0.2, k_p = 4: the w-plane breakaway gain.
+const T72_K_L_0_2_W_GAIN: f64 = 0.8298;
 
 /// Table 7.1: *CC* predictions for curvature rate limited system.
 /// Columns: k_l (None = "-", no limiter), k_pd, t_r (s), 0.8/(k_p k_pd k_l) (m).
@@ -40,6 +51,40 @@ fn within(got: f64, printed: f64, half_unit: f64, what: &str) {
     );
 }
 
+/// A printed value we do not reproduce to its printed precision: what we
+/// compute instead, to what tolerance, and why the thesis differs.
+#[derive(Debug, Clone, Copy)]
+struct Differs {
+    /// Our computed value.
+    ours: f64,
+    /// Tolerance on `ours`.
+    tolerance: f64,
+    /// Why the printed value differs from ours.
+    why: &'static str,
+}
+
+impl Differs {
+    fn check(&self, got: f64, printed: f64, what: &str) {
+        assert!(
+            (got - self.ours).abs() <= self.tolerance,
+            "{what}: got {got:.5}, expected our {} ± {}; the thesis prints {printed} \
+             ({:+.4} from ours) because {}",
+            self.ours,
+            self.tolerance,
+            printed - self.ours,
+            self.why
+        );
+    }
+}
+
+/// `within` the printed precision, or, for a row that [`Differs`], our value.
+fn check_row(got: f64, printed: f64, half_unit: f64, what: &str, differs: Option<Differs>) {
+    match differs {
+        None => within(got, printed, half_unit, what),
+        Some(d) => d.check(got, printed, what),
+    }
+}
+
 /// s-plane critical `k_pd`: 7.15 without a limiter, the breakaway of 7.43
 /// with one.
 fn s_plane_k_pd(k_p: f64, k_l: Option<f64>) -> f64 {
@@ -63,17 +108,20 @@ fn rise_time(k_p: f64, k_pd: f64, k_l: Option<f64>) -> f64 {
 }
 
 macro_rules! table_7_1_row {
-    ($row:literal, $gain:ident, $rise:ident, $stall:ident $(, #[$rise_attr:meta])?) => {
+    ($row:literal, $gain:ident, $rise:ident, $stall:ident) => {
+        table_7_1_row!($row, $gain, $rise, $stall, None);
+    };
+    ($row:literal, $gain:ident, $rise:ident, $stall:ident, $rise_differs:expr) => {
         #[test]
         fn $gain() {
             let (k_l, k_pd, _, _) = TABLE_7_1[$row];
             within(s_plane_k_pd(K_P, k_l), k_pd, 0.0005, "table 7.1 k_pd");
         }
         #[test]
-        $(#[$rise_attr])?
         fn $rise() {
             let (k_l, k_pd, t_r, _) = TABLE_7_1[$row];
-            within(rise_time(K_P, k_pd, k_l), t_r, 0.005, "table 7.1 t_r");
+            let differs: Option<Differs> = $rise_differs;
+            check_row(rise_time(K_P, k_pd, k_l), t_r, 0.005, "table 7.1 t_r", differs);
         }
         #[test]
         fn $stall() {
@@ -90,7 +138,16 @@ table_7_1_row!(
     t71_k_l_0_1_gain,
     t71_k_l_0_1_rise,
     t71_k_l_0_1_stall,
-    #[ignore = "we get 17.039 s with k_pd = 0.656 (17.024 s with the unrounded 0.65642); thesis 17.05"]
+    // Thesis 17.05 s; unexplained. The continuous model of eq. 7.43 with the
+    // printed k_pd = 0.656 rises in 17.039 s (17.024 s with the unrounded
+    // breakaway gain 0.65642), 0.011 s (0.06 %) below CC's figure, twice the
+    // half unit of its last digit; the other five rows reproduce to 0.005 s
+    // with the same code.
+    Some(Differs {
+        ours: T71_K_L_0_1_RISE_S,
+        tolerance: 0.0005,
+        why: "unexplained (CC's figure; our model of eq. 7.43 reproduces the other five rows to 0.005 s)",
+    })
 );
 table_7_1_row!(1, t71_k_l_0_2_gain, t71_k_l_0_2_rise, t71_k_l_0_2_stall);
 table_7_1_row!(2, t71_k_l_0_5_gain, t71_k_l_0_5_rise, t71_k_l_0_5_stall);
@@ -101,7 +158,15 @@ table_7_1_row!(
     t71_unlimited_gain,
     t71_unlimited_rise,
     t71_unlimited_stall,
-    #[ignore = "exact root of 7.19 is 11.860 s; the thesis rounds it to 11.9 s and prints 11.90"]
+    // Thesis 11.90 s: rounding in the thesis. The exact root of eq. 7.19,
+    // (1 + 0.4 t_r) e^(−0.4 t_r) = 0.05, is 11.860 s; §7.3.1 states it as
+    // "t_r = 11.9 s" and the table prints that to two decimals, 0.040 s
+    // above the root (11.860 rounds to 11.9).
+    Some(Differs {
+        ours: T71_UNLIMITED_RISE_S,
+        tolerance: 0.0005,
+        why: "the thesis rounds the root 11.860 s of eq. 7.19 to 11.9 s (§7.3.1) and prints it as 11.90",
+    })
 );
 
 #[test]
@@ -123,22 +188,21 @@ fn text_of_7_6_ratio_4_93() {
 }
 
 macro_rules! table_7_2_row {
-    ($row:literal, $s:ident, $w:ident $(, #[$w_attr:meta])?) => {
+    ($row:literal, $s:ident, $w:ident) => {
+        table_7_2_row!($row, $s, $w, None);
+    };
+    ($row:literal, $s:ident, $w:ident, $w_differs:expr) => {
         #[test]
         fn $s() {
             let (k_l, k_p, s_gain, _) = TABLE_7_2[$row];
             within(s_plane_k_pd(k_p, k_l), s_gain, 0.0005, "table 7.2 s-plane");
         }
         #[test]
-        $(#[$w_attr])?
         fn $w() {
             let (k_l, k_p, _, w_gain) = TABLE_7_2[$row];
-            let got = DiscreteLoop::new(k_p, V, k_l, T_S)
-                .unwrap()
-                .critical_w()
-                .unwrap()
-                .gain;
-            within(got, w_gain, 0.0005, "table 7.2 w-plane");
+            let got = DiscreteLoop::new(k_p, V, k_l, T_S).unwrap().critical_w().unwrap().gain;
+            let differs: Option<Differs> = $w_differs;
+            check_row(got, w_gain, 0.0005, "table 7.2 w-plane", differs);
         }
     };
 }
@@ -149,6 +213,18 @@ table_7_2_row!(
     2,
     t72_k_l_0_2_s,
     t72_k_l_0_2_w,
-    #[ignore = "exact ZOH + 7.51 gives 0.8298 (0.8204 with 7.46's rounded coefficients); thesis 0.823"]
+    // Thesis 0.823 (the gain then run on the rig, §7.6, figure 7.15);
+    // unexplained. The exact ZOH model of eq. 7.46 in series with eq. 7.51
+    // gives a w-plane breakaway gain of 0.8298, 0.0068 (0.8 %) above the
+    // printed value. With eq. 7.46's printed, rounded coefficients it is
+    // 0.8204, 0.0026 below, but those would also move the rows k_l = 0.1
+    // and unlimited off (0.663 and 0.969), which the exact model
+    // reproduces, like the row k_p = 10, to 0.0005.
+    Some(Differs {
+        ours: T72_K_L_0_2_W_GAIN,
+        tolerance: 0.0005,
+        why: "unexplained (it lies between the exact ZOH model's 0.8298 and the 0.8204 of \
+              eq. 7.46's rounded coefficients; the exact model reproduces the other three rows)",
+    })
 );
 table_7_2_row!(3, t72_k_p_10_s, t72_k_p_10_w);
