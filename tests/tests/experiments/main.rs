@@ -3,7 +3,8 @@
 //! `data/scenarios/`, checked against the thesis' own figures on the
 //! simulator's ground truth (and, where it differs, the core's estimate).
 //!
-//! One test binary (one link) for all of them; modules by chapter.
+//! One test binary (one link) for all of them; modules by chapter, and
+//! `tidy`, the dependency rules of ARCHITECTURE.md over `cargo metadata`.
 
 mod bad_scenarios;
 mod chapter7;
@@ -13,3 +14,4 @@ mod determinism;
 mod replay;
 mod sequencing;
 mod support;
+mod tidy;
