@@ -244,6 +244,10 @@ fn decode(
         previous[topic.index()] = Some(m.log_time_ns);
         match contained(|| LogRecord::from_json(topic, &m.data)) {
             Ok(Ok(record)) => {
+                let record = match record {
+                    LogRecord::Vehicle(v) => LogRecord::Vehicle(v.upgraded()),
+                    other => other,
+                };
                 if let LogRecord::Vehicle(v) = &record
                     && v.format_version > FORMAT_VERSION
                 {

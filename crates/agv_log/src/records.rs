@@ -4,10 +4,10 @@
 //! so a record written and read back compares equal (floats are written
 //! with shortest round-trip formatting).
 
-pub use agv_types::TruthSample;
 pub use agv_types::calibration::CalibrationRecord;
 use agv_types::state::{PoseBands, StepState};
 use agv_types::{BoardMap, Command, EncoderSample, Pose, SonarEcho, VehicleConfig, WheelOutput};
+pub use agv_types::{EchoTruth, NotchPassage, TruthSample};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -26,10 +26,12 @@ pub enum Topic {
     Wheels,
     State,
     Truth,
+    Echoes,
+    Passages,
 }
 
 impl Topic {
-    pub const ALL: [Topic; 9] = [
+    pub const ALL: [Topic; 11] = [
         Topic::Vehicle,
         Topic::Commands,
         Topic::Boards,
@@ -39,6 +41,8 @@ impl Topic {
         Topic::Wheels,
         Topic::State,
         Topic::Truth,
+        Topic::Echoes,
+        Topic::Passages,
     ];
 
     /// Channels a complete agvtool log must contain.
@@ -57,6 +61,8 @@ impl Topic {
             Topic::Wheels => "/agv/wheels",
             Topic::State => "/agv/state",
             Topic::Truth => "/sim/truth",
+            Topic::Echoes => "/sim/echoes",
+            Topic::Passages => "/sim/notch_passages",
         }
     }
 
@@ -72,6 +78,8 @@ impl Topic {
             Topic::Wheels => "agvtool.StampedWheels",
             Topic::State => "agvtool.StepState",
             Topic::Truth => "agvtool.TruthSample",
+            Topic::Echoes => "agvtool.EchoTruth",
+            Topic::Passages => "agvtool.NotchPassage",
         }
     }
 
@@ -90,6 +98,22 @@ impl Topic {
 pub struct VehicleRecord {
     pub format_version: u32,
     pub config: VehicleConfig,
+}
+
+impl VehicleRecord {
+    /// The configuration as the current core reads it, for a record of an
+    /// older format version (the policy of docs/log-format.md: conversions
+    /// live here, never in callers). `format_version` keeps the file's.
+    ///
+    /// * Version 1 had no `correction.interval_sigma`; its cores used the
+    ///   residual σ (eq. 8.22 as printed), so a version-1 record gets
+    ///   `residual`, not the newer default, and replays as it ran.
+    pub fn upgraded(mut self) -> Self {
+        if self.format_version < 2 {
+            self.config.correction.interval_sigma = agv_types::config::IntervalSigma::Residual;
+        }
+        self
+    }
 }
 
 /// `/agv/commands`: the command queue, as thesis text lines (6.2, e.g.
@@ -125,6 +149,28 @@ pub struct StampedWheels {
     pub wheels: WheelOutput,
 }
 
+#[cfg(test)]
+mod upgrade_tests {
+    use super::*;
+    use agv_types::config::IntervalSigma;
+
+    #[test]
+    fn a_version_1_vehicle_record_keeps_the_residual_interval_sigma() {
+        let mut v1 = serde_json::to_value(VehicleRecord {
+            format_version: 1,
+            config: VehicleConfig::default(),
+        })
+        .unwrap();
+        // Version 1 had no such key.
+        v1["config"]["correction"].as_object_mut().unwrap().remove("interval_sigma");
+        let v1: VehicleRecord = serde_json::from_value(v1).unwrap();
+        assert_eq!(v1.config.correction.interval_sigma, IntervalSigma::Characterisation);
+        assert_eq!(v1.upgraded().config.correction.interval_sigma, IntervalSigma::Residual);
+        let v2 = VehicleRecord { format_version: 2, config: VehicleConfig::default() };
+        assert_eq!(v2.upgraded().config.correction.interval_sigma, IntervalSigma::Characterisation);
+    }
+}
+
 /// One message of a log, typed by its channel.
 #[derive(Debug, Clone, PartialEq)]
 pub enum LogRecord {
@@ -137,6 +183,10 @@ pub enum LogRecord {
     Wheels(StampedWheels),
     State(StepState),
     Truth(TruthSample),
+    /// Simulator ground truth of one transmit.
+    Echo(EchoTruth),
+    /// Simulator ground truth of a notch passage.
+    Passage(NotchPassage),
 }
 
 impl LogRecord {
@@ -156,6 +206,8 @@ impl LogRecord {
             LogRecord::Wheels(_) => Topic::Wheels,
             LogRecord::State(_) => Topic::State,
             LogRecord::Truth(_) => Topic::Truth,
+            LogRecord::Echo(_) => Topic::Echoes,
+            LogRecord::Passage(_) => Topic::Passages,
         }
     }
 
@@ -172,6 +224,8 @@ impl LogRecord {
             LogRecord::Wheels(r) => Some(r.stamp_ns),
             LogRecord::State(r) => Some(r.stamp_ns),
             LogRecord::Truth(r) => Some(r.stamp_ns),
+            LogRecord::Echo(r) => Some(r.stamp_ns),
+            LogRecord::Passage(r) => Some(r.stamp_ns),
         }
     }
 
@@ -187,6 +241,8 @@ impl LogRecord {
             LogRecord::Wheels(r) => serde_json::to_vec(r),
             LogRecord::State(r) => serde_json::to_vec(r),
             LogRecord::Truth(r) => serde_json::to_vec(r),
+            LogRecord::Echo(r) => serde_json::to_vec(r),
+            LogRecord::Passage(r) => serde_json::to_vec(r),
         }
     }
 
@@ -202,6 +258,8 @@ impl LogRecord {
             Topic::Wheels => LogRecord::Wheels(serde_json::from_slice(data)?),
             Topic::State => LogRecord::State(serde_json::from_slice(data)?),
             Topic::Truth => LogRecord::Truth(serde_json::from_slice(data)?),
+            Topic::Echoes => LogRecord::Echo(serde_json::from_slice(data)?),
+            Topic::Passages => LogRecord::Passage(serde_json::from_slice(data)?),
         })
     }
 }

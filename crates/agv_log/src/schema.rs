@@ -19,7 +19,10 @@ use schemars::generate::SchemaSettings;
 use schemars::{JsonSchema, Schema};
 use serde_json::Value;
 
-use crate::records::{CommandQueue, RunRecord, StampedWheels, Topic, TruthSample, VehicleRecord};
+use crate::records::{
+    CommandQueue, EchoTruth, NotchPassage, RunRecord, StampedWheels, Topic, TruthSample,
+    VehicleRecord,
+};
 use agv_types::state::StepState;
 use agv_types::{BoardMap, EncoderSample, SonarEcho};
 
@@ -44,6 +47,8 @@ pub(crate) fn schema_value(topic: Topic) -> Value {
         Topic::Wheels => generated::<StampedWheels>(name),
         Topic::State => generated::<StepState>(name),
         Topic::Truth => generated::<TruthSample>(name),
+        Topic::Echoes => generated::<EchoTruth>(name),
+        Topic::Passages => generated::<NotchPassage>(name),
     };
     schema.to_value()
 }
@@ -256,6 +261,28 @@ mod tests {
             conforms(&LogRecord::State(StepState { status, ..StepState::default() }));
         }
         conforms(&LogRecord::Truth(TruthSample::default()));
+        for (cause, full) in [(EchoCause::NoReflector, false), (EchoCause::SplitEdge, true)] {
+            conforms(&LogRecord::Echo(EchoTruth {
+                stamp_ns: 10,
+                sensor: SensorId::FrontLeft,
+                cause,
+                true_range_m: full.then_some(0.5),
+                incidence_rad: full.then_some(0.01),
+                reading_m: full.then_some(0.52),
+                board: full.then_some(0),
+                notch: full.then_some(2),
+            }));
+        }
+        conforms(&LogRecord::Passage(NotchPassage {
+            stamp_ns: 11,
+            sensor: SensorId::RearRight,
+            board: 0,
+            notch: 1,
+            along_m: 2.0,
+            true_range_m: 0.5,
+            incidence_rad: 0.0,
+            visible: true,
+        }));
         conforms(&LogRecord::Truth(TruthSample {
             left_wheel_distance_m: Some(1.0),
             right_wheel_distance_m: Some(1.1),

@@ -409,7 +409,10 @@ fn newer_format_version_is_refused() {
     for mode in [ReadMode::Auto, ReadMode::LinearOnly] {
         let err = read(cursor.get_ref(), mode).unwrap_err();
         assert!(
-            matches!(err, ReadError::UnsupportedVersion { found: 99, supported: 1, .. }),
+            matches!(
+                err,
+                ReadError::UnsupportedVersion { found: 99, supported: agv_log::FORMAT_VERSION, .. }
+            ),
             "{err}"
         );
     }

@@ -128,7 +128,7 @@ fn vehicle_config_is_also_a_metadata_record() {
     let vehicle = mcap::read::metadata(&bytes, &summary.metadata_indexes[1]).unwrap();
     let json: serde_json::Value =
         serde_json::from_str(&vehicle.metadata["vehicle_record"]).unwrap();
-    assert_eq!(json["format_version"], 1);
+    assert_eq!(json["format_version"], agv_log::FORMAT_VERSION);
     assert_eq!(json["config"]["geometry"]["counts_per_rev"], 100);
 }
 

@@ -19,7 +19,7 @@ use agv_guidance::prepare::{PrepareError, QueueSource, SetupRequest, prepare};
 use agv_log::{CommandQueue, LogRecord, ReadReport, RunRecord, TimedRecord};
 use agv_types::calibration::{Calibration, CalibrationSetError};
 use agv_types::state::StepState;
-use agv_types::{BoardMap, ControlFrame, TruthSample, VehicleConfig};
+use agv_types::{BoardMap, ControlFrame, EchoTruth, NotchPassage, TruthSample, VehicleConfig};
 
 use crate::compare::first_difference;
 use crate::overrides::{OverrideError, apply_set};
@@ -68,6 +68,11 @@ pub struct LogInput {
     pub states: BTreeMap<u64, StepState>,
     /// Ground truth by stamp.
     pub truth: BTreeMap<u64, TruthSample>,
+    /// Simulator truth of every transmit (`/sim/echoes`), in log order.
+    pub echo_truth: Vec<EchoTruth>,
+    /// Simulator truth of the notch passages (`/sim/notch_passages`), in
+    /// time order.
+    pub passages: Vec<NotchPassage>,
     /// Recovered read problems and other warnings, for the summary.
     pub warnings: Vec<String>,
 }
@@ -86,6 +91,8 @@ impl LogInput {
         let mut run = None;
         let mut states = BTreeMap::new();
         let mut truth = BTreeMap::new();
+        let mut echo_truth = Vec::new();
+        let mut passages = Vec::new();
         for r in records {
             match &r.record {
                 LogRecord::Vehicle(v) => {
@@ -106,6 +113,8 @@ impl LogInput {
                 LogRecord::Truth(t) => {
                     truth.insert(t.stamp_ns, *t);
                 }
+                LogRecord::Echo(e) => echo_truth.push(*e),
+                LogRecord::Passage(p) => passages.push(*p),
                 _ => {}
             }
         }
@@ -130,6 +139,8 @@ impl LogInput {
             frames: assembly.frames,
             states,
             truth,
+            echo_truth,
+            passages,
             warnings,
         })
     }

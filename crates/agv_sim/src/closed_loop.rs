@@ -21,7 +21,7 @@ use agv_types::{BoardMap, ControlFrame, VehicleConfig};
 
 use crate::scenario::Scenario;
 use crate::sonar::Characterisation;
-use crate::world::{Rig, RigSetup, Truth};
+use crate::world::{Rig, RigSetup, SonarTruth, Truth};
 
 /// The thesis' tables as the simulator's ground truth (4.6.3): offset =
 /// Table 4.1 − true distance, σ_filtered = Table 4.2.
@@ -185,6 +185,9 @@ pub struct SimStep<'a> {
     pub output: &'a StepOutput,
     /// Ground truth at the frame's tick.
     pub truth: &'a Truth,
+    /// Ground truth of the frame's echoes and of the notch passages of
+    /// its interval.
+    pub sonar_truth: &'a SonarTruth,
 }
 
 /// How a closed-loop run ended.
@@ -224,10 +227,16 @@ impl ClosedLoop {
     pub fn run(&mut self, max_frames: usize, mut observer: impl FnMut(SimStep<'_>)) -> SimSummary {
         let mut frame = self.rig.initial_frame();
         let mut truth = self.rig.truth();
+        let mut sonar_truth = SonarTruth::default();
         let mut settle = None;
         for k in 0..max_frames {
             let output = self.guidance.step(&frame);
-            observer(SimStep { frame: &frame, output: &output, truth: &truth });
+            observer(SimStep {
+                frame: &frame,
+                output: &output,
+                truth: &truth,
+                sonar_truth: &sonar_truth,
+            });
             if output.state.status.is_terminal() {
                 let left = settle.get_or_insert(self.settle_frames);
                 if *left == 0 {
@@ -236,6 +245,7 @@ impl ClosedLoop {
                 *left -= 1;
             }
             (frame, truth) = self.rig.step(output.state.wheels);
+            sonar_truth = self.rig.sonar_truth().clone();
         }
         SimSummary { frames: max_frames, terminal: self.guidance.status().is_terminal() }
     }

@@ -36,4 +36,4 @@ pub use run::{Driver, RunSummary, run};
 pub use scenario::Scenario;
 pub use sonar::{Characterisation, EchoSource, SonarArray, SonarNoise};
 pub use vehicle::{Drive, OdometryErrors, StallConfig, Unevenness};
-pub use world::{Rig, RigSetup, Truth};
+pub use world::{Rig, RigSetup, SonarTruth, Truth};

@@ -20,7 +20,7 @@ use agv_log::{CommandQueue, LogRecord, RunRecord, StampedWheels, TimedRecord};
 use agv_types::{ControlFrame, TruthSample};
 
 use crate::closed_loop::{ClosedLoop, PrepareError, Prepared, SimSummary, Tables};
-use crate::world::Truth;
+use crate::world::{SonarTruth, Truth};
 
 /// The static records written at log time 0.
 pub fn header_records(prepared: &Prepared) -> Vec<TimedRecord> {
@@ -58,10 +58,21 @@ impl Truth {
 /// The records of one closed-loop interval, in log order: the frame's
 /// echoes (transmitted before its tick), the encoder tick, then the core's
 /// outputs and the truth at the tick.
-pub fn frame_records(frame: &ControlFrame, output: &StepOutput, truth: &Truth) -> Vec<TimedRecord> {
-    let mut out = Vec::with_capacity(frame.echoes.len() + 4);
+pub fn frame_records(
+    frame: &ControlFrame,
+    output: &StepOutput,
+    truth: &Truth,
+    sonar_truth: &SonarTruth,
+) -> Vec<TimedRecord> {
+    let mut out = Vec::with_capacity(2 * frame.echoes.len() + sonar_truth.passages.len() + 4);
     for e in &frame.echoes {
         out.push(TimedRecord { log_time_ns: e.stamp_ns, record: LogRecord::Sonar(*e) });
+    }
+    for e in &sonar_truth.echoes {
+        out.push(TimedRecord { log_time_ns: e.stamp_ns, record: LogRecord::Echo(*e) });
+    }
+    for p in &sonar_truth.passages {
+        out.push(TimedRecord { log_time_ns: p.stamp_ns, record: LogRecord::Passage(*p) });
     }
     let t = frame.stamp_ns;
     out.push(TimedRecord { log_time_ns: t, record: LogRecord::Encoders(frame.encoders) });
@@ -94,7 +105,8 @@ pub fn record_run(
 ) -> Result<RecordedRun, PrepareError> {
     let mut closed_loop = ClosedLoop::new(prepared, tables.truth.clone())?;
     let mut records = header_records(prepared);
-    let summary =
-        closed_loop.run(max_frames, |s| records.extend(frame_records(s.frame, s.output, s.truth)));
+    let summary = closed_loop.run(max_frames, |s| {
+        records.extend(frame_records(s.frame, s.output, s.truth, s.sonar_truth))
+    });
     Ok(RecordedRun { records, summary })
 }

@@ -64,7 +64,7 @@ use std::fmt;
 use agv_guidance::sound::{range_m_to_tof_s, speed_of_sound_m_s, tof_s_to_range_m};
 use agv_types::config::{Geometry, Issues, SonarConfig, Timing, Validate};
 use agv_types::geometry::SensorMount;
-use agv_types::{Board, Pose, SensorId};
+use agv_types::{Board, EchoCause, EchoTruth, Pose, SensorId};
 use serde::{Deserialize, Serialize};
 
 use crate::rng::{SimRng, stream};
@@ -184,19 +184,36 @@ pub struct Face {
     origin: (f64, f64),
     along: (f64, f64),
     length_m: f64,
-    /// Notch spans `[start, end]` along the face, clipped to the face.
-    notches: Vec<(f64, f64)>,
+    /// Notch spans `[start, end]` along the face, clipped to the face, with
+    /// the index of the notch in the board's `notch_centres_m`.
+    notches: Vec<(usize, (f64, f64))>,
     notch_depth_m: f64,
+    /// The board's index in the board map (`None` for an obstacle face).
+    board: Option<usize>,
+}
+
+/// Where a sensor's beam meets a face: the foot of the perpendicular from
+/// the sensor (4.5.2, specular reflection).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Foot {
+    /// Along the face from its origin (may lie beyond either end).
+    pub along_m: f64,
+    /// Perpendicular distance from the sensor to the face plane.
+    pub range_m: f64,
+    /// Angle between the sensor axis and the face normal.
+    pub incidence_rad: f64,
 }
 
 impl Face {
-    pub fn from_board(board: &Board) -> Self {
+    /// The face of board number `index` (from 0) of a board map.
+    pub fn from_board(index: usize, board: &Board) -> Self {
         let half = board.notch_length_m / 2.0;
         let notches = board
             .notch_centres_m
             .iter()
-            .map(|&c| ((c - half).max(0.0), (c + half).min(board.length_m)))
-            .filter(|(a, b)| b > a)
+            .enumerate()
+            .map(|(k, &c)| (k, ((c - half).max(0.0), (c + half).min(board.length_m))))
+            .filter(|(_, (a, b))| b > a)
             .collect();
         Self {
             origin: (board.start_x_m, board.start_y_m),
@@ -204,6 +221,7 @@ impl Face {
             length_m: board.length_m,
             notches,
             notch_depth_m: board.notch_depth_m,
+            board: Some(index),
         }
     }
 
@@ -212,7 +230,28 @@ impl Face {
         let (dx, dy) = (to.0 - from.0, to.1 - from.1);
         let length_m = libm::hypot(dx, dy);
         let along = if length_m > 0.0 { (dx / length_m, dy / length_m) } else { (1.0, 0.0) };
-        Self { origin: from, along, length_m, notches: Vec::new(), notch_depth_m: 0.0 }
+        Self { origin: from, along, length_m, notches: Vec::new(), notch_depth_m: 0.0, board: None }
+    }
+
+    /// The foot of the beam of a sensor at `position` looking along the
+    /// unit vector `axis`, or `None` when the sensor does not face the
+    /// face plane (it is behind it, on it, or looks away).
+    pub fn foot(&self, position: (f64, f64), axis: (f64, f64)) -> Option<Foot> {
+        let (dx, dy) = (position.0 - self.origin.0, position.1 - self.origin.1);
+        let (tx, ty) = self.along;
+        let u = dx * tx + dy * ty;
+        // Normal (−t_y, t_x); v > 0 means the sensor is on that side.
+        let v = -dx * ty + dy * tx;
+        let side = if v >= 0.0 { 1.0 } else { -1.0 };
+        let range_m = v.abs();
+        // Unit normal from the face towards the sensor; the axis must point
+        // against it for the sensor to face the board.
+        let (nx, ny) = (-ty * side, tx * side);
+        let facing = -(axis.0 * nx + axis.1 * ny);
+        if facing.is_nan() || facing <= 0.0 || range_m.is_nan() || range_m <= 0.0 {
+            return None;
+        }
+        Some(Foot { along_m: u, range_m, incidence_rad: libm::acos(facing.min(1.0)) })
     }
 }
 
@@ -238,6 +277,33 @@ pub struct EchoSource {
     pub mean_range_m: f64,
     /// σ of a raw reading.
     pub sigma_raw_m: f64,
+    /// The board the surface belongs to (`None`: an obstacle).
+    pub board: Option<usize>,
+    /// The board's notch the reflecting patch overlaps, if any.
+    pub notch: Option<usize>,
+}
+
+/// Amplitudes below this count as a split echo (8.4).
+const FULL_ECHO: f64 = 1.0 - 1e-9;
+
+impl EchoSource {
+    /// What kind of genuine echo this is (ground truth, `/sim/echoes`).
+    pub fn cause(&self) -> EchoCause {
+        if self.board.is_none() {
+            EchoCause::Obstacle
+        } else if self.amplitude < FULL_ECHO {
+            EchoCause::SplitEdge
+        } else {
+            EchoCause::Surface
+        }
+    }
+}
+
+/// One transmit's reading and its ground truth.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Transmit {
+    pub tof_ticks: Option<u32>,
+    pub truth: EchoTruth,
 }
 
 fn overlap(a: (f64, f64), b: (f64, f64)) -> f64 {
@@ -291,6 +357,8 @@ impl EchoModel {
             sigma_raw_m: self.noise.raw_to_filtered_sigma
                 * sigma_m
                 * (1.0 + s.split_noise_gain * w),
+            board: None,
+            notch: None,
         })
     }
 
@@ -302,30 +370,19 @@ impl EchoModel {
         axis: (f64, f64),
         out: &mut Vec<EchoSource>,
     ) {
-        let (dx, dy) = (position.0 - face.origin.0, position.1 - face.origin.1);
-        let (tx, ty) = face.along;
-        let u = dx * tx + dy * ty;
-        // Normal (−t_y, t_x); v > 0 means the sensor is on that side.
-        let v = -dx * ty + dy * tx;
-        let side = if v >= 0.0 { 1.0 } else { -1.0 };
-        let range_m = v.abs();
-        // Unit normal from the face towards the sensor; the axis must point
-        // against it for the sensor to face the board.
-        let (nx, ny) = (-ty * side, tx * side);
-        let facing = -(axis.0 * nx + axis.1 * ny);
-        if facing.is_nan() || facing <= 0.0 || range_m.is_nan() || range_m <= 0.0 {
-            return;
-        }
-        let incidence_rad = libm::acos(facing.min(1.0));
+        let Some(foot) = face.foot(position, axis) else { return };
+        let (u, range_m, incidence_rad) = (foot.along_m, foot.range_m, foot.incidence_rad);
         let half_m = (self.noise.split.patch_half_width_per_m * range_m).max(1e-6);
         let patch = (u - half_m, u + half_m);
         let on_face = overlap(patch, (0.0, face.length_m));
-        let on_notch: f64 = face.notches.iter().map(|&n| overlap(patch, n)).sum();
+        let on_notch: f64 = face.notches.iter().map(|&(_, n)| overlap(patch, n)).sum();
+        let notch = face.notches.iter().find(|&&(_, n)| overlap(patch, n) > 0.0).map(|&(k, _)| k);
         let width = 2.0 * half_m;
+        let tag = |s: EchoSource| EchoSource { board: face.board, notch, ..s };
         if let Some(s) =
             self.source(characterisation, range_m, incidence_rad, (on_face - on_notch) / width)
         {
-            out.push(s);
+            out.push(tag(s));
         }
         let notch_range_m = range_m - face.notch_depth_m;
         if on_notch > 0.0
@@ -333,7 +390,7 @@ impl EchoModel {
             && let Some(s) =
                 self.source(characterisation, notch_range_m, incidence_rad, on_notch / width)
         {
-            out.push(s);
+            out.push(tag(s));
         }
     }
 
@@ -456,16 +513,44 @@ impl SonarArray {
         characterisation: &dyn Characterisation,
         dropout: bool,
     ) -> Option<u32> {
+        self.transmit_with_truth(0, sensor, pose, reflectors, characterisation, dropout).tof_ticks
+    }
+
+    /// [`SonarArray::transmit`] with the ground truth of the reading
+    /// (`/sim/echoes`), stamped `stamp_ns`. The truth draws no random
+    /// numbers: the readings are the same whether or not it is kept.
+    pub fn transmit_with_truth(
+        &mut self,
+        stamp_ns: u64,
+        sensor: SensorId,
+        pose: Pose,
+        reflectors: &[Reflector],
+        characterisation: &dyn Characterisation,
+        dropout: bool,
+    ) -> Transmit {
         let echo = self.expected(sensor, pose, reflectors, characterisation);
+        let mut truth = EchoTruth {
+            stamp_ns,
+            sensor,
+            cause: echo.map_or(EchoCause::NoReflector, |e| e.cause()),
+            true_range_m: echo.map(|e| e.true_range_m),
+            incidence_rad: echo.map(|e| e.incidence_rad),
+            reading_m: None,
+            board: echo.and_then(|e| e.board),
+            notch: echo.and_then(|e| e.notch),
+        };
         let k = sensor_index(sensor);
-        let rng = self.rngs.get_mut(k)?;
+        let Some(rng) = self.rngs.get_mut(k) else {
+            return Transmit { tof_ticks: None, truth };
+        };
         // Always four draws (module invariant).
         let z = rng.gaussian();
         let spurious_u = rng.uniform();
         let spurious_level = rng.uniform();
         let phase = rng.uniform();
         if dropout {
-            return None;
+            truth.cause = EchoCause::Dropout;
+            return Transmit { tof_ticks: None, truth };
         }
         let noise = &self.model.noise;
         let max_range_m = tof_s_to_range_m(self.listen_s, self.true_speed_m_s);
@@ -480,13 +565,22 @@ impl SonarArray {
             let upper = reading_m.unwrap_or(max_range_m).max(noise.spurious_min_m);
             reading_m =
                 Some(noise.spurious_min_m + spurious_level * (upper - noise.spurious_min_m));
+            truth.cause = EchoCause::Spurious;
         }
-        let tof_s = range_m_to_tof_s(reading_m?.max(0.0), self.true_speed_m_s);
+        let Some(reading_m) = reading_m else {
+            return Transmit { tof_ticks: None, truth };
+        };
+        let tof_s = range_m_to_tof_s(reading_m.max(0.0), self.true_speed_m_s);
         if tof_s.is_nan() || tof_s >= self.listen_s {
-            return None;
+            truth.cause = EchoCause::Late;
+            return Transmit { tof_ticks: None, truth };
         }
         let ticks = (tof_s * self.timer_hz + phase).floor();
-        (ticks >= 0.0 && ticks < f64::from(u32::MAX)).then_some(ticks as u32)
+        let tof_ticks = (ticks >= 0.0 && ticks < f64::from(u32::MAX)).then_some(ticks as u32);
+        if tof_ticks.is_some() {
+            truth.reading_m = Some(reading_m);
+        }
+        Transmit { tof_ticks, truth }
     }
 }
 
@@ -515,7 +609,7 @@ mod tests {
     }
 
     fn reflectors() -> Vec<Reflector> {
-        vec![Reflector::Face(Face::from_board(&board()))]
+        vec![Reflector::Face(Face::from_board(0, &board()))]
     }
 
     /// Vehicle pose putting `sensor` at (u, −range) with heading `alpha`

@@ -16,13 +16,14 @@
 
 use agv_types::config::{ConfigError, Issues, Validate};
 use agv_types::{
-    BoardMap, ControlFrame, EncoderSample, Pose, SensorId, SonarEcho, VehicleConfig, WheelOutput,
+    BoardMap, ControlFrame, EchoTruth, EncoderSample, NotchPassage, Pose, SensorId, SonarEcho,
+    VehicleConfig, WheelOutput,
 };
 
 use crate::encoders::{Encoder, Wheel};
 use crate::faults::Faults;
 use crate::scenario::validate_board;
-use crate::sonar::{Characterisation, Face, Reflector, SonarArray, SonarNoise};
+use crate::sonar::{Characterisation, Face, Foot, Reflector, SonarArray, SonarNoise};
 use crate::vehicle::{Drive, OdometryErrors};
 
 /// Everything a rig is built from (the scenario, resolved).
@@ -107,6 +108,22 @@ pub struct Rig {
     stamp_ns: u64,
     last: Truth,
     transmits: Vec<(u64, Pose)>,
+    /// Notch centres of each board (in board-map order).
+    board_notches_m: Vec<Vec<f64>>,
+    /// Ground truth of the latest interval's sonar.
+    sonar_truth: SonarTruth,
+    /// The last beam foot of each (corner sensor, board), for passages.
+    last_feet: Vec<Option<(u64, Foot)>>,
+}
+
+/// Ground truth of one interval's sonar (`/sim/echoes`,
+/// `/sim/notch_passages`), in time order.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct SonarTruth {
+    /// One per echo of the frame, in the frame's order.
+    pub echoes: Vec<EchoTruth>,
+    /// The notch passages of the interval.
+    pub passages: Vec<NotchPassage>,
 }
 
 fn ns_to_s(ns: u64) -> f64 {
@@ -155,7 +172,8 @@ impl Rig {
                 .boards
                 .boards
                 .iter()
-                .map(|b| Reflector::Face(Face::from_board(b)))
+                .enumerate()
+                .map(|(k, b)| Reflector::Face(Face::from_board(k, b)))
                 .collect(),
             faults: setup.faults.clone(),
             characterisation,
@@ -164,6 +182,14 @@ impl Rig {
             stamp_ns: 0,
             last,
             transmits: Vec::new(),
+            board_notches_m: setup
+                .boards
+                .boards
+                .iter()
+                .map(|b| b.notch_centres_m.clone())
+                .collect(),
+            sonar_truth: SonarTruth::default(),
+            last_feet: vec![None; SensorId::ALL.len() * setup.boards.boards.len()],
         })
     }
 
@@ -182,6 +208,12 @@ impl Rig {
     /// [`Rig::expected_echo`]).
     pub fn transmit_poses(&self) -> &[(u64, Pose)] {
         &self.transmits
+    }
+
+    /// Ground truth of the latest interval's sonar readings and notch
+    /// passages.
+    pub fn sonar_truth(&self) -> &SonarTruth {
+        &self.sonar_truth
     }
 
     pub fn stamp_ns(&self) -> u64 {
@@ -205,6 +237,56 @@ impl Rig {
         t_s: f64,
     ) -> Option<crate::sonar::EchoSource> {
         self.sonar.expected(sensor, pose, &self.reflectors_at(t_s), self.characterisation.as_ref())
+    }
+
+    /// Record the notch centres the beam foot of `sensor` crossed since
+    /// its previous transmit (`/sim/notch_passages`): the foot moves
+    /// between transmits by ≤ 5 mm at 0.5 m/s, so the crossing instant is
+    /// interpolated linearly.
+    fn track_passages(
+        &mut self,
+        t_ns: u64,
+        sensor: SensorId,
+        pose: Pose,
+        out: &mut Vec<NotchPassage>,
+    ) {
+        let at = self.sonar.mount(sensor).placed(pose);
+        let (position, axis) = ((at.x_m, at.y_m), (at.beam_unit_x, at.beam_unit_y));
+        let n_boards = self.board_notches_m.len();
+        for (b, reflector) in self.boards.iter().enumerate() {
+            let Reflector::Face(face) = reflector else { continue };
+            let slot = crate::sonar::sensor_index(sensor) * n_boards + b;
+            let foot = face.foot(position, axis);
+            let previous = self.last_feet.get(slot).copied().flatten();
+            if let Some(entry) = self.last_feet.get_mut(slot) {
+                *entry = foot.map(|f| (t_ns, f));
+            }
+            let (Some((t0_ns, f0)), Some(f1)) = (previous, foot) else { continue };
+            let Some(centres) = self.board_notches_m.get(b) else { continue };
+            for (notch, &c) in centres.iter().enumerate() {
+                let crossed =
+                    (f0.along_m < c && f1.along_m >= c) || (f0.along_m > c && f1.along_m <= c);
+                if !crossed {
+                    continue;
+                }
+                let w = (c - f0.along_m) / (f1.along_m - f0.along_m);
+                let stamp_ns = t0_ns + ((t_ns - t0_ns) as f64 * w).round() as u64;
+                let true_range_m = f0.range_m + w * (f1.range_m - f0.range_m);
+                let incidence_rad = f0.incidence_rad + w * (f1.incidence_rad - f0.incidence_rad);
+                let visible = self.characterisation.offset_m(true_range_m, incidence_rad).is_some();
+                out.push(NotchPassage {
+                    stamp_ns,
+                    sensor,
+                    board: b,
+                    notch,
+                    along_m: c,
+                    true_range_m,
+                    incidence_rad,
+                    visible,
+                });
+            }
+        }
+        out.sort_by_key(|p| p.stamp_ns);
     }
 
     fn encoder_sample(&self) -> EncoderSample {
@@ -231,21 +313,29 @@ impl Rig {
         let enabled: Vec<SensorId> =
             SensorId::ALL.into_iter().filter(|&s| self.sonar.is_enabled(s)).collect();
         let mut echoes = Vec::with_capacity(transmit_times_ns.len() * enabled.len());
+        let mut truth =
+            SonarTruth { echoes: Vec::with_capacity(echoes.capacity()), passages: Vec::new() };
         for (&t_ns, &pose) in transmit_times_ns.iter().zip(&motion.sampled_poses) {
             let t_s = ns_to_s(t_ns);
             let reflectors = self.reflectors_at(t_s);
             for &sensor in &enabled {
                 let silent = self.faults.sonar_silent(sensor, t_s);
-                let tof_ticks = self.sonar.transmit(
+                let t = self.sonar.transmit_with_truth(
+                    t_ns,
                     sensor,
                     pose,
                     &reflectors,
                     self.characterisation.as_ref(),
                     silent,
                 );
-                echoes.push(SonarEcho { stamp_ns: t_ns, sensor, tof_ticks });
+                echoes.push(SonarEcho { stamp_ns: t_ns, sensor, tof_ticks: t.tof_ticks });
+                truth.echoes.push(t.truth);
+                if sensor != SensorId::Obstacle {
+                    self.track_passages(t_ns, sensor, pose, &mut truth.passages);
+                }
             }
         }
+        self.sonar_truth = truth;
 
         let (from_s, to_s) = (ns_to_s(start_ns), ns_to_s(end_ns));
         let (left_rev, right_rev) = self.drive.wheel_revolutions();

@@ -35,5 +35,8 @@ pub use board::{Board, BoardMap};
 pub use command::{Command, Direction};
 pub use config::VehicleConfig;
 pub use frame::{LocalPose, Pose};
-pub use samples::{ControlFrame, EncoderSample, SonarEcho, TruthSample, WheelOutput};
+pub use samples::{
+    ControlFrame, EchoCause, EchoTruth, EncoderSample, NotchPassage, SonarEcho, TruthSample,
+    WheelOutput,
+};
 pub use sensor::{SensorId, Side};

@@ -61,3 +61,81 @@ pub struct TruthSample {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub right_wheel_distance_m: Option<f64>,
 }
+
+/// What physically produced (or failed to produce) one transmit's reading
+/// in the simulator (thesis 4.5.2, 4.6.4, 8.3, 8.4): the ground truth a
+/// validation scores the range filter and the notch detector against.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum EchoCause {
+    /// A full echo from a board face (or a notch's face): a genuine
+    /// reading, true range + offset + noise.
+    Surface,
+    /// A weakened echo where the beam's patch straddles a notch edge or a
+    /// board end (8.4, figure 8.5), detected late by up to a pulse length:
+    /// the spikes of figure 8.4a.
+    SplitEdge,
+    /// An echo from something that is not a board (an obstacle, a person,
+    /// a post).
+    Obstacle,
+    /// The transmit coupled onto the receiver (8.3, 6.17): a spurious low
+    /// reading unrelated to any surface.
+    Spurious,
+    /// Nothing in the beam's characterised region (4.5.2): no echo.
+    NoReflector,
+    /// The echo came back after the next transmit and was lost (4.4).
+    Late,
+    /// The sensor was silenced by an injected dropout.
+    Dropout,
+}
+
+/// `/sim/echoes`: the simulator's ground truth of one transmit of one
+/// sensor (one message per `/agv/sonar` message, same stamp and sensor).
+/// It is never given to the core.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct EchoTruth {
+    pub stamp_ns: u64,
+    pub sensor: SensorId,
+    pub cause: EchoCause,
+    /// True perpendicular range of the surface the first echo came from
+    /// (absent when nothing echoed or the reading is spurious).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub true_range_m: Option<f64>,
+    /// Angle between the sensor axis and the surface normal.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub incidence_rad: Option<f64>,
+    /// The range the rig reported, before timer quantisation (absent when
+    /// no echo was reported).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reading_m: Option<f64>,
+    /// Index (from 0, in `/agv/boards`) of the board under the beam's foot
+    /// point, when the sensor faces one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub board: Option<usize>,
+    /// Index (from 0, in that board's `notch_centres_m`) of the notch the
+    /// beam's reflecting patch overlaps, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub notch: Option<usize>,
+}
+
+/// `/sim/notch_passages`: the instant the foot of a corner sensor's beam
+/// crossed a notch centre (the along-board position the notch detector of
+/// §8.7 is meant to find), interpolated between transmits.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+pub struct NotchPassage {
+    pub stamp_ns: u64,
+    pub sensor: SensorId,
+    /// Board index (from 0, in `/agv/boards`) and notch index (from 0, in
+    /// its `notch_centres_m`).
+    pub board: usize,
+    pub notch: usize,
+    /// The notch centre along the board from its start (`notch_centres_m`).
+    pub along_m: f64,
+    /// True perpendicular range from the sensor to the board face there.
+    pub true_range_m: f64,
+    /// Angle between the sensor axis and the board normal.
+    pub incidence_rad: f64,
+    /// The board face returned an echo at that range and incidence (inside
+    /// the characterised region): a passage a detector could see.
+    pub visible: bool,
+}

@@ -112,6 +112,34 @@ pub fn sample_records() -> Vec<TimedRecord> {
                 right_wheel_distance_m: (k % 3 != 0).then_some(x + 1e-4),
             }),
         });
+        out.push(TimedRecord {
+            log_time_ns: t,
+            record: LogRecord::Echo(agv_log::EchoTruth {
+                stamp_ns: t,
+                sensor: agv_types::SensorId::RearRight,
+                cause: agv_types::EchoCause::Surface,
+                true_range_m: Some(0.5),
+                incidence_rad: Some(0.01),
+                reading_m: Some(0.501),
+                board: Some(0),
+                notch: (k % 5 == 0).then_some(1),
+            }),
+        });
+        if k % 10 == 0 {
+            out.push(TimedRecord {
+                log_time_ns: t,
+                record: LogRecord::Passage(agv_log::NotchPassage {
+                    stamp_ns: t,
+                    sensor: agv_types::SensorId::FrontRight,
+                    board: 0,
+                    notch: (k / 10) as usize,
+                    along_m: x,
+                    true_range_m: 0.5,
+                    incidence_rad: 0.0,
+                    visible: k % 20 == 0,
+                }),
+            });
+        }
     }
     out
 }

@@ -190,7 +190,7 @@ fn simulate_to(
         if write_error.is_some() {
             return;
         }
-        for r in frame_records(step.frame, step.output, step.truth) {
+        for r in frame_records(step.frame, step.output, step.truth, step.sonar_truth) {
             if let Err(e) = writer.write_at(r.log_time_ns, &r.record) {
                 write_error = Some(e);
                 return;
