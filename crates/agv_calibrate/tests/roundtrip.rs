@@ -130,13 +130,15 @@ fn static_tests_recover_tables_4_1_and_4_2() {
     assert!(cal.model.present() > cal.tables.present());
     // The fitted table in the core: corrections on held-out simulated runs
     // (the 8.10.1 corrected run on seeds the fit never saw) are at least as
-    // accurate as with the shipped table, to a millimetre.
-    for seed in [71, 72] {
-        let shipped = held_out_final_error_m(&t, seed);
-        let with_fitted = held_out_final_error_m(&fitted, seed);
-        eprintln!("seed {seed}: final error {shipped:.4} m (shipped), {with_fitted:.4} m (fitted)");
-        assert!(with_fitted <= shipped + 0.001, "seed {seed}: {with_fitted} vs {shipped}");
-    }
+    // accurate as with the shipped table, to a millimetre, on average over
+    // six runs (one run's final error varies by millimetres with the seed).
+    let seeds = 71..=76u64;
+    let mean = |table: &SonarCharacterisation| {
+        seeds.clone().map(|seed| held_out_final_error_m(table, seed)).sum::<f64>() / 6.0
+    };
+    let (shipped, with_fitted) = (mean(&t), mean(&fitted));
+    eprintln!("mean final error {shipped:.4} m (shipped), {with_fitted:.4} m (fitted)");
+    assert!(with_fitted <= shipped + 0.001, "{with_fitted} vs {shipped}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

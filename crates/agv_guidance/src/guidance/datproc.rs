@@ -10,13 +10,13 @@
 
 use agv_types::angle::{angle_diff, wrap_two_pi};
 use agv_types::calibration::SonarCharacterisation;
-use agv_types::config::VehicleConfig;
+use agv_types::config::{IntervalSigma, VehicleConfig};
 use agv_types::frame::LocalFrame;
 use agv_types::state::PoseBands;
 use agv_types::{LocalPose, Pose, SensorId, SonarEcho};
 
 use crate::queue::BoardView;
-use crate::sonar::confidence::{LineStats, position_interval};
+use crate::sonar::confidence::{LineStats, characterised_half_width_m, position_interval};
 use crate::sonar::notch::SensorMount;
 use crate::sonar::notch::track::{IntervalResult, SensorTrack};
 use crate::sonar::offset::{OffsetCompensation, compensate_offsets, position_from_ranges};
@@ -213,21 +213,30 @@ pub fn measure(
     };
     let board_pose = position_from_ranges(g, rear_m, front_m)
         .map_err(|e| CorrectionRefusal::Geometry { detail: e.to_string() })?;
-    let half = |line: &crate::sonar::regression::LineFit| {
-        LineStats {
-            n: line.n,
-            x_end_m: line.x_last_m,
-            x_mean_m: line.mean_x_m,
-            sxx_m2: line.sxx_m2,
-            residual_ss_m2: line.rss_m2,
-        }
-        .end_point_half_width_m(cc.sensor_confidence)
+    let stats = |line: &crate::sonar::regression::LineFit| LineStats {
+        n: line.n,
+        x_end_m: line.x_last_m,
+        x_mean_m: line.mean_x_m,
+        sxx_m2: line.sxx_m2,
+        residual_ss_m2: line.rss_m2,
+    };
+    // 8.9: the σ behind eq. 8.21 (see `sonar::confidence`).
+    let half = |line: &crate::sonar::regression::LineFit, distance_m: f64| match cc.interval_sigma {
+        IntervalSigma::Residual => stats(line).end_point_half_width_m(cc.sensor_confidence),
+        IntervalSigma::Characterisation => characterised_half_width_m(
+            &stats(line),
+            ctx.characterisation,
+            distance_m,
+            board_pose.angle_rad,
+            ctx.cfg.sonar.filter_alpha,
+            cc.sensor_confidence,
+        ),
     };
     let confidence = |e: crate::sonar::confidence::ConfidenceError| CorrectionRefusal::Confidence {
         detail: e.to_string(),
     };
-    let rear_half = half(&rear_line).map_err(confidence)?;
-    let front_half = half(&front_line).map_err(confidence)?;
+    let rear_half = half(&rear_line, rear_m).map_err(confidence)?;
+    let front_half = half(&front_line, front_m).map_err(confidence)?;
     let interval =
         position_interval(g, rear_m, front_m, rear_half, front_half).map_err(confidence)?;
     // The board face lies at local y = −y_lw (y_lw > 0: board on the left).

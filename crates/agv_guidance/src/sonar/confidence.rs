@@ -20,9 +20,28 @@
 //! each distance for |θ'| < 90°, so the corners bound the whole box). The
 //! exact corner ranges of both coordinates are reported as well.
 //!
-//! σ here is the residual estimate `s² = RSS/(n − 2)`, as the n − 2
-//! degrees of freedom of 8.22 imply.
+//! σ comes from one of two places ([`IntervalSigma`], 8.9 is
+//! inconsistent about it):
+//!
+//! * `residual` — the residual estimate `s² = RSS/(n − 2)`, as the n − 2
+//!   degrees of freedom of eq. 8.22 imply ([`LineStats::end_point_half_width_m`]);
+//! * `characterisation` (default) — the σ of a filtered *static* reading
+//!   (Table 4.2, 4.6.3), as 8.9's text requires ("variance roughly equal
+//!   to that of measurements made by a static sensor"), with eq. 8.21's
+//!   factor inflated by `(2 − α)/α` ([`characterised_half_width_m`]).
+//!
+//! Why the inflation: the readings behind a line are outputs of the
+//! recursive filter of 8.2, `f_k = (1 − α) f_{k−1} + α r_k`, an AR(1)
+//! sequence with coefficient φ = 1 − α. The variance of a least-squares
+//! estimate from n such readings is, for n well above the correlation
+//! length, `(1 + φ)/(1 − φ) = (2 − α)/α` times the independent-reading
+//! value (the long-run variance of AR(1)); with α = 0.2 that is 9, i.e.
+//! ten readings carry about the information of one. Eq. 8.21 with the
+//! static σ alone would claim intervals three times too narrow; the
+//! residual σ is narrower still, because correlated readings scatter
+//! little about their own line. `agvtool validate` measures both.
 
+use agv_types::calibration::SonarCharacterisation;
 use agv_types::config::Geometry;
 use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 
@@ -59,6 +78,12 @@ pub enum ConfidenceError {
     BadDegreesOfFreedom { dof: f64 },
     #[error("confidence or probability {confidence} must lie within [1e-9, 1 − 1e-9]")]
     BadConfidence { confidence: f64 },
+    #[error(
+        "the characterisation has no σ at distance {distance_m} m, incidence {incidence_rad} rad"
+    )]
+    OutsideCharacterisation { distance_m: f64, incidence_rad: f64 },
+    #[error("filter constant α = {alpha} must lie in (0, 1]")]
+    BadFilterAlpha { alpha: f64 },
     #[error(transparent)]
     Position(#[from] PositionError),
 }
@@ -140,6 +165,40 @@ impl LineStats {
         let alpha = 1.0 - confidence;
         Ok(t_quantile(1.0 - alpha / 2.0, self.dof())? * sd)
     }
+}
+
+/// Half-width `δŷ_kn` of the end-point interval with σ from the static
+/// characterisation (Table 4.2, 8.9): `z(1 − α_c/2) · σ_f(d, |θ'|) ·
+/// √((2 − α)/α) · √(1/n + (x_n − x̄)²/Sxx)` (eq. 8.21 with the filter's
+/// variance inflation, see the module docs), where `α_c = 1 − confidence`
+/// and `α` is the recursive filter's constant (8.2). The normal quantile
+/// is used because σ is known, not estimated from the line.
+pub fn characterised_half_width_m(
+    line: &LineStats,
+    characterisation: &SonarCharacterisation,
+    distance_m: f64,
+    incidence_rad: f64,
+    filter_alpha: f64,
+    confidence: f64,
+) -> Result<f64, ConfidenceError> {
+    line.check()?;
+    if !(confidence > 0.0 && confidence < 1.0) {
+        return Err(ConfidenceError::BadConfidence { confidence });
+    }
+    if !(filter_alpha > 0.0 && filter_alpha <= 1.0) {
+        return Err(ConfidenceError::BadFilterAlpha { alpha: filter_alpha });
+    }
+    let sigma_m = characterisation
+        .std_range_m(distance_m, incidence_rad.abs())
+        .filter(|s| s.is_finite() && *s >= 0.0)
+        .ok_or(ConfidenceError::OutsideCharacterisation { distance_m, incidence_rad })?;
+    let dx = line.x_end_m - line.x_mean_m;
+    let leverage = 1.0 / line.n as f64 + dx * dx / line.sxx_m2;
+    let inflation = (2.0 - filter_alpha) / filter_alpha;
+    let z = Normal::new(0.0, 1.0)
+        .map_err(|_| ConfidenceError::BadConfidence { confidence })?
+        .inverse_cdf(1.0 - (1.0 - confidence) / 2.0);
+    Ok(z * sigma_m * (inflation * leverage).sqrt())
 }
 
 /// The error bands on (y, θ') after a correction (8.24–8.26), in the

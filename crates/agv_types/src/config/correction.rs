@@ -23,6 +23,37 @@ pub struct CorrectionConfig {
     pub sensor_confidence: f64,
     /// A correction larger than this means the vehicle is lost (1 m).
     pub max_correction_m: f64,
+    /// Where the σ of the end-point intervals (eqs. 8.21, 8.22) comes
+    /// from; see [`IntervalSigma`].
+    pub interval_sigma: IntervalSigma,
+}
+
+/// The σ of eq. 8.21 behind the confidence intervals of 8.9.
+///
+/// 8.9 is inconsistent: eq. 8.22's `t(n − 2)` implies σ estimated from
+/// the line's own residuals, while the text requires the residual
+/// variance to be "roughly equal to that of measurements made by a static
+/// sensor", i.e. the static characterisation's σ (4.6.3, Table 4.2). The
+/// residual estimate is also biased low: the readings behind the line are
+/// outputs of the recursive filter of 8.2, serially correlated with
+/// coefficient 1 − α, so the scatter about a ten-point line says little
+/// about how far the whole line is off (`agvtool validate` measures ~45 %
+/// coverage for a claimed 95 %).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum IntervalSigma {
+    /// σ from the residuals of the fitted line, `t(n − 2)` quantile
+    /// (eqs. 8.21, 8.22 as printed).
+    Residual,
+    /// σ of a filtered static reading from the characterisation (Table
+    /// 4.2) at the compensated distance and |θ'|, with eq. 8.21's factor
+    /// inflated by `(2 − α)/α`, the long-run variance of the AR(1)
+    /// sequence the filter of 8.2 makes, and the normal quantile (σ is
+    /// known, not estimated).
+    #[default]
+    Characterisation,
 }
 
 impl Default for CorrectionConfig {
@@ -34,6 +65,7 @@ impl Default for CorrectionConfig {
             offset_convergence_rad: 0.1f64.to_radians(),
             sensor_confidence: 0.975,
             max_correction_m: 1.0,
+            interval_sigma: IntervalSigma::default(),
         }
     }
 }

@@ -19,7 +19,7 @@ mod validate;
 
 pub use bands::{BandConfig, BandRule};
 pub use control::{ControlConfig, CurvatureLimiter, GainSchedule};
-pub use correction::CorrectionConfig;
+pub use correction::{CorrectionConfig, IntervalSigma};
 pub use drive::DriveConfig;
 pub use geometry::Geometry;
 pub use sonar::SonarConfig;
