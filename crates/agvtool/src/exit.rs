@@ -9,8 +9,9 @@
 //! | 0 | success | — |
 //! | 1 | error: unreadable or corrupt input, I/O failure | `ReadError`, `WriteError`, `AtomicError`, `TableError`, `io::Error`, `VizError`, `SinkError`, calibrate's `OutputError`, `ReportError`, `CalibrateError`, a manifest that cannot be read; any type not listed |
 //! | 2 | usage error | `clap::Error` (clap itself exits with 2 on bad arguments) |
-//! | 3 | invalid input: a queue, configuration, scenario, table or argument broke a rule | `ConfigError`, `QueueError`, `BoardMapError`, `CalibrationError`, `CalibrationSetError`, `ValidationError`, `BoardSearchError`, `ThresholdTableError`, `SetupError`, `OverrideError`, `ReplayError` (but a sink failure), `PrepareError` (core and simulator), `ManifestError`, `DateError`, [`ArgError`] |
+//! | 3 | invalid input: a queue, configuration, scenario, table or argument broke a rule | `ConfigError`, `QueueError`, `BoardMapError`, `CalibrationError`, `CalibrationSetError`, `ValidationError`, `BoardSearchError`, `ThresholdTableError`, `SetupError`, `OverrideError`, `VariantError`, `GateError`, `ReplayError` (but a sink failure), `PrepareError` (core and simulator), `ManifestError`, `DateError`, [`ArgError`] |
 //! | 4 | replay differs from the on-board state recorded in the log | [`Outcome::Differs`] |
+//! | 5 | a validation gate failed | [`Outcome::GateFailed`] |
 //!
 //! A new library error type that means "invalid input" gets a line in
 //! [`class_of`]; unlisted types exit with 1.
@@ -26,11 +27,19 @@ pub enum Outcome {
     Ok,
     /// A replay differed from the log's on-board state (already reported).
     Differs,
+    /// A validation gate failed (already reported).
+    GateFailed,
 }
 
 /// Rules the CLI itself checks in its arguments and inputs (exit code 3).
 #[derive(Debug, thiserror::Error)]
 pub enum ArgError {
+    #[error("{pattern}: no logs there (no such file, or no *.mcap in the directory or pattern)")]
+    NoLogs { pattern: String },
+    #[error("{pattern}: not a glob pattern: {detail}")]
+    BadPattern { pattern: String, detail: String },
+    #[error("--tolerance must be a positive number of metres, got {0}")]
+    Tolerance(f64),
     #[error("--realtime needs --spawn, --connect or --save")]
     RealtimeWithoutViewer,
     #[error("{flag} {value}: must be a non-negative number of seconds")]
@@ -50,6 +59,7 @@ pub const ERROR: u8 = 1;
 pub const USAGE: u8 = 2;
 pub const INVALID: u8 = 3;
 pub const DIFFERS: u8 = 4;
+pub const GATE_FAILED: u8 = 5;
 
 /// The exit code an error of this type decides, if its type is listed.
 fn class_of(e: &(dyn Error + 'static)) -> Option<u8> {
@@ -83,6 +93,8 @@ fn class_of(e: &(dyn Error + 'static)) -> Option<u8> {
         agv_guidance::prepare::PrepareError,
         agv_guidance::guidance::SetupError,
         agv_replay::OverrideError,
+        agv_validate::VariantError,
+        agv_validate::gate::GateError,
         agv_sim::closed_loop::PrepareError,
         agv_calibrate::ManifestError,
         agv_calibrate::DateError,
@@ -121,6 +133,7 @@ pub fn report(result: anyhow::Result<Outcome>) -> ExitCode {
     match result {
         Ok(Outcome::Ok) => ExitCode::from(OK),
         Ok(Outcome::Differs) => ExitCode::from(DIFFERS),
+        Ok(Outcome::GateFailed) => ExitCode::from(GATE_FAILED),
         Err(err) => {
             eprintln!("error: {err}");
             for cause in err.chain().skip(1) {

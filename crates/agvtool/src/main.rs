@@ -18,6 +18,7 @@ Examples:
   agvtool replay data/sample-8.10.3.mcap --set sonar.filter_alpha=0.3 --json summary.json
   agvtool simulate data/scenarios/section-8.10.3-complex.toml -o run.mcap --seed 7
   agvtool simulate data/scenarios/section-8.10.1-corrected.toml --seeds 1..100 -o runs/
+  agvtool validate runs/ --gate data/validation/gate.toml --json report.json
   agvtool info run.mcap
   agvtool queue check data/queues/section-8.10.3-complex.txt --boards data/boards/section-8.10.3.toml
   agvtool config show > vehicle.toml
@@ -28,6 +29,7 @@ Exit codes:
   2  usage error
   3  input is invalid (a queue, configuration, scenario or table broke a rule)
   4  replay differs from the on-board state recorded in the log
+  5  validate: a gate failed
 ";
 
 /// Low-level guidance toolkit for Pears' (1989) differential-drive AGV.
@@ -57,6 +59,7 @@ enum Command {
     Config(cmd::config::ConfigCommand),
     /// Fit sonar calibration tables from characterisation logs (4.6.3, 8.6).
     Calibrate(cmd::calibrate::CalibrateArgs),
+    Validate(cmd::validate::ValidateArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -69,6 +72,7 @@ fn main() -> std::process::ExitCode {
         Command::Queue(c) => cmd::queue::run(c),
         Command::Config(c) => cmd::config::run(c),
         Command::Calibrate(c) => cmd::calibrate::run(c),
+        Command::Validate(a) => cmd::validate::run(a),
     };
     exit::report(result)
 }

@@ -7,3 +7,4 @@ pub mod info;
 pub mod queue;
 pub mod replay;
 pub mod simulate;
+pub mod validate;

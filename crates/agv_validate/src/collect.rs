@@ -1,0 +1,475 @@
+//! What a validation observes while a log replays: a [`Sink`] that pairs
+//! every claim the core makes with the simulator's ground truth at the
+//! same frame, and keeps the pairs as named records.
+//!
+//! * A **notch detection** (`NotchIdentified`, `SpuriousNotch`,
+//!   `AmbiguousNotch`, §8.7) claims the notch centre lies at local x
+//!   `measured_x_m` in the current segment frame, *as the pre-fix estimate
+//!   sees it*. Shifting the claim by that estimate's along-path error
+//!   (`x̂ − x_true`, both at the frame) gives the claimed position in the
+//!   true frame, which is compared with the true notch centres.
+//! * A **passage** (`/sim/notch_passages`) is *eligible* — one a detector
+//!   should find — when it was visible and *datproc* was watching that
+//!   board with that sensor's pair in the frame that contains it (6.12).
+//! * A **measurement** (8.8, 8.9) claims the true (y, θ') of the reference
+//!   point lies within ± its half-widths of the measured values
+//!   (eqs. 8.24–8.26, nominal 95 %).
+//! * The **bands** (4.4.2) claim the true pose lies inside them.
+//!
+//! Invariants: the collector does no I/O and never fails on a frame;
+//! a claim without truth at its frame is skipped (counted in
+//! `frames_without_truth`), never scored; a frame in which a new command
+//! started is not scored against a segment frame (the measurement and the
+//! state may belong to different segments).
+
+use std::collections::BTreeMap;
+
+use agv_guidance::guidance::{CorrectionKind, CorrectionRefusal, GuidanceEvent};
+use agv_guidance::local_frame::PathSegment;
+use agv_guidance::queue::PreparedQueue;
+use agv_guidance::sonar::notch::events::{NotchRejection, SonarEvent};
+use agv_replay::{FrameRecord, Scene, Sink, SinkError, Summary};
+use agv_types::angle::angle_diff;
+use agv_types::config::Geometry;
+use agv_types::frame::LocalFrame;
+use agv_types::geometry::SensorMount;
+use agv_types::state::Status;
+use agv_types::{BoardMap, NotchPassage, Pose, SensorId};
+use serde::{Deserialize, Serialize};
+
+/// What the core concluded about a detected notch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DetectionVerdict {
+    Identified,
+    Spurious,
+    Ambiguous,
+}
+
+/// One notch detection of the core.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Detection {
+    pub stamp_ns: u64,
+    pub sensor: SensorId,
+    /// Board datproc was watching (index in the board map).
+    pub board: usize,
+    pub verdict: DetectionVerdict,
+    /// Notch centre as measured, local x of the segment frame (estimate).
+    pub measured_x_m: f64,
+    /// The claim moved into the true frame: `measured − (x̂ − x_true)`;
+    /// absent without truth.
+    pub claimed_true_x_m: Option<f64>,
+}
+
+/// One true notch passage with what the collector knows about it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PassageRecord {
+    pub passage: NotchPassage,
+    /// Visible, and datproc watched that board with that side's pair.
+    pub eligible: bool,
+    /// The notch centre's local x in the segment frame of the frame that
+    /// contains the passage (absent off a line segment).
+    pub notch_x_m: Option<f64>,
+}
+
+/// The estimate after a frame with at least one correction, against truth.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FixRecord {
+    pub stamp_ns: u64,
+    /// The widest correction of the frame (full > lateral > heading).
+    pub kind: CorrectionKind,
+    /// Estimate − truth after the correction, global frame.
+    pub error_x_m: f64,
+    pub error_y_m: f64,
+    pub error_heading_rad: f64,
+    /// The same error along and across the segment (local frame).
+    pub error_along_m: Option<f64>,
+    pub error_across_m: Option<f64>,
+}
+
+/// One (y, θ') measurement (8.8, 8.9) against truth.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct IntervalRecord {
+    pub stamp_ns: u64,
+    /// Measured − true local y of the reference point, and θ'.
+    pub error_y_m: f64,
+    pub error_heading_rad: f64,
+    /// The claimed 95 % half-widths (eqs. 8.25, 8.26).
+    pub half_y_m: f64,
+    pub half_heading_rad: f64,
+    pub y_inside: bool,
+    pub heading_inside: bool,
+    /// Compensated perpendicular distance − true distance, per sensor
+    /// (the line fits' end points after offset compensation, 8.5, 8.8).
+    pub rear_distance_error_m: f64,
+    pub front_distance_error_m: f64,
+}
+
+/// The bands against truth at one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BandRecord {
+    pub stamp_ns: u64,
+    /// Truth travelled from the start of the run.
+    pub distance_m: f64,
+    pub inside_x: bool,
+    pub inside_y: bool,
+    pub inside_heading: bool,
+    pub half_x_m: f64,
+    pub half_y_m: f64,
+    pub half_heading_rad: f64,
+    /// Estimate − truth.
+    pub error_x_m: f64,
+    pub error_y_m: f64,
+    pub error_heading_rad: f64,
+}
+
+/// A correction's change to the estimate (truth-free: the innovation).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Innovation {
+    pub stamp_ns: u64,
+    pub kind: CorrectionKind,
+    pub dx_m: f64,
+    pub dy_m: f64,
+    pub dheading_rad: f64,
+}
+
+/// Everything observed over one replay.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Observations {
+    pub source: String,
+    pub frames: u64,
+    pub has_truth: bool,
+    pub frames_without_truth: u64,
+    pub detections: Vec<Detection>,
+    pub passages: Vec<PassageRecord>,
+    pub fixes: Vec<FixRecord>,
+    pub intervals: Vec<IntervalRecord>,
+    pub bands: Vec<BandRecord>,
+    pub innovations: Vec<Innovation>,
+    /// Corrections by kind and refusals by reason (snake_case names).
+    pub corrections: BTreeMap<String, u64>,
+    pub refusals: BTreeMap<String, u64>,
+    pub lost_events: u64,
+    pub aborts: u64,
+    /// Notch detector: front edges seen (OUTNOTCH → INNOTCH, 8.6) and
+    /// returns to OUTNOTCH without a notch, by reason (fig. 8.9b).
+    pub notch_front_edges: u64,
+    pub notch_rejections: BTreeMap<String, u64>,
+    pub final_status: String,
+    /// Estimate − truth at the last frame.
+    pub final_error_x_m: Option<f64>,
+    pub final_error_y_m: Option<f64>,
+    pub final_error_heading_rad: Option<f64>,
+    pub distance_m: f64,
+}
+
+/// The snake_case name of a correction kind (as in the JSON).
+pub fn kind_name(kind: CorrectionKind) -> &'static str {
+    match kind {
+        CorrectionKind::Heading => "heading",
+        CorrectionKind::HeadingAndLateral => "heading_and_lateral",
+        CorrectionKind::Full => "full",
+    }
+}
+
+/// The snake_case name of a refusal reason (as in the JSON).
+pub fn refusal_name(refusal: &CorrectionRefusal) -> &'static str {
+    match refusal {
+        CorrectionRefusal::InNotch => "in_notch",
+        CorrectionRefusal::MissingLine => "missing_line",
+        CorrectionRefusal::BadFit => "bad_fit",
+        CorrectionRefusal::Geometry { .. } => "geometry",
+        CorrectionRefusal::OutsideTable => "outside_table",
+        CorrectionRefusal::NotConverged { .. } => "not_converged",
+        CorrectionRefusal::Confidence { .. } => "confidence",
+        CorrectionRefusal::OutsideBands { .. } => "outside_bands",
+        CorrectionRefusal::Disabled => "disabled",
+    }
+}
+
+/// The snake_case name of a notch rejection (as in the JSON).
+pub fn rejection_name(rejection: &NotchRejection) -> &'static str {
+    match rejection {
+        NotchRejection::TravelExceeded { .. } => "travel_exceeded",
+        NotchRejection::DepthOutOfBounds { .. } => "depth_out_of_bounds",
+        NotchRejection::LengthOutOfBounds { .. } => "length_out_of_bounds",
+        NotchRejection::NoRearCrossing { .. } => "no_rear_crossing",
+    }
+}
+
+fn rank(kind: CorrectionKind) -> u8 {
+    match kind {
+        CorrectionKind::Heading => 0,
+        CorrectionKind::HeadingAndLateral => 1,
+        CorrectionKind::Full => 2,
+    }
+}
+
+/// The straight local frame of a line segment (the frame datproc uses).
+fn line_frame(path: &PathSegment) -> Option<LocalFrame> {
+    match path {
+        PathSegment::Line(l) => Some(LocalFrame {
+            origin_x_m: l.start_x_m,
+            origin_y_m: l.start_y_m,
+            heading_rad: l.heading_rad,
+        }),
+        PathSegment::Curve(_) => None,
+    }
+}
+
+/// The replay sink of a validation.
+#[derive(Debug, Clone)]
+pub struct Collector {
+    passages: Vec<NotchPassage>,
+    next_passage: usize,
+    queue: Option<PreparedQueue>,
+    boards: BoardMap,
+    geometry: Geometry,
+    last_truth: Option<Pose>,
+    pub observations: Observations,
+}
+
+impl Collector {
+    /// A collector for a log with these true notch passages (any order).
+    pub fn new(passages: &[NotchPassage]) -> Self {
+        let mut passages = passages.to_vec();
+        passages.sort_by_key(|p| p.stamp_ns);
+        Self {
+            passages,
+            next_passage: 0,
+            queue: None,
+            boards: BoardMap::default(),
+            geometry: Geometry::default(),
+            last_truth: None,
+            observations: Observations::default(),
+        }
+    }
+
+    /// Local x of a point along a board, in a segment frame.
+    fn board_point_x(&self, frame: &LocalFrame, board: usize, along_m: f64) -> Option<f64> {
+        let b = self.boards.boards.get(board)?;
+        let (s, c) = b.heading_rad.sin_cos();
+        let p = Pose::new(b.start_x_m + along_m * c, b.start_y_m + along_m * s, b.heading_rad);
+        Some(frame.to_local(p).x_m)
+    }
+
+    /// True perpendicular distance of a corner sensor to the board line
+    /// at local y `board_y_m` (the board is parallel to the segment).
+    fn true_distance_m(
+        &self,
+        frame: &LocalFrame,
+        sensor: SensorId,
+        truth: Pose,
+        board_y_m: f64,
+    ) -> f64 {
+        let at = SensorMount::of(sensor, &self.geometry).placed(truth);
+        let local = frame.to_local(Pose::new(at.x_m, at.y_m, truth.heading_rad));
+        (board_y_m - local.y_m).abs()
+    }
+}
+
+impl Sink for Collector {
+    fn begin(&mut self, scene: &Scene<'_>) -> Result<(), SinkError> {
+        self.queue = Some(scene.queue.clone());
+        self.boards = scene.boards.clone();
+        self.geometry = scene.config.geometry.clone();
+        self.observations.source = scene.source.to_string();
+        self.observations.has_truth = scene.has_truth;
+        Ok(())
+    }
+
+    fn frame(&mut self, record: &FrameRecord<'_>) -> Result<(), SinkError> {
+        let output = record.output;
+        let state = &output.state;
+        let stamp_ns = record.frame.stamp_ns;
+        let obs = &mut self.observations;
+        obs.frames += 1;
+        let truth = record.truth.map(|t| t.pose);
+        if truth.is_none() {
+            obs.frames_without_truth += 1;
+        }
+        let cmd = self.queue.as_ref().and_then(|q| q.commands.get(state.command_index)).cloned();
+        let started =
+            output.events.iter().any(|e| matches!(e, GuidanceEvent::CommandStarted { .. }));
+        let frame = if started {
+            None
+        } else {
+            cmd.as_ref().and_then(|c| c.path()).and_then(|p| line_frame(&p))
+        };
+        let view = cmd.as_ref().and_then(|c| c.board.clone());
+
+        // Outcomes, innovations and detections, walking the events.
+        let mut widest: Option<CorrectionKind> = None;
+        for (i, event) in output.events.iter().enumerate() {
+            match event {
+                GuidanceEvent::Corrected { kind, dx_m, dy_m, dheading_rad } => {
+                    *obs.corrections.entry(kind_name(*kind).to_string()).or_default() += 1;
+                    obs.innovations.push(Innovation {
+                        stamp_ns,
+                        kind: *kind,
+                        dx_m: *dx_m,
+                        dy_m: *dy_m,
+                        dheading_rad: *dheading_rad,
+                    });
+                    if widest.is_none_or(|w| rank(*kind) > rank(w)) {
+                        widest = Some(*kind);
+                    }
+                }
+                GuidanceEvent::CorrectionRefused { refusal } => {
+                    *obs.refusals.entry(refusal_name(refusal).to_string()).or_default() += 1;
+                }
+                GuidanceEvent::Lost { .. } => obs.lost_events += 1,
+                GuidanceEvent::Aborted { .. } => obs.aborts += 1,
+                GuidanceEvent::NotchIdentified { sensor, measured_x_m, .. }
+                | GuidanceEvent::SpuriousNotch { sensor, measured_x_m }
+                | GuidanceEvent::AmbiguousNotch { sensor, measured_x_m, .. } => {
+                    let verdict = match event {
+                        GuidanceEvent::NotchIdentified { .. } => DetectionVerdict::Identified,
+                        GuidanceEvent::SpuriousNotch { .. } => DetectionVerdict::Spurious,
+                        _ => DetectionVerdict::Ambiguous,
+                    };
+                    // The estimate the detection was matched with: the
+                    // final pose less the corrections made after it.
+                    let mut before = state.pose;
+                    for later in &output.events[i + 1..] {
+                        if let GuidanceEvent::Corrected { dx_m, dy_m, dheading_rad, .. } = later {
+                            before.x_m -= dx_m;
+                            before.y_m -= dy_m;
+                            before.heading_rad -= dheading_rad;
+                        }
+                    }
+                    let claimed_true_x_m = match (frame, truth) {
+                        (Some(f), Some(t)) => {
+                            Some(measured_x_m - (f.to_local(before).x_m - f.to_local(t).x_m))
+                        }
+                        _ => None,
+                    };
+                    obs.detections.push(Detection {
+                        stamp_ns,
+                        sensor: *sensor,
+                        board: view.as_ref().map_or(usize::MAX, |v| v.board_index),
+                        verdict,
+                        measured_x_m: *measured_x_m,
+                        claimed_true_x_m,
+                    });
+                }
+                _ => {}
+            }
+        }
+
+        for report in output.datproc.iter().flat_map(|d| &d.sensors) {
+            for e in &report.events {
+                match e {
+                    SonarEvent::FrontEdge { .. } => obs.notch_front_edges += 1,
+                    SonarEvent::NotchRejected { rejection, .. } => {
+                        *obs.notch_rejections
+                            .entry(rejection_name(rejection).into())
+                            .or_default() += 1;
+                    }
+                    _ => {}
+                }
+            }
+        }
+
+        // Passages inside this frame's interval.
+        while let Some(p) = self.passages.get(self.next_passage).copied() {
+            if p.stamp_ns > stamp_ns {
+                break;
+            }
+            self.next_passage += 1;
+            let watching = output.datproc.as_ref().is_some_and(|d| Some(d.side) == p.sensor.side())
+                && view.as_ref().is_some_and(|v| v.board_index == p.board);
+            let notch_x_m = frame.and_then(|f| self.board_point_x(&f, p.board, p.along_m));
+            self.observations.passages.push(PassageRecord {
+                passage: p,
+                eligible: p.visible && watching && frame.is_some(),
+                notch_x_m,
+            });
+        }
+        let obs = &mut self.observations;
+
+        let Some(truth) = truth else { return Ok(()) };
+        if let Some(previous) = self.last_truth {
+            obs.distance_m += (truth.x_m - previous.x_m).hypot(truth.y_m - previous.y_m);
+        }
+        self.last_truth = Some(truth);
+        let error = (
+            state.pose.x_m - truth.x_m,
+            state.pose.y_m - truth.y_m,
+            angle_diff(state.pose.heading_rad, truth.heading_rad),
+        );
+        obs.final_error_x_m = Some(error.0);
+        obs.final_error_y_m = Some(error.1);
+        obs.final_error_heading_rad = Some(error.2);
+
+        if let Some(kind) = widest {
+            let local = frame.map(|f| (f.to_local(state.pose), f.to_local(truth)));
+            obs.fixes.push(FixRecord {
+                stamp_ns,
+                kind,
+                error_x_m: error.0,
+                error_y_m: error.1,
+                error_heading_rad: error.2,
+                error_along_m: local.map(|(e, t)| e.x_m - t.x_m),
+                error_across_m: local.map(|(e, t)| e.y_m - t.y_m),
+            });
+        }
+
+        if let (Some(f), Some(view), Some(m)) =
+            (frame, view.as_ref(), output.datproc.as_ref().and_then(|d| d.measurement))
+        {
+            let t = f.to_local(truth);
+            let error_y_m = m.y_m - t.y_m;
+            let error_heading_rad = angle_diff(m.heading_rad, t.heading_rad);
+            let (rear, front) = SensorId::pair(view.side);
+            let board_y_m = -view.y_lw_m;
+            let rear_true = self.true_distance_m(&f, rear, truth, board_y_m);
+            let front_true = self.true_distance_m(&f, front, truth, board_y_m);
+            let obs = &mut self.observations;
+            obs.intervals.push(IntervalRecord {
+                stamp_ns,
+                error_y_m,
+                error_heading_rad,
+                half_y_m: m.half_y_m,
+                half_heading_rad: m.half_heading_rad,
+                y_inside: error_y_m.abs() <= m.half_y_m,
+                heading_inside: error_heading_rad.abs() <= m.half_heading_rad,
+                rear_distance_error_m: m.rear_m - rear_true,
+                front_distance_error_m: m.front_m - front_true,
+            });
+        }
+
+        let obs = &mut self.observations;
+        if !matches!(state.status, Status::Lost { .. } | Status::Aborted { .. }) {
+            let b = &state.bands;
+            let dh = angle_diff(truth.heading_rad, state.pose.heading_rad);
+            obs.bands.push(BandRecord {
+                stamp_ns,
+                distance_m: obs.distance_m,
+                inside_x: b.x_lo_m <= truth.x_m && truth.x_m <= b.x_hi_m,
+                inside_y: b.y_lo_m <= truth.y_m && truth.y_m <= b.y_hi_m,
+                inside_heading: b.heading_lo_rad - state.pose.heading_rad <= dh
+                    && dh <= b.heading_hi_rad - state.pose.heading_rad,
+                half_x_m: 0.5 * b.width_x_m(),
+                half_y_m: 0.5 * b.width_y_m(),
+                half_heading_rad: 0.5 * b.width_heading_rad(),
+                error_x_m: error.0,
+                error_y_m: error.1,
+                error_heading_rad: error.2,
+            });
+        }
+        Ok(())
+    }
+
+    fn end(&mut self, summary: &Summary) -> Result<(), SinkError> {
+        self.observations.final_status = match &summary.final_status {
+            Status::Running => "running",
+            Status::Stopped => "stopped",
+            Status::Finished => "finished",
+            Status::Aborted { .. } => "aborted",
+            Status::Lost { .. } => "lost",
+        }
+        .to_string();
+        Ok(())
+    }
+}

@@ -1,0 +1,491 @@
+//! The metrics of one replay, computed from its [`Observations`], and
+//! their aggregation over logs.
+//!
+//! * Notches: detections are matched one to one to true passages of the
+//!   same sensor and board whose notch centre lies within `tolerance_m` of
+//!   the detection's claim (closest pairs first) and that the detection
+//!   followed by at most [`MAX_DETECTION_DELAY_S`]. Precision counts every
+//!   detection; recall counts the *eligible* passages (visible while
+//!   datproc watched the board, see [`crate::collect`]).
+//! * Intervals: coverage of (y, θ') and of both together against the
+//!   claimed 95 % (8.9, eqs. 8.24–8.26), with the Clopper–Pearson interval.
+//! * Bands: the share of frames whose true pose is inside the bands, and
+//!   tightness: median half-width ÷ median |true error| per coordinate, so
+//!   that a band cannot pass by being wide.
+//!
+//! Invariant: a metric that needs ground truth is `None` for a log without
+//! it ("not available", never zero); aggregation adds counts and pools
+//! values, so the aggregate of one log equals that log's metrics.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::collect::{DetectionVerdict, Observations};
+use crate::stats::{ErrorSummary, Proportion, median};
+
+/// Nominal joint coverage of the (y, θ') intervals: each sensor's end
+/// point is a 97.5 % interval (eq. 8.22), the two are independent, so both
+/// hold with 0.975² ≈ 0.95 (8.9).
+pub const NOMINAL_INTERVAL_COVERAGE: f64 = 0.975 * 0.975;
+
+/// A detection may follow its passage by at most this long (the rear edge
+/// must pass and the mid-depth crossing be read, 8.7).
+pub const MAX_DETECTION_DELAY_S: f64 = 5.0;
+/// ... and precede it by at most this (the passage is interpolated between
+/// transmits and the estimate drifts).
+pub const MAX_DETECTION_LEAD_S: f64 = 0.5;
+
+/// How a validation scores.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Scoring {
+    /// A detection within this of a true notch centre matches it.
+    pub tolerance_m: f64,
+}
+
+impl Default for Scoring {
+    fn default() -> Self {
+        Self { tolerance_m: 0.02 }
+    }
+}
+
+/// Notch detection against truth.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NotchMetrics {
+    pub detections: u64,
+    pub eligible_passages: u64,
+    /// Passages the detector could not see or datproc did not watch.
+    pub ineligible_passages: u64,
+    pub matched: u64,
+    pub precision: Proportion,
+    pub recall: Proportion,
+    pub f1: Option<f64>,
+    /// Claimed − true notch centre of matched detections, metres.
+    pub position_error_m: Option<ErrorSummary>,
+    /// The core's verdicts on unmatched (false) detections.
+    pub false_identified: u64,
+    pub false_spurious: u64,
+    pub false_ambiguous: u64,
+    /// Matched detections the core called spurious or ambiguous.
+    pub true_but_refused: u64,
+}
+
+/// (y, θ') measurements against truth (8.8, 8.9).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IntervalMetrics {
+    pub nominal: f64,
+    pub y: Proportion,
+    pub heading: Proportion,
+    pub joint: Proportion,
+    /// The nominal rate lies inside the joint coverage's interval.
+    pub nominal_inside: Option<bool>,
+    pub error_y_m: Option<ErrorSummary>,
+    pub error_heading_rad: Option<ErrorSummary>,
+    pub median_half_y_m: Option<f64>,
+    pub median_half_heading_rad: Option<f64>,
+    /// Line fits: compensated − true perpendicular distance per sensor.
+    pub rear_distance_error_m: Option<ErrorSummary>,
+    pub front_distance_error_m: Option<ErrorSummary>,
+}
+
+/// Position fixes against truth, by the widest correction of the frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FixMetrics {
+    pub fixes: u64,
+    pub error_x_m: Option<ErrorSummary>,
+    pub error_y_m: Option<ErrorSummary>,
+    pub error_heading_rad: Option<ErrorSummary>,
+    /// After full (notch) fixes: the error along the path.
+    pub full_error_along_m: Option<ErrorSummary>,
+    /// After lateral fixes: the error across the path.
+    pub lateral_error_across_m: Option<ErrorSummary>,
+}
+
+/// Odometric error bands against truth (4.4.2).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct BandMetrics {
+    pub frames: u64,
+    /// Truth inside all three bands.
+    pub inside: Proportion,
+    pub inside_x: Proportion,
+    pub inside_y: Proportion,
+    pub inside_heading: Proportion,
+    /// Median half-width ÷ median |true error|, per coordinate.
+    pub tightness_x: Option<f64>,
+    pub tightness_y: Option<f64>,
+    pub tightness_heading: Option<f64>,
+    /// Estimate − truth over the run.
+    pub error_x_m: Option<ErrorSummary>,
+    pub error_y_m: Option<ErrorSummary>,
+    pub error_heading_rad: Option<ErrorSummary>,
+    /// NEES needs a covariance; the core's estimate carries bands only.
+    pub nees: Option<f64>,
+}
+
+/// Truth-free outcomes: what any log (a rig's too) can be scored on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OutcomeMetrics {
+    pub logs: u64,
+    pub frames: u64,
+    pub distance_m: Option<f64>,
+    pub corrections: BTreeMap<String, u64>,
+    pub refusals: BTreeMap<String, u64>,
+    pub lost_events: u64,
+    pub aborts: u64,
+    /// Final statuses, counted.
+    pub final_status: BTreeMap<String, u64>,
+    pub notch_identified: u64,
+    pub notch_spurious: u64,
+    pub notch_ambiguous: u64,
+    /// Notch detector front edges and rejections by reason (8.6, 8.7).
+    pub notch_front_edges: u64,
+    pub notch_rejections: BTreeMap<String, u64>,
+    /// Share of detections matched to a board notch by the core.
+    pub identified_share: Proportion,
+    /// Corrections' changes to the estimate (innovations).
+    pub innovation_dx_m: Option<ErrorSummary>,
+    pub innovation_dy_m: Option<ErrorSummary>,
+    pub innovation_dheading_rad: Option<ErrorSummary>,
+    /// Final estimate − truth, pooled over logs.
+    pub final_error_x_m: Option<ErrorSummary>,
+    pub final_error_y_m: Option<ErrorSummary>,
+    pub final_error_heading_rad: Option<ErrorSummary>,
+}
+
+/// All metrics of one log, or of many pooled.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Metrics {
+    /// Logs with ground truth among those scored.
+    pub logs_with_truth: u64,
+    pub outcomes: OutcomeMetrics,
+    /// `None`: no log had truth (not available, not zero).
+    pub notch: Option<NotchMetrics>,
+    pub intervals: Option<IntervalMetrics>,
+    pub fixes: Option<FixMetrics>,
+    pub bands: Option<BandMetrics>,
+}
+
+/// The matched pairs of one log: `(detection index, passage index, error)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NotchMatch {
+    pub detection: usize,
+    pub passage: usize,
+    /// Claimed − true notch centre, metres.
+    pub error_m: f64,
+}
+
+/// One-to-one matching of detections to passages, closest pairs first.
+pub fn match_notches(obs: &Observations, scoring: &Scoring) -> Vec<NotchMatch> {
+    let mut candidates = Vec::new();
+    for (di, d) in obs.detections.iter().enumerate() {
+        let Some(claim) = d.claimed_true_x_m else { continue };
+        for (pi, p) in obs.passages.iter().enumerate() {
+            let Some(notch_x) = p.notch_x_m else { continue };
+            let lag_s = (d.stamp_ns as f64 - p.passage.stamp_ns as f64) * 1e-9;
+            if p.passage.sensor != d.sensor
+                || p.passage.board != d.board
+                || !(-MAX_DETECTION_LEAD_S..=MAX_DETECTION_DELAY_S).contains(&lag_s)
+            {
+                continue;
+            }
+            let error_m = claim - notch_x;
+            if error_m.abs() <= scoring.tolerance_m {
+                candidates.push(NotchMatch { detection: di, passage: pi, error_m });
+            }
+        }
+    }
+    candidates.sort_by(|a, b| {
+        a.error_m.abs().total_cmp(&b.error_m.abs()).then(a.detection.cmp(&b.detection))
+    });
+    let mut used_d = vec![false; obs.detections.len()];
+    let mut used_p = vec![false; obs.passages.len()];
+    let mut out = Vec::new();
+    for c in candidates {
+        if !used_d[c.detection] && !used_p[c.passage] {
+            used_d[c.detection] = true;
+            used_p[c.passage] = true;
+            out.push(c);
+        }
+    }
+    out.sort_by_key(|m| m.detection);
+    out
+}
+
+/// Pooled raw material of the metrics (what aggregation adds up).
+#[derive(Debug, Clone, Default)]
+struct Pool {
+    logs: u64,
+    logs_with_truth: u64,
+    frames: u64,
+    distance_m: f64,
+    corrections: BTreeMap<String, u64>,
+    refusals: BTreeMap<String, u64>,
+    lost: u64,
+    aborts: u64,
+    front_edges: u64,
+    rejections: BTreeMap<String, u64>,
+    final_status: BTreeMap<String, u64>,
+    verdicts: [u64; 3],
+    innov: [Vec<f64>; 3],
+    final_err: [Vec<f64>; 3],
+    // notch
+    detections: u64,
+    eligible: u64,
+    ineligible: u64,
+    matched: u64,
+    matched_eligible: u64,
+    notch_err: Vec<f64>,
+    false_verdicts: [u64; 3],
+    true_refused: u64,
+    // intervals
+    iv_n: u64,
+    iv_y: u64,
+    iv_h: u64,
+    iv_joint: u64,
+    iv_err: [Vec<f64>; 2],
+    iv_half: [Vec<f64>; 2],
+    iv_dist: [Vec<f64>; 2],
+    // fixes
+    fix_err: [Vec<f64>; 3],
+    fix_along: Vec<f64>,
+    fix_across: Vec<f64>,
+    // bands
+    b_n: u64,
+    b_in: [u64; 4],
+    b_half: [Vec<f64>; 3],
+    b_err: [Vec<f64>; 3],
+}
+
+fn verdict_index(v: DetectionVerdict) -> usize {
+    match v {
+        DetectionVerdict::Identified => 0,
+        DetectionVerdict::Spurious => 1,
+        DetectionVerdict::Ambiguous => 2,
+    }
+}
+
+impl Pool {
+    fn add(&mut self, obs: &Observations, scoring: &Scoring) {
+        self.logs += 1;
+        self.frames += obs.frames;
+        for (k, v) in &obs.corrections {
+            *self.corrections.entry(k.clone()).or_default() += v;
+        }
+        for (k, v) in &obs.refusals {
+            *self.refusals.entry(k.clone()).or_default() += v;
+        }
+        self.lost += obs.lost_events;
+        self.front_edges += obs.notch_front_edges;
+        for (k, v) in &obs.notch_rejections {
+            *self.rejections.entry(k.clone()).or_default() += v;
+        }
+        self.aborts += obs.aborts;
+        *self.final_status.entry(obs.final_status.clone()).or_default() += 1;
+        for d in &obs.detections {
+            self.verdicts[verdict_index(d.verdict)] += 1;
+        }
+        for i in &obs.innovations {
+            self.innov[0].push(i.dx_m);
+            self.innov[1].push(i.dy_m);
+            self.innov[2].push(i.dheading_rad);
+        }
+        if !obs.has_truth {
+            return;
+        }
+        self.logs_with_truth += 1;
+        self.distance_m += obs.distance_m;
+        for (v, e) in self.final_err.iter_mut().zip([
+            obs.final_error_x_m,
+            obs.final_error_y_m,
+            obs.final_error_heading_rad,
+        ]) {
+            v.extend(e);
+        }
+
+        let matches = match_notches(obs, scoring);
+        let mut matched_d = vec![false; obs.detections.len()];
+        for m in &matches {
+            matched_d[m.detection] = true;
+            self.notch_err.push(m.error_m);
+            if obs.passages[m.passage].eligible {
+                self.matched_eligible += 1;
+            }
+            if obs.detections[m.detection].verdict != DetectionVerdict::Identified {
+                self.true_refused += 1;
+            }
+        }
+        for (d, matched) in obs.detections.iter().zip(&matched_d) {
+            if d.claimed_true_x_m.is_none() {
+                continue;
+            }
+            self.detections += 1;
+            if !matched {
+                self.false_verdicts[verdict_index(d.verdict)] += 1;
+            }
+        }
+        self.matched += matches.len() as u64;
+        let eligible = obs.passages.iter().filter(|p| p.eligible).count() as u64;
+        self.eligible += eligible;
+        self.ineligible += obs.passages.len() as u64 - eligible;
+
+        for iv in &obs.intervals {
+            self.iv_n += 1;
+            self.iv_y += u64::from(iv.y_inside);
+            self.iv_h += u64::from(iv.heading_inside);
+            self.iv_joint += u64::from(iv.y_inside && iv.heading_inside);
+            self.iv_err[0].push(iv.error_y_m);
+            self.iv_err[1].push(iv.error_heading_rad);
+            self.iv_half[0].push(iv.half_y_m);
+            self.iv_half[1].push(iv.half_heading_rad);
+            self.iv_dist[0].push(iv.rear_distance_error_m);
+            self.iv_dist[1].push(iv.front_distance_error_m);
+        }
+        for f in &obs.fixes {
+            self.fix_err[0].push(f.error_x_m);
+            self.fix_err[1].push(f.error_y_m);
+            self.fix_err[2].push(f.error_heading_rad);
+            match f.kind {
+                agv_guidance::guidance::CorrectionKind::Full => {
+                    self.fix_along.extend(f.error_along_m)
+                }
+                agv_guidance::guidance::CorrectionKind::HeadingAndLateral => {
+                    self.fix_across.extend(f.error_across_m)
+                }
+                agv_guidance::guidance::CorrectionKind::Heading => {}
+            }
+        }
+        for b in &obs.bands {
+            self.b_n += 1;
+            let all = b.inside_x && b.inside_y && b.inside_heading;
+            for (k, inside) in
+                [all, b.inside_x, b.inside_y, b.inside_heading].into_iter().enumerate()
+            {
+                self.b_in[k] += u64::from(inside);
+            }
+            self.b_half[0].push(b.half_x_m);
+            self.b_half[1].push(b.half_y_m);
+            self.b_half[2].push(b.half_heading_rad);
+            self.b_err[0].push(b.error_x_m);
+            self.b_err[1].push(b.error_y_m);
+            self.b_err[2].push(b.error_heading_rad);
+        }
+    }
+
+    fn metrics(&self) -> Metrics {
+        let outcomes = OutcomeMetrics {
+            logs: self.logs,
+            frames: self.frames,
+            distance_m: (self.logs_with_truth > 0).then_some(self.distance_m),
+            corrections: self.corrections.clone(),
+            refusals: self.refusals.clone(),
+            lost_events: self.lost,
+            aborts: self.aborts,
+            final_status: self.final_status.clone(),
+            notch_identified: self.verdicts[0],
+            notch_spurious: self.verdicts[1],
+            notch_ambiguous: self.verdicts[2],
+            notch_front_edges: self.front_edges,
+            notch_rejections: self.rejections.clone(),
+            identified_share: Proportion::new(self.verdicts[0], self.verdicts.iter().sum()),
+            innovation_dx_m: ErrorSummary::of(&self.innov[0]),
+            innovation_dy_m: ErrorSummary::of(&self.innov[1]),
+            innovation_dheading_rad: ErrorSummary::of(&self.innov[2]),
+            final_error_x_m: ErrorSummary::of(&self.final_err[0]),
+            final_error_y_m: ErrorSummary::of(&self.final_err[1]),
+            final_error_heading_rad: ErrorSummary::of(&self.final_err[2]),
+        };
+        if self.logs_with_truth == 0 {
+            return Metrics {
+                logs_with_truth: 0,
+                outcomes,
+                notch: None,
+                intervals: None,
+                fixes: None,
+                bands: None,
+            };
+        }
+        let precision = Proportion::new(self.matched, self.detections);
+        let recall = Proportion::new(self.matched_eligible, self.eligible);
+        let f1 = match (precision.rate, recall.rate) {
+            (Some(p), Some(r)) if p + r > 0.0 => Some(2.0 * p * r / (p + r)),
+            (Some(_), Some(_)) => Some(0.0),
+            _ => None,
+        };
+        let joint = Proportion::new(self.iv_joint, self.iv_n);
+        let abs = |v: &[f64]| v.iter().map(|x| x.abs()).collect::<Vec<f64>>();
+        let tight = |k: usize| match (median(&self.b_half[k]), median(&abs(&self.b_err[k]))) {
+            (Some(h), Some(e)) if e > 0.0 => Some(h / e),
+            _ => None,
+        };
+        Metrics {
+            logs_with_truth: self.logs_with_truth,
+            outcomes,
+            notch: Some(NotchMetrics {
+                detections: self.detections,
+                eligible_passages: self.eligible,
+                ineligible_passages: self.ineligible,
+                matched: self.matched,
+                precision,
+                recall,
+                f1,
+                position_error_m: ErrorSummary::of(&self.notch_err),
+                false_identified: self.false_verdicts[0],
+                false_spurious: self.false_verdicts[1],
+                false_ambiguous: self.false_verdicts[2],
+                true_but_refused: self.true_refused,
+            }),
+            intervals: Some(IntervalMetrics {
+                nominal: NOMINAL_INTERVAL_COVERAGE,
+                y: Proportion::new(self.iv_y, self.iv_n),
+                heading: Proportion::new(self.iv_h, self.iv_n),
+                nominal_inside: joint.contains(NOMINAL_INTERVAL_COVERAGE),
+                joint,
+                error_y_m: ErrorSummary::of(&self.iv_err[0]),
+                error_heading_rad: ErrorSummary::of(&self.iv_err[1]),
+                median_half_y_m: median(&self.iv_half[0]),
+                median_half_heading_rad: median(&self.iv_half[1]),
+                rear_distance_error_m: ErrorSummary::of(&self.iv_dist[0]),
+                front_distance_error_m: ErrorSummary::of(&self.iv_dist[1]),
+            }),
+            fixes: Some(FixMetrics {
+                fixes: self.fix_err[0].len() as u64,
+                error_x_m: ErrorSummary::of(&self.fix_err[0]),
+                error_y_m: ErrorSummary::of(&self.fix_err[1]),
+                error_heading_rad: ErrorSummary::of(&self.fix_err[2]),
+                full_error_along_m: ErrorSummary::of(&self.fix_along),
+                lateral_error_across_m: ErrorSummary::of(&self.fix_across),
+            }),
+            bands: Some(BandMetrics {
+                frames: self.b_n,
+                inside: Proportion::new(self.b_in[0], self.b_n),
+                inside_x: Proportion::new(self.b_in[1], self.b_n),
+                inside_y: Proportion::new(self.b_in[2], self.b_n),
+                inside_heading: Proportion::new(self.b_in[3], self.b_n),
+                tightness_x: tight(0),
+                tightness_y: tight(1),
+                tightness_heading: tight(2),
+                error_x_m: ErrorSummary::of(&self.b_err[0]),
+                error_y_m: ErrorSummary::of(&self.b_err[1]),
+                error_heading_rad: ErrorSummary::of(&self.b_err[2]),
+                nees: None,
+            }),
+        }
+    }
+}
+
+/// The metrics of one log.
+pub fn log_metrics(obs: &Observations, scoring: &Scoring) -> Metrics {
+    aggregate([obs], scoring)
+}
+
+/// The metrics of many logs pooled (counts added, values pooled).
+pub fn aggregate<'a>(
+    logs: impl IntoIterator<Item = &'a Observations>,
+    scoring: &Scoring,
+) -> Metrics {
+    let mut pool = Pool::default();
+    for obs in logs {
+        pool.add(obs, scoring);
+    }
+    pool.metrics()
+}

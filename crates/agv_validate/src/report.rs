@@ -1,0 +1,263 @@
+//! The validation report: every variant's aggregate and per-log metrics,
+//! the paired comparisons against the baseline and the gate verdicts, as
+//! one serde document (`--json`) and as a text summary (stdout).
+//!
+//! Invariant: the report is a pure function of its inputs (logs in the
+//! order given, variants in the order given); its JSON is byte-identical
+//! for the same inputs (maps are ordered, no times or paths of the
+//! machine are stored beyond the log names given).
+
+use std::fmt::Write as _;
+
+use serde::{Deserialize, Serialize};
+
+use crate::collect::Observations;
+use crate::compare::{Delta, Headline, paired};
+use crate::gate::GateResult;
+use crate::metrics::{Metrics, Scoring, aggregate, log_metrics};
+use crate::stats::{ErrorSummary, Proportion};
+use crate::variant::Variant;
+
+/// One log under one variant.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LogResult {
+    pub source: String,
+    pub headline: Headline,
+    pub metrics: Metrics,
+}
+
+/// One variant over all logs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VariantReport {
+    pub name: String,
+    pub set: Vec<String>,
+    pub aggregate: Metrics,
+    pub logs: Vec<LogResult>,
+}
+
+/// A variant against the baseline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    pub variant: String,
+    pub against: String,
+    pub deltas: std::collections::BTreeMap<String, Delta>,
+}
+
+/// The whole report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    pub scoring: Scoring,
+    pub logs: Vec<String>,
+    pub variants: Vec<VariantReport>,
+    pub comparisons: Vec<Comparison>,
+    pub gates: Vec<GateResult>,
+}
+
+impl Report {
+    /// `observations[v][l]`: variant `v` (baseline first) on log `l`.
+    pub fn build(
+        scoring: Scoring,
+        variants: &[Variant],
+        observations: &[Vec<Observations>],
+    ) -> Self {
+        let reports: Vec<VariantReport> = variants
+            .iter()
+            .zip(observations)
+            .map(|(v, logs)| VariantReport {
+                name: v.name.clone(),
+                set: v.set.clone(),
+                aggregate: aggregate(logs, &scoring),
+                logs: logs
+                    .iter()
+                    .map(|o| {
+                        let metrics = log_metrics(o, &scoring);
+                        LogResult {
+                            source: o.source.clone(),
+                            headline: Headline::of(&metrics),
+                            metrics,
+                        }
+                    })
+                    .collect(),
+            })
+            .collect();
+        let heads = |r: &VariantReport| r.logs.iter().map(|l| l.headline).collect::<Vec<_>>();
+        let comparisons = match reports.split_first() {
+            Some((base, rest)) => rest
+                .iter()
+                .map(|r| Comparison {
+                    variant: r.name.clone(),
+                    against: base.name.clone(),
+                    deltas: paired(&heads(base), &heads(r)),
+                })
+                .collect(),
+            None => Vec::new(),
+        };
+        Self {
+            scoring,
+            logs: observations
+                .first()
+                .map(|l| l.iter().map(|o| o.source.clone()).collect())
+                .unwrap_or_default(),
+            variants: reports,
+            comparisons,
+            gates: Vec::new(),
+        }
+    }
+
+    /// A variant's aggregate as JSON (what gates read).
+    pub fn aggregate_json(&self, variant: &str) -> Option<serde_json::Value> {
+        self.variants
+            .iter()
+            .find(|v| v.name == variant)
+            .and_then(|v| serde_json::to_value(&v.aggregate).ok())
+    }
+
+    /// The text summary: one column per variant.
+    pub fn summary_text(&self) -> String {
+        let mut rows: Vec<(String, Vec<String>)> = Vec::new();
+        let na = || "n/a".to_string();
+        let pct = |p: &Proportion| match p.rate {
+            Some(r) => format!(
+                "{:.1}% [{:.1}, {:.1}] n={}",
+                100.0 * r,
+                100.0 * p.ci_low,
+                100.0 * p.ci_high,
+                p.trials
+            ),
+            None => "n/a (n=0)".into(),
+        };
+        let err = |e: Option<ErrorSummary>, scale: f64, unit: &str| match e {
+            Some(e) => format!(
+                "{:+.1} ± {:.1} {unit} (|max| {:.1}, n={})",
+                e.mean * scale,
+                e.sd * scale,
+                e.worst.abs() * scale,
+                e.n
+            ),
+            None => na(),
+        };
+        let mut row = |name: &str, f: &dyn Fn(&Metrics) -> String| {
+            rows.push((name.to_string(), self.variants.iter().map(|v| f(&v.aggregate)).collect()));
+        };
+        row("logs (with truth)", &|m| format!("{} ({})", m.outcomes.logs, m.logs_with_truth));
+        row("notch precision", &|m| m.notch.as_ref().map_or_else(na, |n| pct(&n.precision)));
+        row("notch recall", &|m| m.notch.as_ref().map_or_else(na, |n| pct(&n.recall)));
+        row("notch F1", &|m| {
+            m.notch.as_ref().and_then(|n| n.f1).map_or_else(na, |f| format!("{f:.3}"))
+        });
+        row("notch position error", &|m| {
+            err(m.notch.as_ref().and_then(|n| n.position_error_m), 1000.0, "mm")
+        });
+        row("notch front edges / rejected", &|m| {
+            let o = &m.outcomes;
+            let why: Vec<String> =
+                o.notch_rejections.iter().map(|(k, v)| format!("{k} {v}")).collect();
+            format!(
+                "{} / {}",
+                o.notch_front_edges,
+                if why.is_empty() { "none".into() } else { why.join(", ") }
+            )
+        });
+        row("lateral fix error across", &|m| {
+            err(m.fixes.as_ref().and_then(|f| f.lateral_error_across_m), 1000.0, "mm")
+        });
+        row("full fix error along", &|m| {
+            err(m.fixes.as_ref().and_then(|f| f.full_error_along_m), 1000.0, "mm")
+        });
+        row("interval coverage (y, θ')", &|m| {
+            m.intervals.as_ref().map_or_else(na, |i| {
+                format!("{} vs nominal {:.1}%", pct(&i.joint), 100.0 * i.nominal)
+            })
+        });
+        row("  y alone", &|m| m.intervals.as_ref().map_or_else(na, |i| pct(&i.y)));
+        row("  θ' alone", &|m| m.intervals.as_ref().map_or_else(na, |i| pct(&i.heading)));
+        row("  median half-width y", &|m| {
+            m.intervals
+                .as_ref()
+                .and_then(|i| i.median_half_y_m)
+                .map_or_else(na, |h| format!("{:.2} mm", h * 1000.0))
+        });
+        row("measured y error", &|m| {
+            err(m.intervals.as_ref().and_then(|i| i.error_y_m), 1000.0, "mm")
+        });
+        row("truth inside bands", &|m| m.bands.as_ref().map_or_else(na, |b| pct(&b.inside)));
+        row("band tightness x / y", &|m| {
+            m.bands.as_ref().map_or_else(na, |b| {
+                let t = |x: Option<f64>| x.map_or_else(na, |x| format!("{x:.1}"));
+                format!("{} / {}", t(b.tightness_x), t(b.tightness_y))
+            })
+        });
+        row("corrections", &|m| {
+            m.outcomes
+                .corrections
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        });
+        row("lost / aborts", &|m| format!("{} / {}", m.outcomes.lost_events, m.outcomes.aborts));
+        row("final error", &|m| {
+            err(m.outcomes.final_error_x_m, 1000.0, "mm x")
+                + "; "
+                + &err(m.outcomes.final_error_y_m, 1000.0, "mm y")
+        });
+
+        let names: Vec<&str> = self.variants.iter().map(|v| v.name.as_str()).collect();
+        let w0 = rows.iter().map(|r| r.0.chars().count()).max().unwrap_or(0);
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "validation of {} log(s), notch tolerance {} mm",
+            self.logs.len(),
+            self.scoring.tolerance_m * 1000.0
+        );
+        for (k, name) in names.iter().enumerate() {
+            let set = &self.variants[k].set;
+            let _ = writeln!(
+                out,
+                "\n[{name}]{}",
+                if set.is_empty() {
+                    " the logs' own configuration".to_string()
+                } else {
+                    format!(" {}", set.join(", "))
+                }
+            );
+            for (label, values) in &rows {
+                let _ = writeln!(out, "  {label:<w0$}  {}", values[k]);
+            }
+        }
+        for c in &self.comparisons {
+            let _ = writeln!(
+                out,
+                "\n{} against {} (paired over logs; sign test):",
+                c.variant, c.against
+            );
+            for (metric, d) in &c.deltas {
+                let _ = writeln!(
+                    out,
+                    "  {metric:<24} mean Δ {:+.4}  better {} worse {} ties {}  p = {:.3}",
+                    d.mean_delta,
+                    d.sign_test.better,
+                    d.sign_test.worse,
+                    d.sign_test.ties,
+                    d.sign_test.p_value
+                );
+            }
+        }
+        if !self.gates.is_empty() {
+            let _ = writeln!(out, "\ngates:");
+            for g in &self.gates {
+                let _ = writeln!(
+                    out,
+                    "  {} [{}] {} {} (is {})",
+                    if g.passed { "pass" } else { "FAIL" },
+                    g.gate.variant,
+                    g.gate.metric,
+                    g.gate.condition,
+                    g.value
+                );
+            }
+        }
+        out
+    }
+}

@@ -1,0 +1,205 @@
+//! `agvtool validate`: replay logs that carry ground truth through the
+//! core with their own configuration and with variants, and score what
+//! the core claimed — notch detections, position fixes, confidence
+//! intervals, error bands — against the truth (`agv_validate`).
+
+use std::path::{Path, PathBuf};
+
+use agv_log::LogReader;
+use agv_replay::LogInput;
+use agv_validate::metrics::Scoring;
+use agv_validate::tables::{EventTable, fix_table, passage_table};
+use agv_validate::{Observations, Report, Variant, gate, observe, variant};
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use rayon::prelude::*;
+
+use crate::exit::{ArgError, Outcome};
+use crate::io::{read_text, write_atomic};
+use crate::progress;
+
+const EXAMPLES: &str = "\
+Examples:
+  agvtool simulate data/scenarios/section-8.10.3-complex.toml --seeds 1..20 -o runs/
+  agvtool validate runs/
+  agvtool validate runs/ --variant residual:sonar.interval_sigma=residual --json report.json
+  agvtool validate 'runs/*.mcap' --gate data/validation/gate.toml
+  agvtool validate runs/ --events events/ (passages.parquet, fixes.parquet)
+
+Exit codes: 0 all gates pass, 1 unreadable input, 2 usage, 3 invalid input
+(a variant key that does not exist, a bad gate file), 5 a gate failed.";
+
+#[derive(Debug, Args)]
+#[command(after_help = EXAMPLES)]
+pub struct ValidateArgs {
+    /// Logs: MCAP files, directories (every *.mcap inside, sorted) or
+    /// glob patterns.
+    #[arg(required = true, value_name = "LOGS")]
+    pub logs: Vec<String>,
+    /// Also replay every log with this variant: NAME:KEY=VALUE[,KEY=VALUE...]
+    /// (the keys of `replay --set`). The logs' own configuration is the
+    /// variant `baseline`.
+    #[arg(long = "variant", value_name = "NAME:KEY=VALUE,...")]
+    pub variants: Vec<String>,
+    /// A detection within this many metres of a true notch centre matches it.
+    #[arg(long, value_name = "METRES", default_value_t = 0.02)]
+    pub tolerance: f64,
+    /// Write the full report (aggregates, per-log metrics, comparisons,
+    /// gates) as JSON to FILE (`-` for stdout).
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Gates on aggregate metrics (TOML, e.g. `[baseline]
+    /// "notch.recall.rate" = ">= 0.95"`); exit 5 when one fails.
+    #[arg(long, value_name = "FILE.toml")]
+    pub gate: Option<PathBuf>,
+    /// Write per-event tables to DIR: passages and fixes, as Parquet (or
+    /// CSV with --csv).
+    #[arg(long, value_name = "DIR")]
+    pub events: Option<PathBuf>,
+    /// Write the event tables as CSV instead of Parquet.
+    #[arg(long, requires = "events")]
+    pub csv: bool,
+}
+
+/// The log files named by the arguments, in order, without repeats.
+fn expand(patterns: &[String]) -> Result<Vec<PathBuf>> {
+    let mut out: Vec<PathBuf> = Vec::new();
+    for p in patterns {
+        let path = Path::new(p);
+        let found: Vec<PathBuf> = if path.is_dir() {
+            let mut v: Vec<PathBuf> = std::fs::read_dir(path)
+                .with_context(|| format!("{p}: cannot list the directory"))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.extension().is_some_and(|x| x.eq_ignore_ascii_case("mcap")))
+                .collect();
+            v.sort();
+            if v.is_empty() {
+                bail!(ArgError::NoLogs { pattern: p.clone() });
+            }
+            v
+        } else if p.contains(['*', '?', '[']) {
+            let mut v: Vec<PathBuf> = glob::glob(p)
+                .map_err(|e| ArgError::BadPattern { pattern: p.clone(), detail: e.to_string() })?
+                .filter_map(|r| r.ok())
+                .collect();
+            v.sort();
+            if v.is_empty() {
+                bail!(ArgError::NoLogs { pattern: p.clone() });
+            }
+            v
+        } else {
+            if !path.exists() {
+                bail!(ArgError::NoLogs { pattern: p.clone() });
+            }
+            vec![path.to_path_buf()]
+        };
+        for f in found {
+            if !out.contains(&f) {
+                out.push(f);
+            }
+        }
+    }
+    Ok(out)
+}
+
+fn load(path: &Path) -> Result<LogInput> {
+    let contents = LogReader::default().read_path(path)?;
+    let name = path.display().to_string();
+    Ok(LogInput::from_records(&name, &contents.records, Some(&contents.report))?)
+}
+
+fn write_table(table: &EventTable, path: &Path) -> Result<()> {
+    agv_table::write_columns(&table.columns, table.rows, path)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
+pub fn run(args: ValidateArgs) -> Result<Outcome> {
+    if !(args.tolerance.is_finite() && args.tolerance > 0.0) {
+        bail!(ArgError::Tolerance(args.tolerance));
+    }
+    let scoring = Scoring { tolerance_m: args.tolerance };
+    let variants = variant::with_baseline(
+        args.variants.iter().map(|v| Variant::parse(v)).collect::<Result<Vec<_>, _>>()?,
+    )?;
+    let files = expand(&args.logs)?;
+    // Load every log first: a bad one stops the run before any scoring.
+    let bar = progress::bar(files.len() as u64, "reading");
+    let inputs: Vec<LogInput> = files
+        .par_iter()
+        .map(|f| {
+            let r = load(f).with_context(|| format!("reading {}", f.display()));
+            bar.inc(1);
+            r
+        })
+        .collect::<Result<_>>()?;
+    bar.finish_and_clear();
+    for input in &inputs {
+        for v in &variants {
+            v.check(&input.config).with_context(|| input.source.clone())?;
+        }
+    }
+    let names: Vec<String> = variants.iter().map(|v| v.name.clone()).collect();
+    let gates = match &args.gate {
+        Some(path) => {
+            let text = read_text(path)?;
+            gate::parse(&path.display().to_string(), &text, &names)?
+        }
+        None => Vec::new(),
+    };
+
+    let jobs: Vec<(usize, usize)> =
+        (0..variants.len()).flat_map(|v| (0..inputs.len()).map(move |l| (v, l))).collect();
+    let bar = progress::bar(jobs.len() as u64, "validating");
+    let observed: Vec<Observations> = jobs
+        .par_iter()
+        .map(|&(v, l)| {
+            let r = observe(&inputs[l], &variants[v])
+                .with_context(|| format!("{} with variant {}", inputs[l].source, variants[v].name));
+            bar.inc(1);
+            r
+        })
+        .collect::<Result<_>>()?;
+    bar.finish_and_clear();
+    let by_variant: Vec<Vec<Observations>> =
+        observed.chunks(inputs.len().max(1)).map(|c| c.to_vec()).collect();
+
+    let mut report = Report::build(scoring, &variants, &by_variant);
+    report.gates = gate::evaluate(&gates, |v| report.aggregate_json(v));
+    print!("{}", report.summary_text());
+
+    if let Some(path) = &args.json {
+        let mut json = serde_json::to_vec_pretty(&report)?;
+        json.push(b'\n');
+        if path.as_os_str() == "-" {
+            use std::io::Write;
+            std::io::stdout().write_all(&json)?;
+        } else {
+            write_atomic(path, &json)?;
+        }
+    }
+    if let Some(dir) = &args.events {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let runs: Vec<(&str, &Observations)> = variants
+            .iter()
+            .zip(&by_variant)
+            .flat_map(|(v, logs)| logs.iter().map(move |o| (v.name.as_str(), o)))
+            .collect();
+        let ext = if args.csv { "csv" } else { "parquet" };
+        write_table(&passage_table(&runs, &scoring), &dir.join(format!("passages.{ext}")))?;
+        write_table(&fix_table(&runs), &dir.join(format!("fixes.{ext}")))?;
+    }
+    let failed: Vec<String> = report
+        .gates
+        .iter()
+        .filter(|g| !g.passed)
+        .map(|g| {
+            format!("[{}] {} {} (is {})", g.gate.variant, g.gate.metric, g.gate.condition, g.value)
+        })
+        .collect();
+    if failed.is_empty() {
+        Ok(Outcome::Ok)
+    } else {
+        eprintln!("error: {} gate(s) failed: {}", failed.len(), failed.join("; "));
+        Ok(Outcome::GateFailed)
+    }
+}
