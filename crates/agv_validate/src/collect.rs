@@ -103,6 +103,12 @@ pub struct IntervalRecord {
     /// (the line fits' end points after offset compensation, 8.5, 8.8).
     pub rear_distance_error_m: f64,
     pub front_distance_error_m: f64,
+    /// The claimed end-point half-widths (eq. 8.22) and whether the true
+    /// distance lay inside each (eq. 8.23).
+    pub rear_half_width_m: f64,
+    pub front_half_width_m: f64,
+    pub rear_inside: bool,
+    pub front_inside: bool,
 }
 
 /// The bands against truth at one frame.
@@ -139,6 +145,9 @@ pub struct Observations {
     pub source: String,
     pub frames: u64,
     pub has_truth: bool,
+    /// The claimed coverage of each sensor's end-point interval
+    /// (`correction.sensor_confidence`, 8.9: 0.975).
+    pub sensor_confidence: f64,
     pub frames_without_truth: u64,
     pub detections: Vec<Detection>,
     pub passages: Vec<PassageRecord>,
@@ -275,6 +284,7 @@ impl Sink for Collector {
         self.geometry = scene.config.geometry.clone();
         self.observations.source = scene.source.to_string();
         self.observations.has_truth = scene.has_truth;
+        self.observations.sensor_confidence = scene.config.correction.sensor_confidence;
         Ok(())
     }
 
@@ -436,6 +446,10 @@ impl Sink for Collector {
                 heading_inside: error_heading_rad.abs() <= m.half_heading_rad,
                 rear_distance_error_m: m.rear_m - rear_true,
                 front_distance_error_m: m.front_m - front_true,
+                rear_half_width_m: m.rear_half_width_m,
+                front_half_width_m: m.front_half_width_m,
+                rear_inside: (m.rear_m - rear_true).abs() <= m.rear_half_width_m,
+                front_inside: (m.front_m - front_true).abs() <= m.front_half_width_m,
             });
         }
 

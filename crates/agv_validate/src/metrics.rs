@@ -7,8 +7,11 @@
 //!   followed by at most [`MAX_DETECTION_DELAY_S`]. Precision counts every
 //!   detection; recall counts the *eligible* passages (visible while
 //!   datproc watched the board, see [`crate::collect`]).
-//! * Intervals: coverage of (y, θ') and of both together against the
-//!   claimed 95 % (8.9, eqs. 8.24–8.26), with the Clopper–Pearson interval.
+//! * Intervals: coverage of each sensor's end-point interval against the
+//!   claimed `sensor_confidence` (eq. 8.23: 97.5 %) — a calibration claim,
+//!   checked two-sided with the Clopper–Pearson interval — and of (y, θ')
+//!   against the `sensor_confidence²` (≈ 95 %) it claims at least (8.9,
+//!   eqs. 8.24–8.26).
 //! * Bands: the share of frames whose true pose is inside the bands, and
 //!   tightness: median half-width ÷ median |true error| per coordinate, so
 //!   that a band cannot pass by being wide.
@@ -23,11 +26,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::collect::{DetectionVerdict, Observations};
 use crate::stats::{ErrorSummary, Proportion, median};
-
-/// Nominal joint coverage of the (y, θ') intervals: each sensor's end
-/// point is a 97.5 % interval (eq. 8.22), the two are independent, so both
-/// hold with 0.975² ≈ 0.95 (8.9).
-pub const NOMINAL_INTERVAL_COVERAGE: f64 = 0.975 * 0.975;
 
 /// A detection may follow its passage by at most this long (the rear edge
 /// must pass and the mid-depth crossing be read, 8.7).
@@ -73,12 +71,28 @@ pub struct NotchMetrics {
 /// (y, θ') measurements against truth (8.8, 8.9).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct IntervalMetrics {
-    pub nominal: f64,
+    /// The claimed coverage of one end-point interval (eq. 8.23:
+    /// `sensor_confidence`, 0.975), `None` when the pooled logs claim
+    /// different ones.
+    pub nominal: Option<f64>,
+    /// End-point intervals of both sensors, pooled: the claim of eq. 8.23.
+    pub end_points: Proportion,
+    /// The nominal lies inside the end points' Clopper–Pearson interval:
+    /// the intervals are calibrated (neither too narrow nor too wide).
+    pub nominal_inside: Option<bool>,
+    /// Both sensors inside at once (claimed `nominal²`, 8.9).
+    pub both_end_points: Proportion,
+    /// (y, θ') inside the intervals of eqs. 8.25, 8.26, each and jointly.
+    /// These bound the end-point box (8.26 takes its corners), so they
+    /// claim *at least* `nominal²`.
     pub y: Proportion,
     pub heading: Proportion,
     pub joint: Proportion,
-    /// The nominal rate lies inside the joint coverage's interval.
-    pub nominal_inside: Option<bool>,
+    /// The joint coverage is not significantly below `nominal²` (the
+    /// Clopper–Pearson upper bound reaches it).
+    pub joint_at_least_nominal: Option<bool>,
+    pub median_half_width_rear_m: Option<f64>,
+    pub median_half_width_front_m: Option<f64>,
     pub error_y_m: Option<ErrorSummary>,
     pub error_heading_rad: Option<ErrorSummary>,
     pub median_half_y_m: Option<f64>,
@@ -238,6 +252,10 @@ struct Pool {
     false_verdicts: [u64; 3],
     true_refused: u64,
     // intervals
+    nominals: Vec<f64>,
+    iv_ends: u64,
+    iv_both: u64,
+    iv_end_half: [Vec<f64>; 2],
     iv_n: u64,
     iv_y: u64,
     iv_h: u64,
@@ -328,8 +346,15 @@ impl Pool {
         self.eligible += eligible;
         self.ineligible += obs.passages.len() as u64 - eligible;
 
+        if !obs.intervals.is_empty() && !self.nominals.contains(&obs.sensor_confidence) {
+            self.nominals.push(obs.sensor_confidence);
+        }
         for iv in &obs.intervals {
             self.iv_n += 1;
+            self.iv_ends += u64::from(iv.rear_inside) + u64::from(iv.front_inside);
+            self.iv_both += u64::from(iv.rear_inside && iv.front_inside);
+            self.iv_end_half[0].push(iv.rear_half_width_m);
+            self.iv_end_half[1].push(iv.front_half_width_m);
             self.iv_y += u64::from(iv.y_inside);
             self.iv_h += u64::from(iv.heading_inside);
             self.iv_joint += u64::from(iv.y_inside && iv.heading_inside);
@@ -412,6 +437,11 @@ impl Pool {
             _ => None,
         };
         let joint = Proportion::new(self.iv_joint, self.iv_n);
+        let end_points = Proportion::new(self.iv_ends, 2 * self.iv_n);
+        let nominal = match self.nominals.as_slice() {
+            [one] => Some(*one),
+            _ => None,
+        };
         let abs = |v: &[f64]| v.iter().map(|x| x.abs()).collect::<Vec<f64>>();
         let tight = |k: usize| match (median(&self.b_half[k]), median(&abs(&self.b_err[k]))) {
             (Some(h), Some(e)) if e > 0.0 => Some(h / e),
@@ -435,11 +465,17 @@ impl Pool {
                 true_but_refused: self.true_refused,
             }),
             intervals: Some(IntervalMetrics {
-                nominal: NOMINAL_INTERVAL_COVERAGE,
+                nominal,
+                nominal_inside: nominal.and_then(|n| end_points.contains(n)),
+                end_points,
+                both_end_points: Proportion::new(self.iv_both, self.iv_n),
                 y: Proportion::new(self.iv_y, self.iv_n),
                 heading: Proportion::new(self.iv_h, self.iv_n),
-                nominal_inside: joint.contains(NOMINAL_INTERVAL_COVERAGE),
+                joint_at_least_nominal: nominal
+                    .and_then(|n| (joint.trials > 0).then_some(joint.ci_high >= n * n)),
                 joint,
+                median_half_width_rear_m: median(&self.iv_end_half[0]),
+                median_half_width_front_m: median(&self.iv_end_half[1]),
                 error_y_m: ErrorSummary::of(&self.iv_err[0]),
                 error_heading_rad: ErrorSummary::of(&self.iv_err[1]),
                 median_half_y_m: median(&self.iv_half[0]),

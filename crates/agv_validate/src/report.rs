@@ -164,9 +164,29 @@ impl Report {
         row("full fix error along", &|m| {
             err(m.fixes.as_ref().and_then(|f| f.full_error_along_m), 1000.0, "mm")
         });
-        row("interval coverage (y, θ')", &|m| {
+        row("end-point interval coverage", &|m| {
+            m.intervals.as_ref().map_or_else(na, |i| match i.nominal {
+                Some(n) => format!("{} vs nominal {:.1}%", pct(&i.end_points), 100.0 * n),
+                None => format!("{} (logs claim different nominals)", pct(&i.end_points)),
+            })
+        });
+        row("  median half-width rear/front", &|m| {
             m.intervals.as_ref().map_or_else(na, |i| {
-                format!("{} vs nominal {:.1}%", pct(&i.joint), 100.0 * i.nominal)
+                let mm = |x: Option<f64>| x.map_or_else(na, |x| format!("{:.2}", x * 1000.0));
+                format!(
+                    "{} / {} mm",
+                    mm(i.median_half_width_rear_m),
+                    mm(i.median_half_width_front_m)
+                )
+            })
+        });
+        row("(y, θ') coverage", &|m| {
+            m.intervals.as_ref().map_or_else(na, |i| {
+                format!(
+                    "{} (claims ≥ {:.1}%)",
+                    pct(&i.joint),
+                    100.0 * i.nominal.map_or(f64::NAN, |n| n * n)
+                )
             })
         });
         row("  y alone", &|m| m.intervals.as_ref().map_or_else(na, |i| pct(&i.y)));

@@ -1,6 +1,7 @@
 //! Per-event tables of a validation (`agvtool validate --events DIR`),
 //! in `agv_replay`'s polars-free typed columns: one row per true notch
-//! passage with its match, one row per position fix.
+//! passage with its match, one row per position fix, one row per frame
+//! with the bands and the true error.
 //!
 //! Invariant: every column has one value per row; an absent value (no
 //! match, no truth) is `None` (a null in the file), never a number.
@@ -100,6 +101,57 @@ pub fn fix_table(runs: &[(&str, &Observations)]) -> EventTable {
             Column { name: "error_heading_rad", data: ColumnData::F64(eh) },
             Column { name: "error_along_m", data: ColumnData::F64(along) },
             Column { name: "error_across_m", data: ColumnData::F64(across) },
+        ],
+        rows,
+    }
+}
+
+/// One row per scored frame: the bands' half-widths, the true error and
+/// whether the truth was inside.
+pub fn band_table(runs: &[(&str, &Observations)]) -> EventTable {
+    let (mut variant, mut log, mut stamp, mut dist) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut cols: [Vec<Option<f64>>; 6] = Default::default();
+    let mut inside: [Vec<bool>; 3] = Default::default();
+    for (name, obs) in runs {
+        for b in &obs.bands {
+            variant.push(name.to_string());
+            log.push(obs.source.clone());
+            stamp.push(s(b.stamp_ns));
+            dist.push(Some(b.distance_m));
+            for (c, v) in cols.iter_mut().zip([
+                b.half_x_m,
+                b.half_y_m,
+                b.half_heading_rad,
+                b.error_x_m,
+                b.error_y_m,
+                b.error_heading_rad,
+            ]) {
+                c.push(Some(v));
+            }
+            for (c, v) in inside.iter_mut().zip([b.inside_x, b.inside_y, b.inside_heading]) {
+                c.push(v);
+            }
+        }
+    }
+    let rows = variant.len();
+    let [hx, hy, hh, ex, ey, eh] = cols;
+    let [ix, iy, ih] = inside;
+    EventTable {
+        columns: vec![
+            Column { name: "variant", data: ColumnData::Str(variant) },
+            Column { name: "log", data: ColumnData::Str(log) },
+            Column { name: "stamp_s", data: ColumnData::F64(stamp) },
+            Column { name: "distance_m", data: ColumnData::F64(dist) },
+            Column { name: "half_x_m", data: ColumnData::F64(hx) },
+            Column { name: "half_y_m", data: ColumnData::F64(hy) },
+            Column { name: "half_heading_rad", data: ColumnData::F64(hh) },
+            Column { name: "error_x_m", data: ColumnData::F64(ex) },
+            Column { name: "error_y_m", data: ColumnData::F64(ey) },
+            Column { name: "error_heading_rad", data: ColumnData::F64(eh) },
+            Column { name: "inside_x", data: ColumnData::Bool(ix) },
+            Column { name: "inside_y", data: ColumnData::Bool(iy) },
+            Column { name: "inside_heading", data: ColumnData::Bool(ih) },
         ],
         rows,
     }

@@ -250,6 +250,8 @@ pub fn measure(
         front_m,
         rear_offset_m: rear_measured - rear_m,
         front_offset_m: front_measured - front_m,
+        rear_half_width_m: rear_half,
+        front_half_width_m: front_half,
         iterations,
     })
 }
@@ -447,6 +449,8 @@ mod tests {
             front_m: 0.0,
             rear_offset_m: 0.0,
             front_offset_m: 0.0,
+            rear_half_width_m: 0.001,
+            front_half_width_m: 0.001,
             iterations: 1,
         }
     }

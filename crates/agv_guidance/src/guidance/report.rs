@@ -52,6 +52,10 @@ pub struct Measurement {
     /// Offsets removed (8.17, 8.18), rear and front.
     pub rear_offset_m: f64,
     pub front_offset_m: f64,
+    /// Half-widths `δŷ_kn` of the end-point intervals (eq. 8.22, at
+    /// `correction.sensor_confidence`), rear and front.
+    pub rear_half_width_m: f64,
+    pub front_half_width_m: f64,
     /// Offset-compensation passes (8.8).
     pub iterations: u32,
 }

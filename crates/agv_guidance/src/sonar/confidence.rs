@@ -28,18 +28,18 @@
 //! * `characterisation` (default) — the σ of a filtered *static* reading
 //!   (Table 4.2, 4.6.3), as 8.9's text requires ("variance roughly equal
 //!   to that of measurements made by a static sensor"), with eq. 8.21's
-//!   factor inflated by `(2 − α)/α` ([`characterised_half_width_m`]).
+//!   factor inflated for the filter's serial correlation
+//!   ([`characterised_half_width_m`], [`ar1_inflation`]).
 //!
 //! Why the inflation: the readings behind a line are outputs of the
 //! recursive filter of 8.2, `f_k = (1 − α) f_{k−1} + α r_k`, an AR(1)
 //! sequence with coefficient φ = 1 − α. The variance of a least-squares
-//! estimate from n such readings is, for n well above the correlation
-//! length, `(1 + φ)/(1 − φ) = (2 − α)/α` times the independent-reading
-//! value (the long-run variance of AR(1)); with α = 0.2 that is 9, i.e.
-//! ten readings carry about the information of one. Eq. 8.21 with the
-//! static σ alone would claim intervals three times too narrow; the
-//! residual σ is narrower still, because correlated readings scatter
-//! little about their own line. `agvtool validate` measures both.
+//! prediction from n such readings is `k(n, φ)` times the
+//! independent-reading value ([`ar1_inflation`]: exact for equally
+//! spaced readings; towards `(1 + φ)/(1 − φ) = 9` for α = 0.2 and many
+//! readings). Eq. 8.21 with the static σ alone would claim intervals too
+//! narrow; the residual σ is narrower still, because correlated readings
+//! scatter little about their own line. `agvtool validate` measures both.
 
 use agv_types::calibration::SonarCharacterisation;
 use agv_types::config::Geometry;
@@ -167,10 +167,38 @@ impl LineStats {
     }
 }
 
+/// How much serial correlation inflates the variance of a least-squares
+/// end-point prediction: `Var(ŷ_n)` for readings with AR(1) errors of
+/// coefficient φ (the recursive filter of 8.2 makes `φ = 1 − α`) over the
+/// variance for independent errors, for `n` readings equally spaced in x
+/// (one per 10 ms transmit at constant speed) and the prediction at the
+/// last one: `Σ_ij w_i w_j φ^|i−j| / Σ_i w_i²` with the OLS weights
+/// `w_i = 1/n + (x_n − x̄)(x_i − x̄)/Sxx`. Exact for those assumptions;
+/// it grows from 1 (φ = 0) towards `(1 + φ)/(1 − φ)` for `n` well above
+/// the correlation length.
+pub fn ar1_inflation(n: usize, phi: f64) -> f64 {
+    if n < 2 || !(0.0..1.0).contains(&phi) {
+        return 1.0;
+    }
+    let nf = n as f64;
+    let mean = (nf - 1.0) / 2.0;
+    let sxx = nf * (nf * nf - 1.0) / 12.0;
+    let w: Vec<f64> =
+        (0..n).map(|i| 1.0 / nf + (nf - 1.0 - mean) * (i as f64 - mean) / sxx).collect();
+    let independent: f64 = w.iter().map(|x| x * x).sum();
+    let mut correlated = 0.0;
+    for (i, wi) in w.iter().enumerate() {
+        for (j, wj) in w.iter().enumerate() {
+            correlated += wi * wj * phi.powi(i.abs_diff(j) as i32);
+        }
+    }
+    correlated / independent
+}
+
 /// Half-width `δŷ_kn` of the end-point interval with σ from the static
 /// characterisation (Table 4.2, 8.9): `z(1 − α_c/2) · σ_f(d, |θ'|) ·
-/// √((2 − α)/α) · √(1/n + (x_n − x̄)²/Sxx)` (eq. 8.21 with the filter's
-/// variance inflation, see the module docs), where `α_c = 1 − confidence`
+/// √(k(n, 1 − α)) · √(1/n + (x_n − x̄)²/Sxx)` (eq. 8.21 with the filter's
+/// variance inflation [`ar1_inflation`] `k`, see the module docs), where `α_c = 1 − confidence`
 /// and `α` is the recursive filter's constant (8.2). The normal quantile
 /// is used because σ is known, not estimated from the line.
 pub fn characterised_half_width_m(
@@ -194,11 +222,15 @@ pub fn characterised_half_width_m(
         .ok_or(ConfidenceError::OutsideCharacterisation { distance_m, incidence_rad })?;
     let dx = line.x_end_m - line.x_mean_m;
     let leverage = 1.0 / line.n as f64 + dx * dx / line.sxx_m2;
-    let inflation = (2.0 - filter_alpha) / filter_alpha;
+    let inflation = ar1_inflation(line.n, 1.0 - filter_alpha);
+    // Model error the line's own scatter shows (curvature, split echoes:
+    // "the variance of residuals around the regression line exceeds that
+    // due to random errors", 8.9), independent of the static noise.
+    let residual_var_m2 = line.residual_ss_m2 / line.dof();
     let z = Normal::new(0.0, 1.0)
         .map_err(|_| ConfidenceError::BadConfidence { confidence })?
         .inverse_cdf(1.0 - (1.0 - confidence) / 2.0);
-    Ok(z * sigma_m * (inflation * leverage).sqrt())
+    Ok(z * ((sigma_m * sigma_m * inflation + residual_var_m2) * leverage).sqrt())
 }
 
 /// The error bands on (y, θ') after a correction (8.24–8.26), in the
@@ -256,4 +288,60 @@ pub fn position_interval(
         angle_range_rad: angle_range,
         distance_range_m: distance_range,
     })
+}
+
+#[cfg(test)]
+mod ar1_tests {
+    use super::*;
+
+    #[test]
+    fn ar1_inflation_is_one_without_correlation_and_tends_to_the_long_run_variance() {
+        assert!((ar1_inflation(10, 0.0) - 1.0).abs() < 1e-12);
+        let phi: f64 = 0.8;
+        let long_run = (1.0 + phi) / (1.0 - phi);
+        let k10 = ar1_inflation(10, phi);
+        let k2000 = ar1_inflation(2000, phi);
+        assert!(k10 > 1.0 && k10 < k2000, "{k10} {k2000}");
+        assert!((k2000 - long_run).abs() / long_run < 0.01, "{k2000}");
+        assert!(ar1_inflation(10, 0.5) < k10);
+    }
+
+    #[test]
+    fn ar1_inflation_matches_a_direct_simulation() {
+        // Var of the OLS end-point prediction under AR(1) errors, by Monte
+        // Carlo with a fixed LCG (no randomness crate in the core).
+        let (n, phi) = (10usize, 0.8f64);
+        let mut state: u64 = 1989;
+        let mut uniform = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let mut gauss = || {
+            let (u, v) = (uniform(), uniform());
+            (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
+        };
+        let xs: Vec<f64> = (0..n).map(|i| i as f64).collect();
+        let (mut s_ind, mut s_cor) = (0.0, 0.0);
+        let trials = 20_000;
+        for _ in 0..trials {
+            let mut e = gauss();
+            let mut cor = vec![0.0; n];
+            let mut ind = vec![0.0; n];
+            for i in 0..n {
+                if i > 0 {
+                    e = phi * e + (1.0 - phi * phi).sqrt() * gauss();
+                }
+                cor[i] = e;
+                ind[i] = gauss();
+            }
+            for (acc, ys) in [(&mut s_cor, &cor), (&mut s_ind, &ind)] {
+                let pts: Vec<(f64, f64)> = xs.iter().copied().zip(ys.iter().copied()).collect();
+                let fit = crate::sonar::regression::fit_line(&pts).unwrap();
+                *acc += fit.predict_m(xs[n - 1]).powi(2);
+            }
+        }
+        let simulated = s_cor / s_ind;
+        let k = ar1_inflation(n, phi);
+        assert!((simulated - k).abs() / k < 0.05, "simulated {simulated}, formula {k}");
+    }
 }

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use agv_log::LogReader;
 use agv_replay::LogInput;
 use agv_validate::metrics::Scoring;
-use agv_validate::tables::{EventTable, fix_table, passage_table};
+use agv_validate::tables::{EventTable, band_table, fix_table, passage_table};
 use agv_validate::{Observations, Report, Variant, gate, observe, variant};
 use anyhow::{Context, Result, bail};
 use clap::Args;
@@ -24,7 +24,7 @@ Examples:
   agvtool validate runs/
   agvtool validate runs/ --variant residual:sonar.interval_sigma=residual --json report.json
   agvtool validate 'runs/*.mcap' --gate data/validation/gate.toml
-  agvtool validate runs/ --events events/ (passages.parquet, fixes.parquet)
+  agvtool validate runs/ --events events/   (passages, fixes, bands .parquet)
 
 Exit codes: 0 all gates pass, 1 unreadable input, 2 usage, 3 invalid input
 (a variant key that does not exist, a bad gate file), 5 a gate failed.";
@@ -52,8 +52,9 @@ pub struct ValidateArgs {
     /// "notch.recall.rate" = ">= 0.95"`); exit 5 when one fails.
     #[arg(long, value_name = "FILE.toml")]
     pub gate: Option<PathBuf>,
-    /// Write per-event tables to DIR: passages and fixes, as Parquet (or
-    /// CSV with --csv).
+    /// Write per-event tables to DIR: passages (one row per true notch
+    /// passage and its match), fixes (one per correction) and bands (one
+    /// per frame), as Parquet (or CSV with --csv).
     #[arg(long, value_name = "DIR")]
     pub events: Option<PathBuf>,
     /// Write the event tables as CSV instead of Parquet.
@@ -187,6 +188,7 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
         let ext = if args.csv { "csv" } else { "parquet" };
         write_table(&passage_table(&runs, &scoring), &dir.join(format!("passages.{ext}")))?;
         write_table(&fix_table(&runs), &dir.join(format!("fixes.{ext}")))?;
+        write_table(&band_table(&runs), &dir.join(format!("bands.{ext}")))?;
     }
     let failed: Vec<String> = report
         .gates
