@@ -525,3 +525,99 @@ pub fn aggregate<'a>(
     }
     pool.metrics()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::collect::{Detection, PassageRecord};
+    use agv_types::{NotchPassage, SensorId};
+
+    fn passage(stamp_s: f64, notch: usize, notch_x_m: f64, eligible: bool) -> PassageRecord {
+        PassageRecord {
+            passage: NotchPassage {
+                stamp_ns: (stamp_s * 1e9) as u64,
+                sensor: SensorId::RearRight,
+                board: 0,
+                notch,
+                along_m: notch_x_m,
+                true_range_m: 0.5,
+                incidence_rad: 0.0,
+                visible: true,
+            },
+            eligible,
+            notch_x_m: Some(notch_x_m),
+        }
+    }
+
+    fn detection(stamp_s: f64, claim_m: f64, sensor: SensorId) -> Detection {
+        Detection {
+            stamp_ns: (stamp_s * 1e9) as u64,
+            sensor,
+            board: 0,
+            verdict: DetectionVerdict::Identified,
+            measured_x_m: claim_m,
+            claimed_true_x_m: Some(claim_m),
+        }
+    }
+
+    fn obs() -> Observations {
+        Observations {
+            has_truth: true,
+            passages: vec![
+                passage(1.0, 0, 1.0, true),
+                passage(6.0, 1, 2.0, true),
+                passage(11.0, 2, 3.0, true),
+                passage(16.0, 3, 4.0, false),
+            ],
+            detections: vec![
+                // Matches notch 0 (5 mm off); a second claim on the same
+                // passage is a false detection (one-to-one).
+                detection(1.3, 1.005, SensorId::RearRight),
+                detection(1.4, 1.012, SensorId::RearRight),
+                // 3 cm off notch 1: outside the 2 cm tolerance.
+                detection(6.3, 2.03, SensorId::RearRight),
+                // Right place, wrong sensor.
+                detection(11.3, 3.0, SensorId::FrontRight),
+                // Matches the ineligible passage: a true detection, but it
+                // does not count for recall.
+                detection(16.3, 4.001, SensorId::RearRight),
+            ],
+            ..Observations::default()
+        }
+    }
+
+    #[test]
+    fn matching_is_one_to_one_within_tolerance_and_same_sensor() {
+        let o = obs();
+        let m = match_notches(&o, &Scoring::default());
+        let pairs: Vec<(usize, usize)> = m.iter().map(|m| (m.detection, m.passage)).collect();
+        assert_eq!(pairs, vec![(0, 0), (4, 3)]);
+        assert!((m[0].error_m - 0.005).abs() < 1e-12);
+        // A looser tolerance picks up the 3 cm claim.
+        let loose = match_notches(&o, &Scoring { tolerance_m: 0.05 });
+        assert_eq!(loose.len(), 3);
+    }
+
+    #[test]
+    fn precision_counts_detections_and_recall_eligible_passages() {
+        let m = log_metrics(&obs(), &Scoring::default());
+        let n = m.notch.unwrap();
+        assert_eq!((n.precision.hits, n.precision.trials), (2, 5));
+        assert_eq!((n.recall.hits, n.recall.trials), (1, 3));
+        assert_eq!((n.eligible_passages, n.ineligible_passages), (3, 1));
+        let f1 = n.f1.unwrap();
+        assert!((f1 - 2.0 * 0.4 * (1.0 / 3.0) / (0.4 + 1.0 / 3.0)).abs() < 1e-12);
+        assert_eq!(n.false_identified, 3);
+    }
+
+    #[test]
+    fn without_truth_the_truth_metrics_are_absent_and_pooling_adds() {
+        let rig = Observations { has_truth: false, ..obs() };
+        let m = log_metrics(&rig, &Scoring::default());
+        assert!(m.notch.is_none() && m.intervals.is_none() && m.bands.is_none());
+        assert_eq!(m.outcomes.notch_identified, 5);
+        let both = aggregate([&obs(), &obs()], &Scoring::default());
+        let n = both.notch.unwrap();
+        assert_eq!((n.recall.hits, n.recall.trials), (2, 6));
+    }
+}

@@ -282,3 +282,137 @@ fn realtime_without_a_viewer_is_a_usage_error_naming_the_flags() {
     assert_eq!(code(&o), 3);
     assert!(text(&o).1.contains("--realtime needs"));
 }
+
+/// Seeds 1..=5 of the two shipped scenarios the validation gate is set
+/// for, simulated into `dir`.
+fn seeded_runs(dir: &Path) -> PathBuf {
+    let runs = dir.join("runs");
+    for scenario in [
+        "data/scenarios/section-8.10.1-corrected.toml",
+        "data/scenarios/section-8.10.3-complex.toml",
+    ] {
+        let o = agvtool(&["simulate", scenario, "--seeds", "1..5", "-o", runs.to_str().unwrap()]);
+        assert_eq!(code(&o), 0, "{:?}", text(&o));
+    }
+    runs
+}
+
+#[test]
+fn validate_meets_the_shipped_gate_on_seeded_runs_and_reports_byte_identically() {
+    let dir = tempfile::tempdir().unwrap();
+    let runs = seeded_runs(dir.path());
+    let (a, b) = (dir.path().join("a.json"), dir.path().join("b.json"));
+    let events = dir.path().join("events");
+    for json in [&a, &b] {
+        let o = agvtool(&[
+            "validate",
+            runs.to_str().unwrap(),
+            "--variant",
+            "residual:correction.interval_sigma=residual",
+            "--gate",
+            "data/validation/gate.toml",
+            "--json",
+            json.to_str().unwrap(),
+            "--events",
+            events.to_str().unwrap(),
+            "--csv",
+        ]);
+        let (out, err) = text(&o);
+        assert_eq!(code(&o), 0, "{out}\n{err}");
+        assert!(
+            out.contains("validation of 10 log(s)") && out.contains("residual against baseline")
+        );
+        assert!(out.contains("gates:") && !out.contains("FAIL"), "{out}");
+    }
+    assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap(), "reports differ");
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&a).unwrap()).unwrap();
+    let base = &report["variants"][0]["aggregate"];
+    assert_eq!(base["logs_with_truth"], 10);
+    // The residual σ of eq. 8.22 as printed covers far less than it claims.
+    let residual =
+        report["variants"][1]["aggregate"]["intervals"]["end_points"]["rate"].as_f64().unwrap();
+    let default = base["intervals"]["end_points"]["rate"].as_f64().unwrap();
+    assert!(residual < 0.8 && default > residual, "{residual} {default}");
+    for table in ["passages.csv", "fixes.csv", "bands.csv"] {
+        let t = std::fs::read_to_string(events.join(table)).unwrap();
+        assert!(t.lines().count() > 10, "{table}");
+    }
+}
+
+#[test]
+fn validate_refuses_bad_input_naming_it_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let runs = seeded_runs(dir.path());
+    let runs = runs.to_str().unwrap();
+    let json = dir.path().join("r.json");
+    let json_s = json.to_str().unwrap();
+    let not_mcap = dir.path().join("queue.mcap");
+    std::fs::write(&not_mcap, "LF,F,0.2,0.0,5.0,0.0\n").unwrap();
+    let bad_gate = dir.path().join("gate.toml");
+    std::fs::write(&bad_gate, "[baseline]\n\"notch.recall.rate\" = \"~ 0.9\"\n").unwrap();
+    let strict_gate = dir.path().join("strict.toml");
+    std::fs::write(&strict_gate, "[baseline]\n\"notch.precision.rate\" = \">= 1.01\"\n").unwrap();
+    let cases: [(&[&str], i32, &str); 7] = [
+        (&["validate", "no/such/dir", "--json", json_s], 3, "no/such/dir"),
+        (&["validate", not_mcap.to_str().unwrap(), "--json", json_s], 1, "queue.mcap"),
+        (
+            &["validate", runs, "--variant", "x:sonar.no_such_key=1", "--json", json_s],
+            3,
+            "no_such_key",
+        ),
+        (
+            &["validate", runs, "--variant", "x:sonar.filter_alpha=7", "--json", json_s],
+            3,
+            "filter_alpha",
+        ),
+        (&["validate", runs, "--variant", "no-assignment", "--json", json_s], 3, "NAME:KEY=VALUE"),
+        (
+            &["validate", runs, "--gate", bad_gate.to_str().unwrap(), "--json", json_s],
+            3,
+            "notch.recall.rate",
+        ),
+        (&["validate", runs, "--tolerance=-1", "--json", json_s], 3, "--tolerance"),
+    ];
+    for (args, expected, named) in cases {
+        let o = agvtool(args);
+        let (_, err) = text(&o);
+        assert_eq!(code(&o), expected, "{args:?}: {err}");
+        assert!(err.contains(named), "{args:?}: {err}");
+        assert!(!json.exists(), "{args:?} left a report behind");
+    }
+    // A failing gate is its own exit code, naming the gate; the report is
+    // still written (it is the evidence).
+    let o = agvtool(&["validate", runs, "--gate", strict_gate.to_str().unwrap(), "--json", json_s]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 5, "{out}\n{err}");
+    assert!(err.contains("notch.precision.rate >= 1.01") && out.contains("FAIL"), "{err}");
+    assert!(json.exists());
+}
+
+#[test]
+fn validate_scores_a_log_without_truth_on_truth_free_metrics_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let contents = LogReader::default().read_path(&root().join("data/sample-8.10.3.mcap")).unwrap();
+    let rig = dir.path().join("rig.mcap");
+    let mut w = LogWriter::create(&rig).unwrap();
+    for r in &contents.records {
+        if !matches!(r.record, LogRecord::Truth(_) | LogRecord::Echo(_) | LogRecord::Passage(_)) {
+            w.write_at(r.log_time_ns, &r.record).unwrap();
+        }
+    }
+    w.finish().unwrap();
+    let json = dir.path().join("r.json");
+    let o = agvtool(&["validate", rig.to_str().unwrap(), "--json", json.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(
+        out.contains("logs (with truth)") && out.contains("1 (0)") && out.contains("n/a"),
+        "{out}"
+    );
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let agg = &report["variants"][0]["aggregate"];
+    for key in ["notch", "intervals", "fixes", "bands"] {
+        assert!(agg[key].is_null(), "{key} should be not available: {}", agg[key]);
+    }
+    assert!(agg["outcomes"]["corrections"]["heading_and_lateral"].as_u64().unwrap() > 0);
+}

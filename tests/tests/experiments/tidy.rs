@@ -35,7 +35,8 @@ const POLARS_ALLOWED: &[&str] = &["agv_table", "agv_calibrate"];
 /// The layers polars and Rerun stay out of, even indirectly (issue #9:
 /// "polars stays out of the core, the log layer, the simulator and the
 /// replay driver").
-const POLARS_FREE: &[&str] = &["agv_types", "agv_guidance", "agv_log", "agv_sim", "agv_replay"];
+const POLARS_FREE: &[&str] =
+    &["agv_types", "agv_guidance", "agv_log", "agv_sim", "agv_replay", "agv_validate"];
 
 /// polars, Rerun and the workspace crates that pull them in.
 const TABLES_AND_VIEWER: &[&str] = &["polars", "rerun", "agv_table", "agv_viz"];
@@ -148,6 +149,12 @@ const RULES: &[Rule] = &[
         deps: Deps::Named(&["agv_sim"]),
         reach: Reach::Transitive,
         why: "the replay driver does not depend on the simulator",
+    },
+    Rule::NoDeps {
+        who: Who::Crates(&["agv_validate"]),
+        deps: Deps::Named(&["agv_sim"]),
+        reach: Reach::Transitive,
+        why: "validation scores logs against the truth they carry, not against the simulator",
     },
     Rule::NoDeps {
         who: Who::AllExcept(&[BINARY]),
