@@ -392,7 +392,7 @@ fn validate_refuses_bad_input_naming_it_and_writes_nothing() {
 #[test]
 fn validate_scores_a_log_without_truth_on_truth_free_metrics_only() {
     let dir = tempfile::tempdir().unwrap();
-    let contents = LogReader::default().read_path(&root().join("data/sample-8.10.3.mcap")).unwrap();
+    let contents = LogReader::default().read_path(root().join("data/sample-8.10.3.mcap")).unwrap();
     let rig = dir.path().join("rig.mcap");
     let mut w = LogWriter::create(&rig).unwrap();
     for r in &contents.records {
