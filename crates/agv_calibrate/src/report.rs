@@ -1,6 +1,6 @@
 //! The calibration report: Markdown plus PNG plots drawn with plotters'
-//! bitmap backend and an embedded font (DejaVu Sans, `assets/`), so no
-//! system font is needed.
+//! bitmap backend and the embedded font of `agv_plot`, so no system font
+//! is needed.
 //!
 //! * `offset_vs_distance.png` — offset vs true distance per angle with
 //!   the confidence intervals (figure 4.4);
@@ -10,23 +10,15 @@
 //! * `thresholds.png` — quiet and edge gradient changes and the fitted
 //!   threshold vs distance (8.6), when board passes were given.
 
+pub use agv_plot::PlotError;
+use agv_plot::SANS;
+use plotters::prelude::*;
 use std::fmt::Write as _;
 use std::path::Path;
-use std::sync::OnceLock;
-
-use plotters::prelude::*;
-use plotters::style::FontStyle;
 
 use crate::stats;
 use crate::tables::CellDiff;
 use crate::{Calibration, InputFailure};
-
-const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
-const SANS: &str = "sans-serif";
-
-/// What plotters' bitmap backend fails with.
-pub type PlotError =
-    plotters::drawing::DrawingAreaErrorKind<<BitMapBackend<'static> as DrawingBackend>::ErrorType>;
 
 /// Why the report could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -42,10 +34,7 @@ pub enum ReportError {
 }
 
 fn font() -> Result<(), ReportError> {
-    static LOADED: OnceLock<bool> = OnceLock::new();
-    let ok = *LOADED
-        .get_or_init(|| plotters::style::register_font(SANS, FontStyle::Normal, FONT).is_ok());
-    if ok { Ok(()) } else { Err(ReportError::Font) }
+    agv_plot::register_font().map_err(|_| ReportError::Font)
 }
 
 fn plot_err(file: &Path) -> impl Fn(PlotError) -> ReportError + '_ {

@@ -316,6 +316,8 @@ fn validate_meets_the_shipped_gate_on_seeded_runs_and_reports_byte_identically()
             "--events",
             events.to_str().unwrap(),
             "--csv",
+            "--report",
+            dir.path().join("report").to_str().unwrap(),
         ]);
         let (out, err) = text(&o);
         assert_eq!(code(&o), 0, "{out}\n{err}");
@@ -333,6 +335,10 @@ fn validate_meets_the_shipped_gate_on_seeded_runs_and_reports_byte_identically()
         report["variants"][1]["aggregate"]["intervals"]["end_points"]["rate"].as_f64().unwrap();
     let default = base["intervals"]["end_points"]["rate"].as_f64().unwrap();
     assert!(residual < 0.8 && default > residual, "{residual} {default}");
+    for file in ["report.md", "coverage.png", "notch_errors.png", "bands.png"] {
+        let bytes = std::fs::read(dir.path().join("report").join(file)).unwrap();
+        assert!(bytes.len() > 1000, "{file}");
+    }
     for table in ["passages.csv", "fixes.csv", "bands.csv"] {
         let t = std::fs::read_to_string(events.join(table)).unwrap();
         assert!(t.lines().count() > 10, "{table}");

@@ -8,3 +8,4 @@ pub mod queue;
 pub mod replay;
 pub mod simulate;
 pub mod validate;
+pub mod validate_report;

@@ -25,6 +25,7 @@ Examples:
   agvtool validate runs/ --variant residual:sonar.interval_sigma=residual --json report.json
   agvtool validate 'runs/*.mcap' --gate data/validation/gate.toml
   agvtool validate runs/ --events events/   (passages, fixes, bands .parquet)
+  agvtool validate runs/ --report report/   (report.md with PNG plots)
 
 Exit codes: 0 all gates pass, 1 unreadable input, 2 usage, 3 invalid input
 (a variant key that does not exist, a bad gate file), 5 a gate failed.";
@@ -60,6 +61,10 @@ pub struct ValidateArgs {
     /// Write the event tables as CSV instead of Parquet.
     #[arg(long, requires = "events")]
     pub csv: bool,
+    /// Write a Markdown report with PNG plots (coverage against nominal,
+    /// notch error histograms, bands and truth against time) to DIR.
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
 }
 
 /// The log files named by the arguments, in order, without repeats.
@@ -189,6 +194,10 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
         write_table(&passage_table(&runs, &scoring), &dir.join(format!("passages.{ext}")))?;
         write_table(&fix_table(&runs), &dir.join(format!("fixes.{ext}")))?;
         write_table(&band_table(&runs), &dir.join(format!("bands.{ext}")))?;
+    }
+    if let Some(dir) = &args.report {
+        crate::cmd::validate_report::write(dir, &report, &by_variant)
+            .with_context(|| format!("writing the report to {}", dir.display()))?;
     }
     let failed: Vec<String> = report
         .gates
