@@ -25,8 +25,14 @@
 //! The first reading after construction or [`SpikeFilter::reset`]
 //! initialises the filter (`y_0 = γ_0`). Non-finite readings are skipped
 //! (the caller reports them). Invariant: the state is always finite.
+//!
+//! **Variants** (`sonar.filter`, for `agvtool validate`): [`RangeFilter`]
+//! runs the thesis' filter above (default), a causal running median of
+//! the last w readings (Tukey's running median, the core of the Hampel
+//! filter: a reading more than `spike_threshold_m` from the median of its
+//! window is reported as a spike; the output is the median), or nothing.
 
-use agv_types::config::SonarConfig;
+use agv_types::config::{RangeFilterKind, SonarConfig};
 use serde::{Deserialize, Serialize};
 
 /// How the filter treated one reading.
@@ -165,6 +171,97 @@ impl SpikeFilter {
     }
 }
 
+/// A causal running median of the last `window` readings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MedianFilter {
+    window: usize,
+    spike_threshold_m: f64,
+    recent_m: Vec<f64>,
+}
+
+impl MedianFilter {
+    pub fn new(window: usize, spike_threshold_m: f64) -> Self {
+        Self { window: window.max(1), spike_threshold_m, recent_m: Vec::new() }
+    }
+
+    fn push(&mut self, x_m: f64, raw_m: f64) -> FilteredReading {
+        self.recent_m.push(raw_m);
+        if self.recent_m.len() > self.window {
+            self.recent_m.remove(0);
+        }
+        let mut sorted = self.recent_m.clone();
+        sorted.sort_by(f64::total_cmp);
+        let m = sorted.len() / 2;
+        let median =
+            if sorted.len() % 2 == 1 { sorted[m] } else { 0.5 * (sorted[m - 1] + sorted[m]) };
+        let verdict = if self.recent_m.len() == 1 {
+            FilterVerdict::Initial
+        } else if (raw_m - median).abs() > self.spike_threshold_m {
+            FilterVerdict::Spike
+        } else {
+            FilterVerdict::Normal
+        };
+        FilteredReading { x_m, raw_m, filtered_m: median, alpha: f64::NAN, verdict }
+    }
+}
+
+/// The range filter a sensor track runs (`sonar.filter`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum RangeFilter {
+    /// The thesis' recursive filter with the spike rule (8.2, 8.3).
+    Recursive(SpikeFilter),
+    /// A causal running median.
+    Median(MedianFilter),
+    /// No filtering.
+    None,
+}
+
+impl RangeFilter {
+    pub fn from_config(cfg: &SonarConfig) -> Self {
+        match cfg.filter {
+            RangeFilterKind::Recursive => RangeFilter::Recursive(SpikeFilter::from_config(cfg)),
+            RangeFilterKind::Median => {
+                RangeFilter::Median(MedianFilter::new(cfg.median_window, cfg.spike_threshold_m))
+            }
+            RangeFilterKind::None => RangeFilter::None,
+        }
+    }
+
+    /// Forget the state.
+    pub fn reset(&mut self) {
+        match self {
+            RangeFilter::Recursive(f) => f.reset(),
+            RangeFilter::Median(m) => m.recent_m.clear(),
+            RangeFilter::None => {}
+        }
+    }
+
+    /// True when a suspect reading is held for the next batch (the
+    /// recursive filter only).
+    pub fn has_held_reading(&self) -> bool {
+        matches!(self, RangeFilter::Recursive(f) if f.has_held_reading())
+    }
+
+    /// Filter one interval's readings `(x_m, range_m)` in time order (see
+    /// [`SpikeFilter::filter_batch`]); non-finite readings are skipped.
+    pub fn filter_batch(&mut self, batch: &[(f64, f64)]) -> Vec<FilteredReading> {
+        let finite = batch.iter().copied().filter(|(x, r)| x.is_finite() && r.is_finite());
+        match self {
+            RangeFilter::Recursive(f) => f.filter_batch(batch),
+            RangeFilter::Median(m) => finite.map(|(x, r)| m.push(x, r)).collect(),
+            RangeFilter::None => finite
+                .map(|(x_m, raw_m)| FilteredReading {
+                    x_m,
+                    raw_m,
+                    filtered_m: raw_m,
+                    alpha: 1.0,
+                    verdict: FilterVerdict::Normal,
+                })
+                .collect(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -183,6 +280,35 @@ mod tests {
         // Beyond γ_i, or on the far side of y_{i-1}.
         assert_eq!(suspect_alpha(0.2, 0.5, 0.44, 0.40).1, FilterVerdict::LevelChange);
         assert_eq!(suspect_alpha(0.2, 0.5, 0.44, 0.55).1, FilterVerdict::Spike);
+    }
+
+    #[test]
+    fn the_running_median_removes_short_spike_runs_and_delays_steps() {
+        let cfg = SonarConfig {
+            filter: RangeFilterKind::Median,
+            median_window: 5,
+            ..SonarConfig::default()
+        };
+        let mut f = RangeFilter::from_config(&cfg);
+        let xs = |ys: &[f64]| {
+            ys.iter().enumerate().map(|(i, &y)| (i as f64 * 0.002, y)).collect::<Vec<_>>()
+        };
+        // Two consecutive spikes of +8 cm vanish.
+        let out = f.filter_batch(&xs(&[0.5, 0.5, 0.5, 0.58, 0.58, 0.5, 0.5]));
+        assert!(out.iter().all(|r| (r.filtered_m - 0.5).abs() < 1e-12), "{out:?}");
+        assert_eq!(out[3].verdict, FilterVerdict::Spike);
+        // A step of 4 cm shows after (w − 1)/2 = 2 readings.
+        f.reset();
+        let out = f.filter_batch(&xs(&[0.5, 0.5, 0.5, 0.5, 0.5, 0.46, 0.46, 0.46, 0.46]));
+        let first_low = out.iter().position(|r| r.filtered_m < 0.48).unwrap();
+        assert_eq!(first_low, 5 + 2);
+        assert_eq!(RangeFilterKind::Median.delay_readings(0.2, 5), 2.0);
+        assert_eq!(RangeFilterKind::Recursive.delay_readings(0.2, 5), 4.0);
+        // No filter passes the readings through.
+        let mut none =
+            RangeFilter::from_config(&SonarConfig { filter: RangeFilterKind::None, ..cfg });
+        let out = none.filter_batch(&xs(&[0.5, 0.7, f64::NAN, 0.5]));
+        assert_eq!(out.iter().map(|r| r.filtered_m).collect::<Vec<_>>(), vec![0.5, 0.7, 0.5]);
     }
 
     #[test]

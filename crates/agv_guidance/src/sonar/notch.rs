@@ -88,6 +88,9 @@ pub struct NotchLimits {
     pub depth_max_m: f64,
     /// The recursive filter's constant α (8.1), for its group delay.
     pub filter_alpha: f64,
+    /// The range filter in use and its median window (`sonar.filter`).
+    pub filter: agv_types::config::RangeFilterKind,
+    pub median_window: usize,
 }
 
 impl NotchLimits {
@@ -99,14 +102,16 @@ impl NotchLimits {
             depth_min_m: cfg.notch_depth_min_m,
             depth_max_m: cfg.notch_depth_max_m,
             filter_alpha: cfg.filter_alpha,
+            filter: cfg.filter,
+            median_window: cfg.median_window,
         }
     }
 
-    /// Group delay of eq. 8.1 in readings, `(1 − α)/α`; 0 for an α
-    /// outside (0, 1].
+    /// Group delay of the range filter in readings: `(1 − α)/α` for
+    /// eq. 8.1 (0 for an α outside (0, 1]), `(w − 1)/2` for the running
+    /// median, 0 without a filter.
     pub fn filter_lag_readings(&self) -> f64 {
-        let a = self.filter_alpha;
-        if a.is_finite() && a > 0.0 && a <= 1.0 { (1.0 - a) / a } else { 0.0 }
+        self.filter.delay_readings(self.filter_alpha, self.median_window)
     }
 }
 

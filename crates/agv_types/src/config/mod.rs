@@ -22,7 +22,7 @@ pub use control::{ControlConfig, CurvatureLimiter, GainSchedule};
 pub use correction::{CorrectionConfig, IntervalSigma};
 pub use drive::DriveConfig;
 pub use geometry::Geometry;
-pub use sonar::SonarConfig;
+pub use sonar::{RangeFilterKind, SonarConfig};
 pub use speed::SpeedConfig;
 pub use timing::Timing;
 pub use validate::{ConfigError, ConfigIssue, Issues, Validate, line_col, line_of, parse_toml};

@@ -9,9 +9,42 @@ use serde::{Deserialize, Serialize};
 
 use super::{Issues, Validate};
 
+/// The range filter ahead of the regression (`sonar.filter`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum RangeFilterKind {
+    /// The thesis' recursive filter with the spike rule (8.2, 8.3, eq. 8.1).
+    #[default]
+    Recursive,
+    /// A causal running median of the last `median_window` readings (Tukey
+    /// 1977; the median core of the Hampel filter): removes runs of up to
+    /// (w − 1)/2 spikes outright, delays a step by (w − 1)/2 readings.
+    Median,
+    /// No filtering: the raw ranges go to the regression.
+    None,
+}
+
+impl RangeFilterKind {
+    /// Group delay of the filter in readings for a step: `(1 − α)/α` for
+    /// eq. 8.1, `(w − 1)/2` for the running median, 0 without a filter.
+    pub fn delay_readings(self, alpha: f64, median_window: usize) -> f64 {
+        match self {
+            RangeFilterKind::Recursive if alpha.is_finite() && alpha > 0.0 && alpha <= 1.0 => {
+                (1.0 - alpha) / alpha
+            }
+            RangeFilterKind::Recursive | RangeFilterKind::None => 0.0,
+            RangeFilterKind::Median => median_window.saturating_sub(1) as f64 / 2.0,
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct SonarConfig {
+    /// The range filter (issue 10 variants; the thesis' is the default).
+    pub filter: RangeFilterKind,
+    /// Readings in the running median of `filter = "median"` (odd, 3–15).
+    pub median_window: usize,
     /// Ambient temperature for the speed of sound (4.4).
     pub temperature_c: f64,
     /// Rate of the time-of-flight timer (3.4.1: 0.8 MHz).
@@ -57,6 +90,8 @@ pub struct SonarConfig {
 impl Default for SonarConfig {
     fn default() -> Self {
         Self {
+            filter: RangeFilterKind::Recursive,
+            median_window: 5,
             temperature_c: 16.0,
             timer_tick_hz: 800_000.0,
             filter_alpha: 0.2,
@@ -83,6 +118,12 @@ impl Validate for SonarConfig {
         i.in_range("temperature_c", self.temperature_c, -40.0, 60.0);
         i.positive("timer_tick_hz", self.timer_tick_hz);
         i.in_range("filter_alpha", self.filter_alpha, 1e-6, 1.0);
+        if !(3..=15).contains(&self.median_window) || self.median_window.is_multiple_of(2) {
+            i.push(
+                "median_window",
+                format!("must be odd and in 3..=15, got {}", self.median_window),
+            );
+        }
         i.positive("spike_threshold_m", self.spike_threshold_m);
         i.non_negative("min_range_m", self.min_range_m);
         i.positive("max_range_m", self.max_range_m);

@@ -15,7 +15,7 @@
 use agv_types::config::SonarConfig;
 use serde::{Deserialize, Serialize};
 
-use crate::sonar::filter::{FilterVerdict, SpikeFilter};
+use crate::sonar::filter::{FilterVerdict, RangeFilter};
 use crate::sonar::regression::{
     FitError, FitLimits, IntervalFit, LineFit, RefitOutcome, fit_interval,
 };
@@ -43,7 +43,7 @@ pub struct IntervalResult {
 /// One sensor's processing state across intervals.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorTrack {
-    filter: SpikeFilter,
+    filter: RangeFilter,
     fit_limits: FitLimits,
     detector: NotchDetector,
     thresholds: GradientThresholdTable,
@@ -58,7 +58,7 @@ pub struct SensorTrack {
 impl SensorTrack {
     pub fn new(cfg: &SonarConfig, thresholds: GradientThresholdTable, mount: SensorMount) -> Self {
         Self {
-            filter: SpikeFilter::from_config(cfg),
+            filter: RangeFilter::from_config(cfg),
             fit_limits: FitLimits::from_config(cfg),
             detector: NotchDetector::new(NotchLimits::from_config(cfg), mount),
             thresholds,
