@@ -245,7 +245,7 @@ fn decode(
         match contained(|| LogRecord::from_json(topic, &m.data)) {
             Ok(Ok(record)) => {
                 let record = match record {
-                    LogRecord::Vehicle(v) => LogRecord::Vehicle(v.upgraded()),
+                    LogRecord::Vehicle(v) => LogRecord::Vehicle(Box::new((*v).upgraded())),
                     other => other,
                 };
                 if let LogRecord::Vehicle(v) = &record

@@ -174,7 +174,9 @@ mod upgrade_tests {
 /// One message of a log, typed by its channel.
 #[derive(Debug, Clone, PartialEq)]
 pub enum LogRecord {
-    Vehicle(VehicleRecord),
+    /// Boxed: the configuration is by far the largest record, and a log
+    /// holds one among millions of small ones.
+    Vehicle(Box<VehicleRecord>),
     Commands(CommandQueue),
     Boards(BoardMap),
     Run(RunRecord),
@@ -192,7 +194,10 @@ pub enum LogRecord {
 impl LogRecord {
     /// A vehicle record of the current format version.
     pub fn vehicle(config: VehicleConfig) -> Self {
-        LogRecord::Vehicle(VehicleRecord { format_version: crate::FORMAT_VERSION, config })
+        LogRecord::Vehicle(Box::new(VehicleRecord {
+            format_version: crate::FORMAT_VERSION,
+            config,
+        }))
     }
 
     pub fn topic(&self) -> Topic {
@@ -249,7 +254,7 @@ impl LogRecord {
     /// Decode a JSON message body of channel `topic`.
     pub(crate) fn from_json(topic: Topic, data: &[u8]) -> serde_json::Result<Self> {
         Ok(match topic {
-            Topic::Vehicle => LogRecord::Vehicle(serde_json::from_slice(data)?),
+            Topic::Vehicle => LogRecord::Vehicle(Box::new(serde_json::from_slice(data)?)),
             Topic::Commands => LogRecord::Commands(serde_json::from_slice(data)?),
             Topic::Boards => LogRecord::Boards(serde_json::from_slice(data)?),
             Topic::Run => LogRecord::Run(serde_json::from_slice(data)?),

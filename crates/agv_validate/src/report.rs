@@ -51,6 +51,8 @@ pub struct Report {
     pub variants: Vec<VariantReport>,
     pub comparisons: Vec<Comparison>,
     pub gates: Vec<GateResult>,
+    /// Keys swept over values (their variants are among `variants`).
+    pub sweeps: Vec<crate::variant::Sweep>,
 }
 
 impl Report {
@@ -101,6 +103,7 @@ impl Report {
             variants: reports,
             comparisons,
             gates: Vec::new(),
+            sweeps: Vec::new(),
         }
     }
 

@@ -4,7 +4,7 @@
 //! [`BASELINE`].
 //!
 //! Invariant: a parsed variant has a unique, non-empty name of letters,
-//! digits, `-`, `_` or `.`, and at least one assignment of the form
+//! digits, `-`, `_`, `.` or `=` (a sweep's `KEY=VALUE`), and at least one assignment of the form
 //! `key=value`; whether the keys exist is checked against a log's
 //! configuration by [`Variant::check`] before any replay runs.
 
@@ -27,7 +27,7 @@ pub struct Variant {
 pub enum VariantError {
     #[error("--variant {text:?}: expected NAME:KEY=VALUE[,KEY=VALUE...]")]
     Syntax { text: String },
-    #[error("--variant {text:?}: the name must be letters, digits, '-', '_' or '.'")]
+    #[error("--variant {text:?}: the name must be letters, digits, '-', '_', '.' or '='")]
     BadName { text: String },
     #[error("--variant {name:?} is given twice (or is the reserved name {BASELINE:?})")]
     Duplicate { name: String },
@@ -52,7 +52,9 @@ impl Variant {
         let (name, rest) = text.split_once(':').ok_or_else(syntax)?;
         let name = name.trim();
         if name.is_empty()
-            || !name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+            || !name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.' | '='))
         {
             return Err(VariantError::BadName { text: text.to_string() });
         }
@@ -88,6 +90,36 @@ impl Variant {
     }
 }
 
+/// One key swept over values (`--sweep KEY=V1,V2,...`): one variant per
+/// value, named `KEY=VALUE`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Sweep {
+    pub key: String,
+    pub values: Vec<String>,
+}
+
+impl Sweep {
+    pub fn parse(text: &str) -> Result<Self, VariantError> {
+        let syntax = || VariantError::Syntax { text: text.to_string() };
+        let (key, values) = text.split_once('=').ok_or_else(syntax)?;
+        let values: Vec<String> =
+            values.split(',').map(|v| v.trim().to_string()).filter(|v| !v.is_empty()).collect();
+        if key.trim().is_empty() || values.is_empty() {
+            return Err(syntax());
+        }
+        Ok(Self { key: key.trim().to_string(), values })
+    }
+
+    /// The variant names, in value order.
+    pub fn names(&self) -> Vec<String> {
+        self.values.iter().map(|v| format!("{}={v}", self.key)).collect()
+    }
+
+    pub fn variants(&self) -> Vec<Variant> {
+        self.names().into_iter().map(|name| Variant { set: vec![name.clone()], name }).collect()
+    }
+}
+
 /// The baseline followed by `variants`, with names checked unique.
 pub fn with_baseline(variants: Vec<Variant>) -> Result<Vec<Variant>, VariantError> {
     let mut all = vec![Variant::baseline()];
@@ -114,6 +146,16 @@ mod tests {
         for bad in ["noname", ":a=1", "a b:x=1", "n:", "n:x", "n:=1"] {
             assert!(Variant::parse(bad).is_err(), "{bad}");
         }
+    }
+
+    #[test]
+    fn a_sweep_makes_one_variant_per_value() {
+        let s = Sweep::parse("sonar.notch_threshold_scale=0.5, 1,2").unwrap();
+        let v = s.variants();
+        assert_eq!(v.len(), 3);
+        assert_eq!(v[1].name, "sonar.notch_threshold_scale=1");
+        assert_eq!(v[1].set, vec!["sonar.notch_threshold_scale=1"]);
+        assert!(Sweep::parse("novalues=").is_err() && Sweep::parse("x").is_err());
     }
 
     #[test]

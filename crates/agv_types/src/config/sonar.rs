@@ -45,6 +45,10 @@ pub struct SonarConfig {
     pub filter: RangeFilterKind,
     /// Readings in the running median of `filter = "median"` (odd, 3–15).
     pub median_window: usize,
+    /// Factor on the notch gradient-change threshold (8.6, the calibrated
+    /// threshold table): below 1 the detector is more eager, above 1 more
+    /// reluctant. `agvtool validate --sweep` traces precision–recall with it.
+    pub notch_threshold_scale: f64,
     /// Ambient temperature for the speed of sound (4.4).
     pub temperature_c: f64,
     /// Rate of the time-of-flight timer (3.4.1: 0.8 MHz).
@@ -92,6 +96,7 @@ impl Default for SonarConfig {
         Self {
             filter: RangeFilterKind::Recursive,
             median_window: 5,
+            notch_threshold_scale: 1.0,
             temperature_c: 16.0,
             timer_tick_hz: 800_000.0,
             filter_alpha: 0.2,
@@ -118,6 +123,7 @@ impl Validate for SonarConfig {
         i.in_range("temperature_c", self.temperature_c, -40.0, 60.0);
         i.positive("timer_tick_hz", self.timer_tick_hz);
         i.in_range("filter_alpha", self.filter_alpha, 1e-6, 1.0);
+        i.in_range("notch_threshold_scale", self.notch_threshold_scale, 0.05, 20.0);
         if !(3..=15).contains(&self.median_window) || self.median_window.is_multiple_of(2) {
             i.push(
                 "median_window",

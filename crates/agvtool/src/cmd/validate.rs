@@ -26,6 +26,7 @@ Examples:
   agvtool validate 'runs/*.mcap' --gate data/validation/gate.toml
   agvtool validate runs/ --events events/   (passages, fixes, bands .parquet)
   agvtool validate runs/ --report report/   (report.md with PNG plots)
+  agvtool validate runs/ --sweep sonar.notch_threshold_scale=0.5,0.75,1,1.5,2 --report pr/
 
 Exit codes: 0 all gates pass, 1 unreadable input, 2 usage, 3 invalid input
 (a variant key that does not exist, a bad gate file), 5 a gate failed.";
@@ -42,6 +43,11 @@ pub struct ValidateArgs {
     /// variant `baseline`.
     #[arg(long = "variant", value_name = "NAME:KEY=VALUE,...")]
     pub variants: Vec<String>,
+    /// Sweep one key over values, one variant per value (named KEY=VALUE),
+    /// e.g. `sonar.notch_threshold_scale=0.5,0.75,1,1.5,2` for a
+    /// precision–recall curve of the notch detector (in --report).
+    #[arg(long, value_name = "KEY=V1,V2,...")]
+    pub sweep: Vec<String>,
     /// A detection within this many metres of a true notch centre matches it.
     #[arg(long, value_name = "METRES", default_value_t = 0.02)]
     pub tolerance: f64,
@@ -124,9 +130,15 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
         bail!(ArgError::Tolerance(args.tolerance));
     }
     let scoring = Scoring { tolerance_m: args.tolerance };
-    let variants = variant::with_baseline(
-        args.variants.iter().map(|v| Variant::parse(v)).collect::<Result<Vec<_>, _>>()?,
-    )?;
+    let mut given: Vec<Variant> =
+        args.variants.iter().map(|v| Variant::parse(v)).collect::<Result<Vec<_>, _>>()?;
+    let mut sweeps = Vec::new();
+    for s in &args.sweep {
+        let sweep = variant::Sweep::parse(s)?;
+        given.extend(sweep.variants());
+        sweeps.push(sweep);
+    }
+    let variants = variant::with_baseline(given)?;
     let files = expand(&args.logs)?;
     // Load every log first: a bad one stops the run before any scoring.
     let bar = progress::bar(files.len() as u64, "reading");
@@ -170,6 +182,7 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
         observed.chunks(inputs.len().max(1)).map(|c| c.to_vec()).collect();
 
     let mut report = Report::build(scoring, &variants, &by_variant);
+    report.sweeps = sweeps;
     report.gates = gate::evaluate(&gates, |v| report.aggregate_json(v));
     print!("{}", report.summary_text());
 

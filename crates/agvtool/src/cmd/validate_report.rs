@@ -7,6 +7,9 @@
 //!   intervals and the nominal levels;
 //! * `notch_errors.png` — histograms of the matched notch position errors
 //!   per variant;
+//! * `pr_curve.png` — notch precision against recall, one point per
+//!   variant with its Clopper–Pearson whiskers, the points of each
+//!   `--sweep` joined in value order;
 //! * `bands.png` — for the first log, the baseline's lateral (y) and
 //!   heading error against time inside ± the band half-widths;
 //! * `report.md` — the text summary and the plots.
@@ -187,6 +190,76 @@ fn notch_error_plot(report: &Report, observed: &[Vec<Observations>], path: &Path
     Ok(())
 }
 
+fn pr_plot(report: &Report, path: &Path) -> Result<()> {
+    let err = plot("pr_curve.png");
+    let point = |name: &str| {
+        report.variants.iter().find(|v| v.name == name).and_then(|v| {
+            let n = v.aggregate.notch.as_ref()?;
+            Some((n.recall, n.precision))
+        })
+    };
+    let root = BitMapBackend::new(path, (800, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Notch detection: precision against recall", (SANS, 18))
+        .margin(14)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..1.02, 0.0..1.02)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_desc("recall")
+        .y_desc("precision")
+        .label_style((SANS, 13))
+        .draw()
+        .map_err(&err)?;
+    for (k, sweep) in report.sweeps.iter().enumerate() {
+        let pts: Vec<(f64, f64)> = sweep
+            .names()
+            .iter()
+            .filter_map(|n| point(n))
+            .filter_map(|(r, p)| Some((r.rate?, p.rate?)))
+            .collect();
+        let c = colour(k + 1);
+        chart
+            .draw_series(LineSeries::new(pts, c.stroke_width(2)))
+            .map_err(&err)?
+            .label(format!("sweep {}", sweep.key))
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)));
+    }
+    for v in &report.variants {
+        let Some((r, p)) = point(&v.name) else { continue };
+        let (Some(x), Some(y)) = (r.rate, p.rate) else { continue };
+        chart
+            .draw_series([
+                PathElement::new(vec![(r.ci_low, y), (r.ci_high, y)], BLACK),
+                PathElement::new(vec![(x, p.ci_low), (x, p.ci_high)], BLACK),
+            ])
+            .map_err(&err)?;
+        chart.draw_series([Circle::new((x, y), 4, colour(0).filled())]).map_err(&err)?;
+        chart
+            .draw_series([Text::new(
+                v.name.rsplit('=').next().unwrap_or(&v.name).to_string(),
+                (x, y),
+                (SANS, 12).into_font(),
+            )])
+            .map_err(&err)?;
+    }
+    if !report.sweeps.is_empty() {
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerLeft)
+            .label_font((SANS, 13))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(&err)?;
+    }
+    root.present().map_err(&err)?;
+    Ok(())
+}
+
 /// `(estimate − truth, band half-width)` of one coordinate of a frame.
 type ErrorAndHalf = fn(&agv_validate::collect::BandRecord) -> (f64, f64);
 
@@ -245,6 +318,7 @@ pub fn write(dir: &Path, report: &Report, observed: &[Vec<Observations>]) -> Res
     let tmp = set.path();
     coverage_plot(report, &tmp.join("coverage.png"))?;
     notch_error_plot(report, observed, &tmp.join("notch_errors.png"))?;
+    pr_plot(report, &tmp.join("pr_curve.png"))?;
     let first = observed.first().and_then(|logs| logs.iter().find(|o| o.has_truth));
     if let Some(first) = first {
         bands_plot(first, &tmp.join("bands.png"))?;
@@ -259,6 +333,7 @@ pub fn write(dir: &Path, report: &Report, observed: &[Vec<Observations>]) -> Res
     ));
     md.push_str("## Claims against truth\n\n![coverage](coverage.png)\n\n");
     md.push_str("## Notch position errors\n\n![notch errors](notch_errors.png)\n\n");
+    md.push_str("## Notch precision and recall\n\n![precision-recall](pr_curve.png)\n\n");
     if let Some(first) = first {
         md.push_str(&format!("## Bands and truth: {}\n\n![bands](bands.png)\n", first.source));
     }
@@ -267,7 +342,7 @@ pub fn write(dir: &Path, report: &Report, observed: &[Vec<Observations>]) -> Res
         std::fs::File::create(&path).with_context(|| format!("writing {}", path.display()))?;
     f.write_all(md.as_bytes())?;
     f.sync_all()?;
-    for png in ["coverage.png", "notch_errors.png", "bands.png"] {
+    for png in ["coverage.png", "notch_errors.png", "pr_curve.png", "bands.png"] {
         if let Ok(f) = std::fs::File::open(tmp.join(png)) {
             f.sync_all()?;
         }

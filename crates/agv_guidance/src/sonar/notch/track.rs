@@ -47,6 +47,8 @@ pub struct SensorTrack {
     fit_limits: FitLimits,
     detector: NotchDetector,
     thresholds: GradientThresholdTable,
+    /// `sonar.notch_threshold_scale`.
+    threshold_scale: f64,
     min_travel_m: f64,
     max_travel_m: f64,
     /// Filtered readings after the last refit split, for the next interval.
@@ -62,6 +64,7 @@ impl SensorTrack {
             fit_limits: FitLimits::from_config(cfg),
             detector: NotchDetector::new(NotchLimits::from_config(cfg), mount),
             thresholds,
+            threshold_scale: cfg.notch_threshold_scale,
             min_travel_m: cfg.min_interval_travel_m,
             max_travel_m: cfg.max_interval_travel_m,
             carried: Vec::new(),
@@ -146,7 +149,8 @@ impl SensorTrack {
         match fit_interval(&points, &self.fit_limits) {
             Ok(fit) => {
                 self.report_fit(&fit, &mut events);
-                let threshold = self.thresholds.threshold_at(fit.line.end_y_m());
+                let threshold =
+                    self.thresholds.threshold_at(fit.line.end_y_m()) * self.threshold_scale;
                 result.notch = self.detector.step(&fit.line, threshold, theta, &mut events);
                 result.line = Some(fit.line);
                 result.bad_fit = fit.bad_fit;
