@@ -108,9 +108,12 @@ impl VehicleRecord {
     /// * Version 1 had no `correction.interval_sigma`; its cores used the
     ///   residual σ (eq. 8.22 as printed), so a version-1 record gets
     ///   `residual`, not the newer default, and replays as it ran.
+    /// * Nor `correction.compensate_filter_lag`; its cores used the fitted
+    ///   end points as they were, so a version-1 record gets `false`.
     pub fn upgraded(mut self) -> Self {
         if self.format_version < 2 {
             self.config.correction.interval_sigma = agv_types::config::IntervalSigma::Residual;
+            self.config.correction.compensate_filter_lag = false;
         }
         self
     }
@@ -165,9 +168,14 @@ mod upgrade_tests {
         v1["config"]["correction"].as_object_mut().unwrap().remove("interval_sigma");
         let v1: VehicleRecord = serde_json::from_value(v1).unwrap();
         assert_eq!(v1.config.correction.interval_sigma, IntervalSigma::Characterisation);
-        assert_eq!(v1.upgraded().config.correction.interval_sigma, IntervalSigma::Residual);
+        assert_eq!(v1.clone().upgraded().config.correction.interval_sigma, IntervalSigma::Residual);
+        assert!(!v1.upgraded().config.correction.compensate_filter_lag);
         let v2 = VehicleRecord { format_version: 2, config: VehicleConfig::default() };
-        assert_eq!(v2.upgraded().config.correction.interval_sigma, IntervalSigma::Characterisation);
+        assert_eq!(
+            v2.clone().upgraded().config.correction.interval_sigma,
+            IntervalSigma::Characterisation
+        );
+        assert!(v2.upgraded().config.correction.compensate_filter_lag);
     }
 }
 

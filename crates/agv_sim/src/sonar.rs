@@ -20,8 +20,10 @@
 //! * **Visibility, offset and spread** come from a [`Characterisation`]
 //!   (Tables 4.1/4.2): `None` outside its region = no echo (the effective
 //!   beam narrows with range, 4.5.2). Measured range = true range +
-//!   offset + Gaussian noise of σ = `raw_to_filtered_sigma` (4, 4.6.3) ×
-//!   σ_filtered.
+//!   offset + white Gaussian noise of σ = `raw_to_filtered_sigma` ×
+//!   σ_filtered, the factor derived so that the recursive filter of eq. 4.5
+//!   leaves exactly the table's σ ([`white_noise_raw_to_filtered`]: 3 for
+//!   α = 0.2, not 4.6.3's measured "factor of four", see there).
 //! * **Notches (4.2, 8.4).** 4.2 calls them "protruding features"; 8.4
 //!   describes the echo from the notch arriving before "the signal portion
 //!   from the back of the board ... because it is further away", so a
@@ -121,11 +123,37 @@ impl Validate for SplitEcho {
     }
 }
 
+/// The filter constant of the readings behind Tables 4.1 and 4.2 (4.6.3,
+/// eq. 4.5: α = 0.2).
+pub const TABLE_FILTER_ALPHA: f64 = 0.2;
+
+/// Raw σ over filtered σ for *white* noise through the recursive filter
+/// `y_i = (1 − α) y_{i−1} + α γ_i` (eqs. 4.5, 8.1): its steady-state output
+/// variance is `α/(2 − α)` of the input's, so the ratio is `√((2 − α)/α)`,
+/// 3 for α = 0.2.
+///
+/// The thesis is inconsistent here: 4.6.3 reports the filter reducing the
+/// measured σ "by a factor of four" and eq. 8.2 writes it as
+/// `σ_f = α/(1 − α) σ`, which no first-order filter does to white noise.
+/// The rig's raw spread presumably included the late detections and
+/// spurious readings (4.6.4, 8.3) that the spike rule removes and that this
+/// simulator models separately (split echoes, `spurious_low_rate`). Table
+/// 4.2 — the σ of *filtered* static readings, which the core's confidence
+/// intervals (8.9) are built from — is the primary datum, so the
+/// simulator's raw Gaussian σ is derived from it with this exact factor:
+/// with 4 the simulated filtered σ would be 4/3 of the table it claims to
+/// reproduce (checked in the tests below).
+pub fn white_noise_raw_to_filtered(alpha: f64) -> f64 {
+    ((2.0 - alpha) / alpha).sqrt()
+}
+
 /// Sonar noise and idiosyncrasy parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SonarNoise {
-    /// Raw σ / filtered σ (4.6.3: about four).
+    /// Raw σ / filtered σ of the Gaussian reading noise. Default
+    /// [`white_noise_raw_to_filtered`]`(`[`TABLE_FILTER_ALPHA`]`)` = 3, so
+    /// that the filtered σ equals Table 4.2's.
     pub raw_to_filtered_sigma: f64,
     /// True air temperature − configured temperature (4.4, 4.6.2).
     pub temperature_error_c: f64,
@@ -145,7 +173,7 @@ pub struct SonarNoise {
 impl Default for SonarNoise {
     fn default() -> Self {
         Self {
-            raw_to_filtered_sigma: 4.0,
+            raw_to_filtered_sigma: white_noise_raw_to_filtered(TABLE_FILTER_ALPHA),
             temperature_error_c: 0.0,
             spurious_low_rate: 0.0,
             rear_spurious_factor: 4.0,
@@ -686,7 +714,7 @@ mod tests {
     }
 
     #[test]
-    fn mean_is_true_plus_offset_and_spread_is_four_sigma() {
+    fn mean_is_true_plus_offset_and_spread_is_three_sigma() {
         let noise = SonarNoise::default();
         for (range, alpha_deg) in [(0.5, 10.0), (0.3, -20.0), (0.8, 5.0)] {
             let alpha = f64::to_radians(alpha_deg);
@@ -698,7 +726,7 @@ mod tests {
             let (m, s) = mean_std(&xs);
             let incidence = alpha.abs();
             let offset = Analytic.offset_m(range, incidence).unwrap();
-            let sigma_raw = 4.0 * Analytic.sigma_filtered_m(range, incidence).unwrap();
+            let sigma_raw = 3.0 * Analytic.sigma_filtered_m(range, incidence).unwrap();
             let tick_m = speed_of_sound_m_s(16.0) / 0.8e6 / 2.0;
             let expect_s = (sigma_raw.powi(2) + tick_m.powi(2) / 12.0).sqrt();
             assert!(
@@ -711,6 +739,34 @@ mod tests {
                 "{range} {alpha_deg}: std {s} vs {expect_s}"
             );
         }
+    }
+
+    #[test]
+    fn filtered_spread_is_the_tables() {
+        // Eq. 4.5 with α = 0.2 on the default readings leaves Table 4.2's σ
+        // (4.6.3: the table is of filtered readings).
+        assert!((white_noise_raw_to_filtered(0.2) - 3.0).abs() < 1e-12);
+        let noise = SonarNoise::default();
+        let (range, incidence) = (0.5, 10f64.to_radians());
+        let pose = pose_for(SensorId::FrontRight, 2.5, range, incidence);
+        let xs: Vec<f64> = readings(&noise, SensorId::FrontRight, pose, 20_000)
+            .into_iter()
+            .map(|r| r.unwrap())
+            .collect();
+        let a = TABLE_FILTER_ALPHA;
+        let mut y = xs[0];
+        let filtered: Vec<f64> = xs
+            .iter()
+            .map(|&r| {
+                y = (1.0 - a) * y + a * r;
+                y
+            })
+            .skip(50)
+            .collect();
+        let (_, s) = mean_std(&filtered);
+        let table = Analytic.sigma_filtered_m(range, incidence).unwrap();
+        // 20 000 AR(1) readings ≈ 2 000 independent ones: σ to ~±3 %.
+        assert!((s / table - 1.0).abs() < 0.08, "filtered σ {s} vs table {table}");
     }
 
     #[test]

@@ -120,6 +120,8 @@ fn generated_grid_reproduces_table_4_1() {
     eprintln!("{cells} cells; mean raw σ / Table 4.2 σ = {mean_ratio:.2}; silent: {silent:?}");
     assert!(cells >= 40, "only {cells} cells");
     assert!(silent.is_empty(), "measured cells without an echo: {silent:?}");
-    // 4.6.3: raw σ about four times the filtered σ of Table 4.2.
-    assert!((3.5..4.5).contains(&mean_ratio), "raw/filtered σ ratio {mean_ratio:.2}");
+    // Raw σ = √((2 − α)/α) = 3 × Table 4.2's filtered σ, so that eq. 4.5
+    // leaves the table's σ (agv_sim::sonar::white_noise_raw_to_filtered;
+    // 4.6.3's "factor of four" would make the filtered σ 4/3 of the table).
+    assert!((2.7..3.3).contains(&mean_ratio), "raw/filtered σ ratio {mean_ratio:.2}");
 }

@@ -17,6 +17,7 @@ use agv_types::{LocalPose, Pose, SensorId, SonarEcho};
 
 use crate::queue::BoardView;
 use crate::sonar::confidence::{LineStats, characterised_half_width_m, position_interval};
+use crate::sonar::lag;
 use crate::sonar::notch::SensorMount;
 use crate::sonar::notch::track::{IntervalResult, SensorTrack};
 use crate::sonar::offset::{OffsetCompensation, compensate_offsets, position_from_ranges};
@@ -88,6 +89,10 @@ pub struct Interval<'a> {
     pub t_now_ns: u64,
     /// θ' at this tick (odometric).
     pub heading_local_rad: f64,
+    /// Heading change per metre of travel commanded over this interval
+    /// (the turn rate of the filter-lag compensation, [`crate::sonar::lag`]),
+    /// in the heading sense of `agv_types`.
+    pub turn_per_m: f64,
     /// Sum of the local-x shifts of full corrections in this segment: the
     /// tracks keep working in the uncorrected odometric x (track x = local
     /// x − offset), so that a correction does not tear the lines and notch
@@ -195,7 +200,7 @@ pub fn measure(
     let g = &ctx.cfg.geometry;
     let cc = &ctx.cfg.correction;
     let (rear_measured, front_measured) = (rear_line.end_y_m(), front_line.end_y_m());
-    let (rear_m, front_m, iterations) = if cc.compensate_offsets {
+    let (rear_compensated_m, front_compensated_m, iterations) = if cc.compensate_offsets {
         match compensate_offsets(ctx.characterisation, g, cc, rear_measured, front_measured) {
             Ok(OffsetCompensation::Converged { iterations, position }) => {
                 (position.rear_m, position.front_m, iterations)
@@ -211,8 +216,32 @@ pub fn measure(
     } else {
         (rear_measured, front_measured, 0)
     };
-    let board_pose = position_from_ranges(g, rear_m, front_m)
-        .map_err(|e| CorrectionRefusal::Geometry { detail: e.to_string() })?;
+    let (rear_m, front_m) = (rear_compensated_m, front_compensated_m);
+    let geometry_refusal = |e: crate::sonar::offset::PositionError| CorrectionRefusal::Geometry {
+        detail: e.to_string(),
+    };
+    let mut board_pose = position_from_ranges(g, rear_m, front_m).map_err(geometry_refusal)?;
+    // 8.2, eq. 8.10: the lines trail the truth by the filter's lag; refer
+    // both distances to the end of the interval (`sonar::lag`).
+    let (rear_m, front_m) = if cc.compensate_filter_lag {
+        let x_tick_m = ctx.x_now_m - ctx.track_offset_m;
+        // Board-relative θ' is −θ'_local on the right, +θ'_local on the
+        // left (`BoardRelativePose::to_path_frame`).
+        let side_sign = match ctx.board.side {
+            agv_types::Side::Right => -1.0,
+            agv_types::Side::Left => 1.0,
+        };
+        // Per metre of path x (travel is x / cos θ').
+        let angle_rate_per_m = side_sign * ctx.turn_per_m / board_pose.angle_rad.cos();
+        let (rear_rate, front_rate) = lag::range_rates(g, board_pose, angle_rate_per_m);
+        let alpha = ctx.cfg.sonar.filter_alpha;
+        let rear_m = rear_m + rear_rate * lag::lead_m(alpha, &rear_line, x_tick_m);
+        let front_m = front_m + front_rate * lag::lead_m(alpha, &front_line, x_tick_m);
+        board_pose = position_from_ranges(g, rear_m, front_m).map_err(geometry_refusal)?;
+        (rear_m, front_m)
+    } else {
+        (rear_m, front_m)
+    };
     let stats = |line: &crate::sonar::regression::LineFit| LineStats {
         n: line.n,
         x_end_m: line.x_last_m,
@@ -248,8 +277,8 @@ pub fn measure(
         half_heading_rad: interval.angle_half_width_rad,
         rear_m,
         front_m,
-        rear_offset_m: rear_measured - rear_m,
-        front_offset_m: front_measured - front_m,
+        rear_offset_m: rear_measured - rear_compensated_m,
+        front_offset_m: front_measured - front_compensated_m,
         rear_half_width_m: rear_half,
         front_half_width_m: front_half,
         iterations,

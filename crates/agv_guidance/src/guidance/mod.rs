@@ -538,6 +538,7 @@ impl Guidance {
             t_prev_ns: prev_ns,
             t_now_ns: frame.stamp_ns,
             heading_local_rad: local.heading_rad,
+            turn_per_m: commanded_turn_per_m(self.last_wheels, self.cfg.geometry.wheelbase_m),
             track_offset_m: self.exec.track_offset_m,
         };
         let (mut report, results) = datproc::process(&mut self.tracks, &ctx, &frame.echoes);
@@ -672,4 +673,18 @@ impl Guidance {
 /// A line, curve or wall follow (not a stop).
 fn moving_command(cmd: &PreparedCommand) -> bool {
     cmd.geometry.is_some()
+}
+
+/// Heading change per metre travelled that the wheel speeds applied over
+/// the interval command: eq. 5.4 per unit of the mean travel, `2 (v₁ −
+/// v₂) / (W_b (v₁ + v₂))` (left 1, right 2; the steps-to-metres factor of
+/// the wheel speeds cancels). The stepper motors follow their step rates,
+/// so this is the interval's turn rate without the encoders' quantisation
+/// (§7.3.2: one count is 0.5° of heading), which over one interval
+/// would swamp it (a 0.44 rad/m rate step at 2 cm of travel). 0 when the vehicle is (nearly) not moving.
+fn commanded_turn_per_m(wheels: WheelOutput, wheelbase_m: f64) -> f64 {
+    let (left, right) = (wheels.left_steps_per_s, wheels.right_steps_per_s);
+    let mean = 0.5 * (left + right);
+    let rate = (left - right) / (wheelbase_m * mean);
+    if mean.abs() > 1e-9 && rate.is_finite() { rate } else { 0.0 }
 }

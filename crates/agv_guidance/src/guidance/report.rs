@@ -46,10 +46,14 @@ pub struct Measurement {
     /// 95 % half-widths (8.24–8.26).
     pub half_y_m: f64,
     pub half_heading_rad: f64,
-    /// Perpendicular distances after offset compensation (rear, front).
+    /// Perpendicular distances after offset compensation (rear, front)
+    /// and, with `correction.compensate_filter_lag`, the filter-lag
+    /// compensation that refers them to the end of the interval
+    /// (`sonar::lag`): the fitted end point less the offset plus the lag.
     pub rear_m: f64,
     pub front_m: f64,
-    /// Offsets removed (8.17, 8.18), rear and front.
+    /// Offsets removed (8.17, 8.18), rear and front (measured end point −
+    /// offset-compensated end point, before any lag compensation).
     pub rear_offset_m: f64,
     pub front_offset_m: f64,
     /// Half-widths `δŷ_kn` of the end-point intervals (eq. 8.22, at

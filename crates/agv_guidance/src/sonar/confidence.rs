@@ -40,6 +40,28 @@
 //! readings). Eq. 8.21 with the static σ alone would claim intervals too
 //! narrow; the residual σ is narrower still, because correlated readings
 //! scatter little about their own line. `agvtool validate` measures both.
+//!
+//! Why this σ is the right one for the default: the claim of eq. 8.23 is
+//! about the *error* of ŷ_kn, which for a line through filtered readings
+//! is the OLS combination of their errors. With the readings' systematic
+//! parts removed — the characterised offsets (8.8) and the filter's lag
+//! (eq. 8.10, [`super::lag`]) — what remains is (i) the filtered static
+//! noise, whose σ Table 4.2 gives directly (it is the σ of *filtered*
+//! readings, 4.6.3) and whose serial correlation the filter fixes
+//! (`φ = 1 − α`), so `σ² k(n, φ) (1/n + (x_n − x̄)²/Sxx)` is its exact
+//! variance; and (ii) model error that the static test cannot show
+//! (surface curvature, split echoes near notch edges, 8.4, 8.9), which
+//! the residual variance estimates. Both are independent, so their
+//! variances add; the quantile is normal because (i) is known and (ii) is
+//! small. Against simulator truth (100 seeds each of the 8.10.1 and
+//! 8.10.3 scenarios, whose readings reproduce Table 4.2 after the filter)
+//! the end points cover 97.1 % [96.9, 97.3] and 97.3 % [97.1, 97.5]
+//! against the nominal 97.5 %; without the lag compensation 8.10.3 gave
+//! 91.5 %. The remaining shortfall is not Gaussian noise but a heavy
+//! tail of single large errors (up to ~2 cm, near notch edges: split
+//! echoes the in-notch refusal of 8.6 does not all catch); in 8.10.3 the
+//! rear sensors cover a little above nominal (the residual term re-counts
+//! some of (i)) and the front sensors below.
 
 use agv_types::calibration::SonarCharacterisation;
 use agv_types::config::Geometry;

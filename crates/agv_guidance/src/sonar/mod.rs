@@ -2,6 +2,7 @@
 
 pub mod confidence;
 pub mod filter;
+pub mod lag;
 pub mod notch;
 pub mod offset;
 pub mod ranging;

@@ -26,6 +26,11 @@ pub struct CorrectionConfig {
     /// Where the σ of the end-point intervals (eqs. 8.21, 8.22) comes
     /// from; see [`IntervalSigma`].
     pub interval_sigma: IntervalSigma,
+    /// Remove the recursive filter's steady-state lag (8.2, eq. 8.10) from
+    /// the fitted end points before measuring, and refer them to the end
+    /// of the control interval (8.5); see `agv_guidance::sonar::lag`. Off
+    /// measures with the end points as fitted (format-version-1 logs).
+    pub compensate_filter_lag: bool,
 }
 
 /// The σ of eq. 8.21 behind the confidence intervals of 8.9.
@@ -66,6 +71,7 @@ impl Default for CorrectionConfig {
             sensor_confidence: 0.975,
             max_correction_m: 1.0,
             interval_sigma: IntervalSigma::default(),
+            compensate_filter_lag: true,
         }
     }
 }
