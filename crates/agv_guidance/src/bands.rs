@@ -310,6 +310,68 @@ pub fn expand_sound(
     })
 }
 
+/// The encoders' quantisation, which the bands of a correction must
+/// carry (`bands.count_quantisation`): after a correction each wheel's
+/// true rotation differs from its counted one by less than one count
+/// (the fractional count at the correction and now), whatever the
+/// distance, so the counted heading change differs from the true one by
+/// less than `2 k_dr / W_b` (eq. 5.4 with ±1 count on each wheel) and the
+/// reference point's travel by less than `k_dr` (the mean of the two
+/// wheels' ±1 count, eq. 5.3, in either direction). 4.4.2's α/β factors
+/// scale the *counted* travel and cannot cover this: right after a
+/// correction has narrowed the bands to the measurement's interval, a
+/// single count (0.5° of heading, 7.3.2) takes the estimate out of them.
+/// The margin does not grow; the expansion then carries it like any other
+/// width.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QuantisationMargin {
+    pub heading_rad: f64,
+    pub position_m: f64,
+}
+
+pub fn quantisation_margin(geometry: &Geometry) -> QuantisationMargin {
+    let k = geometry.metres_per_count;
+    let w = geometry.wheelbase_m;
+    if k.is_finite() && k > 0.0 && w.is_finite() && w > 0.0 {
+        QuantisationMargin { heading_rad: 2.0 * k / w, position_m: k }
+    } else {
+        QuantisationMargin { heading_rad: 0.0, position_m: 0.0 }
+    }
+}
+
+/// Every coordinate widened by the margin (the initial bands: the counts
+/// from the start carry the same quantisation).
+pub fn widened_by(b: &PoseBands, m: QuantisationMargin) -> PoseBands {
+    PoseBands {
+        x_lo_m: b.x_lo_m - m.position_m,
+        x_hi_m: b.x_hi_m + m.position_m,
+        y_lo_m: b.y_lo_m - m.position_m,
+        y_hi_m: b.y_hi_m + m.position_m,
+        heading_lo_rad: b.heading_lo_rad - m.heading_rad,
+        heading_hi_rad: b.heading_hi_rad + m.heading_rad,
+    }
+}
+
+/// Widen the coordinates of `new` that differ from `old` (the ones a
+/// correction set) by the quantisation margin; the others are kept, so
+/// that repeated corrections do not pile margins up.
+pub fn with_quantisation(old: &PoseBands, new: &PoseBands, m: QuantisationMargin) -> PoseBands {
+    let mut b = *new;
+    if (new.x_lo_m, new.x_hi_m) != (old.x_lo_m, old.x_hi_m) {
+        b.x_lo_m -= m.position_m;
+        b.x_hi_m += m.position_m;
+    }
+    if (new.y_lo_m, new.y_hi_m) != (old.y_lo_m, old.y_hi_m) {
+        b.y_lo_m -= m.position_m;
+        b.y_hi_m += m.position_m;
+    }
+    if (new.heading_lo_rad, new.heading_hi_rad) != (old.heading_lo_rad, old.heading_hi_rad) {
+        b.heading_lo_rad -= m.heading_rad;
+        b.heading_hi_rad += m.heading_rad;
+    }
+    b
+}
+
 /// One interval of band expansion by the configured rule.
 pub fn expand_bands(
     bands: &PoseBands,
@@ -478,5 +540,36 @@ impl ErrorBands {
     pub fn is_lost(&self, config: &BandConfig) -> bool {
         let half = 0.5 * self.bands.width_x_m().max(self.bands.width_y_m());
         reaches(half, config.lost_half_width_m)
+    }
+}
+
+#[cfg(test)]
+mod quantisation_tests {
+    use super::*;
+
+    #[test]
+    fn the_margin_is_one_count_per_wheel_and_does_not_pile_up() {
+        let g = Geometry::default();
+        let m = quantisation_margin(&g);
+        assert!((m.heading_rad - 2.0 * g.metres_per_count / g.wheelbase_m).abs() < 1e-15);
+        // One count of difference is about half a degree (7.3.2).
+        assert!(
+            (0.5 * m.heading_rad).to_degrees() > 0.45 && (0.5 * m.heading_rad).to_degrees() < 0.55
+        );
+        let old = PoseBands::around(Pose::new(1.0, 0.0, 0.0), 0.05, 0.05, 0.02);
+        // A lateral correction sets y and θ only.
+        let new = PoseBands {
+            y_lo_m: -0.001,
+            y_hi_m: 0.001,
+            heading_lo_rad: -0.001,
+            heading_hi_rad: 0.001,
+            ..old
+        };
+        let b = with_quantisation(&old, &new, m);
+        assert_eq!((b.x_lo_m, b.x_hi_m), (old.x_lo_m, old.x_hi_m));
+        assert!((b.width_y_m() - (0.002 + 2.0 * m.position_m)).abs() < 1e-15);
+        assert!((b.width_heading_rad() - (0.002 + 2.0 * m.heading_rad)).abs() < 1e-15);
+        // Applied again with the same bands nothing changes.
+        assert_eq!(with_quantisation(&b, &b, m), b);
     }
 }

@@ -105,6 +105,8 @@ impl VehicleRecord {
     /// older format version (the policy of docs/log-format.md: conversions
     /// live here, never in callers). `format_version` keeps the file's.
     ///
+    /// * Version 1 had no `bands.count_quantisation` (its cores left the
+    ///   encoders' quantisation out of the bands): it gets `false`.
     /// * Version 1 had no `correction.interval_sigma`; its cores used the
     ///   residual σ (eq. 8.22 as printed), so a version-1 record gets
     ///   `residual`, not the newer default, and replays as it ran.
@@ -112,6 +114,7 @@ impl VehicleRecord {
     ///   end points as they were, so a version-1 record gets `false`.
     pub fn upgraded(mut self) -> Self {
         if self.format_version < 2 {
+            self.config.bands.count_quantisation = false;
             self.config.correction.interval_sigma = agv_types::config::IntervalSigma::Residual;
             self.config.correction.compensate_filter_lag = false;
         }
@@ -169,7 +172,8 @@ mod upgrade_tests {
         let v1: VehicleRecord = serde_json::from_value(v1).unwrap();
         assert_eq!(v1.config.correction.interval_sigma, IntervalSigma::Characterisation);
         assert_eq!(v1.clone().upgraded().config.correction.interval_sigma, IntervalSigma::Residual);
-        assert!(!v1.upgraded().config.correction.compensate_filter_lag);
+        assert!(!v1.clone().upgraded().config.correction.compensate_filter_lag);
+        assert!(!v1.upgraded().config.bands.count_quantisation);
         let v2 = VehicleRecord { format_version: 2, config: VehicleConfig::default() };
         assert_eq!(
             v2.clone().upgraded().config.correction.interval_sigma,

@@ -189,6 +189,14 @@ impl Guidance {
         if queue.commands.is_empty() {
             return Err(SetupError::EmptyQueue);
         }
+        let initial_bands = if config.bands.count_quantisation {
+            crate::bands::widened_by(
+                &initial_bands,
+                crate::bands::quantisation_margin(&config.geometry),
+            )
+        } else {
+            initial_bands
+        };
         let estimate = ErrorBands::with_bands(initial_estimate, initial_bands)
             .map_err(|_| SetupError::BadInitialPose)?;
         let speed_of_sound_m_s = speed_of_sound_m_s(config.sonar.temperature_c)
@@ -655,7 +663,13 @@ impl Guidance {
             self.lose(format!("correction of {moved:.3} m exceeds the limit"), events);
             return false;
         }
-        match self.estimate.reset(c.pose, c.bands) {
+        let bands = if self.cfg.bands.count_quantisation {
+            let margin = crate::bands::quantisation_margin(&self.cfg.geometry);
+            crate::bands::with_quantisation(&self.estimate.bands(), &c.bands, margin)
+        } else {
+            c.bands
+        };
+        match self.estimate.reset(c.pose, bands) {
             Ok(()) => {
                 events.push(datproc::corrected_event(before, &c));
                 true

@@ -30,11 +30,23 @@ pub struct BandConfig {
     /// Band half-width at which the vehicle is lost (4.4.2: ±0.5 m, half
     /// the 1 m notch spacing).
     pub lost_half_width_m: f64,
+    /// Widen every coordinate a correction sets by the encoders'
+    /// quantisation (`agv_guidance::bands::quantisation_margin`): the
+    /// counts since a correction miss up to one count per wheel, which
+    /// 4.4.2's α/β factors on the counted travel do not cover (one count
+    /// of difference is 0.5° of heading, 7.3.2).
+    pub count_quantisation: bool,
 }
 
 impl Default for BandConfig {
     fn default() -> Self {
-        Self { alpha: 1.01, beta: 0.99, rule: BandRule::Thesis, lost_half_width_m: 0.5 }
+        Self {
+            alpha: 1.01,
+            beta: 0.99,
+            rule: BandRule::Thesis,
+            lost_half_width_m: 0.5,
+            count_quantisation: true,
+        }
     }
 }
 
