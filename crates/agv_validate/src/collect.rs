@@ -15,6 +15,13 @@
 //!   point lies within ± its half-widths of the measured values
 //!   (eqs. 8.24–8.26, nominal 95 %).
 //! * The **bands** (4.4.2) claim the true pose lies inside them.
+//! * The **spike rule** (8.3) claims the readings it rejects are spikes:
+//!   each `SpikeRejected` is matched to the simulator's echo of the same
+//!   sensor with the same reading (within 1 mm, over the frame and the one
+//!   before, since a suspect last reading is decided an interval late), and
+//!   every echo of a sensor datproc processed is classed a true spike
+//!   (spurious, or a split echo more than `sonar.spike_threshold_m` from the
+//!   surface) or genuine (a full surface echo).
 //!
 //! Invariants: the collector does no I/O and never fails on a frame;
 //! a claim without truth at its frame is skipped (counted in
@@ -34,7 +41,7 @@ use agv_types::config::Geometry;
 use agv_types::frame::LocalFrame;
 use agv_types::geometry::SensorMount;
 use agv_types::state::Status;
-use agv_types::{BoardMap, NotchPassage, Pose, SensorId};
+use agv_types::{BoardMap, EchoCause, EchoTruth, NotchPassage, Pose, SensorId};
 use serde::{Deserialize, Serialize};
 
 /// What the core concluded about a detected notch.
@@ -164,6 +171,14 @@ pub struct Observations {
     /// returns to OUTNOTCH without a notch, by reason (fig. 8.9b).
     pub notch_front_edges: u64,
     pub notch_rejections: BTreeMap<String, u64>,
+    /// The spike rule (8.3) against the echoes' truth: true spikes it
+    /// rejected / let through, genuine echoes it rejected / let through.
+    pub spikes_rejected: u64,
+    pub spikes_accepted: u64,
+    pub genuine_rejected: u64,
+    pub genuine_accepted: u64,
+    /// `SpikeRejected` events with no echo of that reading in the truth.
+    pub unmatched_rejections: u64,
     pub final_status: String,
     /// Estimate − truth at the last frame.
     pub final_error_x_m: Option<f64>,
@@ -230,6 +245,12 @@ fn line_frame(path: &PathSegment) -> Option<LocalFrame> {
 #[derive(Debug, Clone)]
 pub struct Collector {
     passages: Vec<NotchPassage>,
+    echoes: Vec<EchoTruth>,
+    next_echo: usize,
+    /// Echoes of the previous frame not yet matched to a rejection, with
+    /// whether they are true spikes.
+    pending: Vec<(EchoTruth, bool)>,
+    spike_threshold_m: f64,
     next_passage: usize,
     queue: Option<PreparedQueue>,
     boards: BoardMap,
@@ -241,10 +262,22 @@ pub struct Collector {
 impl Collector {
     /// A collector for a log with these true notch passages (any order).
     pub fn new(passages: &[NotchPassage]) -> Self {
+        Self::with_echoes(passages, &[])
+    }
+
+    /// A collector that also scores the spike rule against the echoes'
+    /// truth (`/sim/echoes`).
+    pub fn with_echoes(passages: &[NotchPassage], echoes: &[EchoTruth]) -> Self {
         let mut passages = passages.to_vec();
         passages.sort_by_key(|p| p.stamp_ns);
+        let mut echoes = echoes.to_vec();
+        echoes.sort_by_key(|e| e.stamp_ns);
         Self {
             passages,
+            echoes,
+            next_echo: 0,
+            pending: Vec::new(),
+            spike_threshold_m: 0.03,
             next_passage: 0,
             queue: None,
             boards: BoardMap::default(),
@@ -282,6 +315,7 @@ impl Sink for Collector {
         self.queue = Some(scene.queue.clone());
         self.boards = scene.boards.clone();
         self.geometry = scene.config.geometry.clone();
+        self.spike_threshold_m = scene.config.sonar.spike_threshold_m;
         self.observations.source = scene.source.to_string();
         self.observations.has_truth = scene.has_truth;
         self.observations.sensor_confidence = scene.config.correction.sensor_confidence;
@@ -378,6 +412,73 @@ impl Sink for Collector {
                     }
                     _ => {}
                 }
+            }
+        }
+
+        // The spike rule against the echoes' truth.
+        let mut current = Vec::new();
+        while let Some(e) = self.echoes.get(self.next_echo).copied() {
+            if e.stamp_ns > stamp_ns {
+                break;
+            }
+            self.next_echo += 1;
+            current.push(e);
+        }
+        let processed: Vec<SensorId> =
+            output.datproc.iter().flat_map(|d| d.sensors.iter().map(|s| s.sensor)).collect();
+        let rejected: Vec<(SensorId, f64)> = output
+            .datproc
+            .iter()
+            .flat_map(|d| &d.sensors)
+            .flat_map(|s| {
+                s.events.iter().filter_map(move |e| match e {
+                    SonarEvent::SpikeRejected { raw_m, .. } => Some((s.sensor, *raw_m)),
+                    _ => None,
+                })
+            })
+            .collect();
+        let threshold = self.spike_threshold_m;
+        // (echo, true spike, arrived in an earlier frame)
+        let mut candidates: Vec<(EchoTruth, bool, bool)> =
+            std::mem::take(&mut self.pending).into_iter().map(|(e, s)| (e, s, true)).collect();
+        for e in current.into_iter().filter(|e| processed.contains(&e.sensor)) {
+            let Some(reading) = e.reading_m else { continue };
+            let spike = match e.cause {
+                EchoCause::Spurious => true,
+                EchoCause::SplitEdge => {
+                    e.true_range_m.is_none_or(|t| (reading - t).abs() > threshold)
+                }
+                EchoCause::Surface => false,
+                _ => continue,
+            };
+            candidates.push((e, spike, false));
+        }
+        let mut matched = vec![false; candidates.len()];
+        for (sensor, raw_m) in rejected {
+            let best = candidates
+                .iter()
+                .enumerate()
+                .filter(|(k, (e, _, _))| !matched[*k] && e.sensor == sensor)
+                .filter_map(|(k, (e, _, _))| Some((k, (e.reading_m? - raw_m).abs())))
+                .filter(|(_, d)| *d <= 1e-3)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            match best {
+                Some((k, _)) => matched[k] = true,
+                None => self.observations.unmatched_rejections += 1,
+            }
+        }
+        let obs = &mut self.observations;
+        for ((e, spike, earlier), rejected) in candidates.into_iter().zip(matched) {
+            // A suspect reading is decided at most one interval late (8.3).
+            if !rejected && !earlier {
+                self.pending.push((e, spike));
+                continue;
+            }
+            match (spike, rejected) {
+                (true, true) => obs.spikes_rejected += 1,
+                (true, false) => obs.spikes_accepted += 1,
+                (false, true) => obs.genuine_rejected += 1,
+                (false, false) => obs.genuine_accepted += 1,
             }
         }
 

@@ -102,6 +102,18 @@ pub struct IntervalMetrics {
     pub front_distance_error_m: Option<ErrorSummary>,
 }
 
+/// The spike rule (8.3) against the echoes' truth.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpikeMetrics {
+    /// Share of true spikes (spurious readings, split echoes beyond the
+    /// spike threshold) the rule let through to the regression.
+    pub spikes_accepted: Proportion,
+    /// Share of genuine echoes it rejected.
+    pub genuine_rejected: Proportion,
+    /// Rejections no echo of the truth explains (should be 0).
+    pub unmatched_rejections: u64,
+}
+
 /// Position fixes against truth, by the widest correction of the frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FixMetrics {
@@ -175,6 +187,8 @@ pub struct Metrics {
     /// `None`: no log had truth (not available, not zero).
     pub notch: Option<NotchMetrics>,
     pub intervals: Option<IntervalMetrics>,
+    /// `None` also for logs without `/sim/echoes`.
+    pub spikes: Option<SpikeMetrics>,
     pub fixes: Option<FixMetrics>,
     pub bands: Option<BandMetrics>,
 }
@@ -263,6 +277,9 @@ struct Pool {
     iv_err: [Vec<f64>; 2],
     iv_half: [Vec<f64>; 2],
     iv_dist: [Vec<f64>; 2],
+    // spikes: rejected, accepted, genuine rejected, genuine accepted
+    spikes: [u64; 4],
+    unmatched_rejections: u64,
     // fixes
     fix_err: [Vec<f64>; 3],
     fix_along: Vec<f64>,
@@ -365,6 +382,13 @@ impl Pool {
             self.iv_dist[0].push(iv.rear_distance_error_m);
             self.iv_dist[1].push(iv.front_distance_error_m);
         }
+        for (k, v) in
+            [obs.spikes_rejected, obs.spikes_accepted, obs.genuine_rejected, obs.genuine_accepted]
+                .into_iter()
+                .enumerate()
+        {
+            self.spikes[k] += v;
+        }
         for f in &obs.fixes {
             self.fix_err[0].push(f.error_x_m);
             self.fix_err[1].push(f.error_y_m);
@@ -425,6 +449,7 @@ impl Pool {
                 outcomes,
                 notch: None,
                 intervals: None,
+                spikes: None,
                 fixes: None,
                 bands: None,
             };
@@ -483,6 +508,14 @@ impl Pool {
                 rear_distance_error_m: ErrorSummary::of(&self.iv_dist[0]),
                 front_distance_error_m: ErrorSummary::of(&self.iv_dist[1]),
             }),
+            spikes: {
+                let [sr, sa, gr, ga] = self.spikes;
+                (sr + sa + gr + ga > 0).then(|| SpikeMetrics {
+                    spikes_accepted: Proportion::new(sa, sr + sa),
+                    genuine_rejected: Proportion::new(gr, gr + ga),
+                    unmatched_rejections: self.unmatched_rejections,
+                })
+            },
             fixes: Some(FixMetrics {
                 fixes: self.fix_err[0].len() as u64,
                 error_x_m: ErrorSummary::of(&self.fix_err[0]),

@@ -200,6 +200,12 @@ impl Report {
                 .and_then(|i| i.median_half_y_m)
                 .map_or_else(na, |h| format!("{:.2} mm", h * 1000.0))
         });
+        row("spikes let through", &|m| {
+            m.spikes.as_ref().map_or_else(na, |s| pct(&s.spikes_accepted))
+        });
+        row("genuine echoes rejected", &|m| {
+            m.spikes.as_ref().map_or_else(na, |s| pct(&s.genuine_rejected))
+        });
         row("measured y error", &|m| {
             err(m.intervals.as_ref().and_then(|i| i.error_y_m), 1000.0, "mm")
         });

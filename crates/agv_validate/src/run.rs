@@ -13,7 +13,7 @@ use crate::variant::Variant;
 /// Replay `input` with `variant` and collect what it claimed.
 pub fn observe(input: &LogInput, variant: &Variant) -> Result<Observations, ReplayError> {
     let overrides = Overrides { set: variant.set.clone(), ..Overrides::default() };
-    let mut collector = Collector::new(&input.passages);
+    let mut collector = Collector::with_echoes(&input.passages, &input.echo_truth);
     replay(input, &overrides, Window::default(), &mut [&mut collector], &mut |_, _| {})?;
     Ok(collector.observations)
 }
