@@ -100,3 +100,106 @@ pub fn paired(baseline: &[Headline], variant: &[Headline]) -> BTreeMap<String, D
     }
     out
 }
+
+/// A headline metric of a variant that got worse than in a previous
+/// report (`agvtool validate --baseline PREVIOUS.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Regression {
+    pub variant: String,
+    pub metric: String,
+    pub previous: f64,
+    pub now: f64,
+    /// How much worse is tolerated: rates by `rate_tolerance` (absolute),
+    /// errors by `error_tolerance` (relative).
+    pub tolerance: f64,
+}
+
+impl std::fmt::Display for Regression {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "[{}] {} regressed from {:.6} to {:.6} (tolerance {})",
+            self.variant, self.metric, self.previous, self.now, self.tolerance
+        )
+    }
+}
+
+/// Tolerances of [`regressions`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RegressionTolerance {
+    /// Rates (precision, recall, F1, coverage) may drop by this much.
+    pub rate_abs: f64,
+    /// Errors may grow by this fraction of the previous value.
+    pub error_rel: f64,
+}
+
+impl Default for RegressionTolerance {
+    fn default() -> Self {
+        Self { rate_abs: 0.01, error_rel: 0.10 }
+    }
+}
+
+/// The headline metrics of each variant's aggregate, now against a
+/// previous report's (variants matched by name; a metric missing from
+/// either side is not compared).
+pub fn regressions(
+    previous: &[(String, Headline)],
+    now: &[(String, Headline)],
+    tolerance: RegressionTolerance,
+) -> Vec<Regression> {
+    let mut out = Vec::new();
+    for (name, head) in now {
+        let Some((_, before)) = previous.iter().find(|(n, _)| n == name) else { continue };
+        for (k, (metric, value, higher_is_better)) in head.fields().into_iter().enumerate() {
+            let (Some(now_v), Some(prev_v)) = (value, before.fields()[k].1) else { continue };
+            let (worse, tol) = if higher_is_better {
+                (prev_v - now_v > tolerance.rate_abs, tolerance.rate_abs)
+            } else {
+                (now_v - prev_v > tolerance.error_rel * prev_v.abs(), tolerance.error_rel)
+            };
+            if worse {
+                out.push(Regression {
+                    variant: name.clone(),
+                    metric: metric.to_string(),
+                    previous: prev_v,
+                    now: now_v,
+                    tolerance: tol,
+                });
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn head(recall: f64, fix_m: f64) -> Headline {
+        Headline {
+            notch_precision: Some(1.0),
+            notch_recall: Some(recall),
+            notch_f1: None,
+            notch_error_mean_abs_m: None,
+            fix_error_rms_m: Some(fix_m),
+            interval_coverage: None,
+            band_coverage: None,
+            final_error_m: None,
+        }
+    }
+
+    #[test]
+    fn a_drop_beyond_tolerance_is_a_regression_and_within_is_not() {
+        let prev = vec![("baseline".to_string(), head(0.90, 0.010))];
+        let ok = vec![("baseline".to_string(), head(0.895, 0.0105))];
+        assert!(regressions(&prev, &ok, RegressionTolerance::default()).is_empty());
+        let bad = vec![("baseline".to_string(), head(0.85, 0.012))];
+        let r = regressions(&prev, &bad, RegressionTolerance::default());
+        let names: Vec<&str> = r.iter().map(|r| r.metric.as_str()).collect();
+        assert_eq!(names, vec!["notch_recall", "fix_error_rms_m"]);
+        assert!(r[0].to_string().contains("notch_recall regressed from 0.9"));
+        // Variants only in one report are not compared.
+        let other = vec![("x".to_string(), head(0.0, 1.0))];
+        assert!(regressions(&prev, &other, RegressionTolerance::default()).is_empty());
+    }
+}

@@ -53,6 +53,8 @@ pub struct Report {
     pub gates: Vec<GateResult>,
     /// Keys swept over values (their variants are among `variants`).
     pub sweeps: Vec<crate::variant::Sweep>,
+    /// Headline metrics worse than in `--baseline PREVIOUS.json`.
+    pub regressions: Vec<crate::compare::Regression>,
 }
 
 impl Report {
@@ -104,7 +106,14 @@ impl Report {
             comparisons,
             gates: Vec::new(),
             sweeps: Vec::new(),
+            regressions: Vec::new(),
         }
+    }
+
+    /// Each variant's aggregate headline metrics (what `--baseline`
+    /// compares).
+    pub fn headlines(&self) -> Vec<(String, Headline)> {
+        self.variants.iter().map(|v| (v.name.clone(), Headline::of(&v.aggregate))).collect()
     }
 
     /// A variant's aggregate as JSON (what gates read).
@@ -271,6 +280,12 @@ impl Report {
                     d.sign_test.ties,
                     d.sign_test.p_value
                 );
+            }
+        }
+        if !self.regressions.is_empty() {
+            let _ = writeln!(out, "\nregressions against the previous report:");
+            for r in &self.regressions {
+                let _ = writeln!(out, "  {r}");
             }
         }
         if !self.gates.is_empty() {

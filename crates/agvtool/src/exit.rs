@@ -38,6 +38,8 @@ pub enum ArgError {
     NoLogs { pattern: String },
     #[error("{pattern}: not a glob pattern: {detail}")]
     BadPattern { pattern: String, detail: String },
+    #[error("{path}: not a validate --json report: {detail}")]
+    BadBaseline { path: PathBuf, detail: String },
     #[error("--tolerance must be a positive number of metres, got {0}")]
     Tolerance(f64),
     #[error("--realtime needs --spawn, --connect or --save")]

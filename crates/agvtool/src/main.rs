@@ -59,6 +59,8 @@ enum Command {
     Config(cmd::config::ConfigCommand),
     /// Fit sonar calibration tables from characterisation logs (4.6.3, 8.6).
     Calibrate(cmd::calibrate::CalibrateArgs),
+    /// Score the core's claims (notch fixes, 8.9 intervals, error bands)
+    /// against ground truth, variant against variant.
     Validate(cmd::validate::ValidateArgs),
 }
 

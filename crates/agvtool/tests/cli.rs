@@ -335,7 +335,25 @@ fn validate_meets_the_shipped_gate_on_seeded_runs_and_reports_byte_identically()
         report["variants"][1]["aggregate"]["intervals"]["end_points"]["rate"].as_f64().unwrap();
     let default = base["intervals"]["end_points"]["rate"].as_f64().unwrap();
     assert!(residual < 0.8 && default > residual, "{residual} {default}");
-    for file in ["report.md", "coverage.png", "notch_errors.png", "bands.png"] {
+    // --baseline: the same report again passes; one whose recall was
+    // better makes the metric a regression (exit 5, named); a file that
+    // is not a report is invalid input.
+    let o = agvtool(&["validate", runs.to_str().unwrap(), "--baseline", a.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let mut better = report.clone();
+    better["variants"][0]["aggregate"]["notch"]["recall"]["rate"] = serde_json::json!(1.0);
+    let better_path = dir.path().join("better.json");
+    std::fs::write(&better_path, serde_json::to_vec(&better).unwrap()).unwrap();
+    let o =
+        agvtool(&["validate", runs.to_str().unwrap(), "--baseline", better_path.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 5, "{out}\n{err}");
+    assert!(err.contains("[baseline] notch_recall regressed from 1.0"), "{err}");
+    let o =
+        agvtool(&["validate", runs.to_str().unwrap(), "--baseline", "data/validation/gate.toml"]);
+    assert_eq!(code(&o), 3, "{:?}", text(&o));
+    assert!(text(&o).1.contains("not a validate --json report"));
+    for file in ["report.md", "coverage.png", "notch_errors.png", "pr_curve.png", "bands.png"] {
         let bytes = std::fs::read(dir.path().join("report").join(file)).unwrap();
         assert!(bytes.len() > 1000, "{file}");
     }

@@ -22,14 +22,16 @@ const EXAMPLES: &str = "\
 Examples:
   agvtool simulate data/scenarios/section-8.10.3-complex.toml --seeds 1..20 -o runs/
   agvtool validate runs/
-  agvtool validate runs/ --variant residual:sonar.interval_sigma=residual --json report.json
+  agvtool validate runs/ --variant printed:correction.interval_sigma=residual --json report.json
   agvtool validate 'runs/*.mcap' --gate data/validation/gate.toml
+  agvtool validate runs/ --json now.json --baseline last-week.json
   agvtool validate runs/ --events events/   (passages, fixes, bands .parquet)
   agvtool validate runs/ --report report/   (report.md with PNG plots)
   agvtool validate runs/ --sweep sonar.notch_threshold_scale=0.5,0.75,1,1.5,2 --report pr/
 
 Exit codes: 0 all gates pass, 1 unreadable input, 2 usage, 3 invalid input
-(a variant key that does not exist, a bad gate file), 5 a gate failed.";
+(a variant key that does not exist, a bad gate or baseline file), 5 a gate
+failed or a metric regressed against --baseline.";
 
 #[derive(Debug, Args)]
 #[command(after_help = EXAMPLES)]
@@ -59,6 +61,11 @@ pub struct ValidateArgs {
     /// "notch.recall.rate" = ">= 0.95"`); exit 5 when one fails.
     #[arg(long, value_name = "FILE.toml")]
     pub gate: Option<PathBuf>,
+    /// A previous `--json` report: exit 5 when a headline metric of a
+    /// variant in both got worse (rates by more than 0.01, errors by more
+    /// than 10 %), naming it.
+    #[arg(long, value_name = "PREVIOUS.json")]
+    pub baseline: Option<PathBuf>,
     /// Write per-event tables to DIR: passages (one row per true notch
     /// passage and its match), fixes (one per correction) and bands (one
     /// per frame), as Parquet (or CSV with --csv).
@@ -165,6 +172,17 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
         None => Vec::new(),
     };
 
+    let previous: Option<Report> =
+        match &args.baseline {
+            Some(path) => {
+                let text = read_text(path)?;
+                Some(serde_json::from_str(&text).map_err(|e| ArgError::BadBaseline {
+                    path: path.clone(),
+                    detail: e.to_string(),
+                })?)
+            }
+            None => None,
+        };
     let jobs: Vec<(usize, usize)> =
         (0..variants.len()).flat_map(|v| (0..inputs.len()).map(move |l| (v, l))).collect();
     let bar = progress::bar(jobs.len() as u64, "validating");
@@ -184,6 +202,13 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
     let mut report = Report::build(scoring, &variants, &by_variant);
     report.sweeps = sweeps;
     report.gates = gate::evaluate(&gates, |v| report.aggregate_json(v));
+    if let Some(path) = &previous {
+        report.regressions = agv_validate::compare::regressions(
+            &path.headlines(),
+            &report.headlines(),
+            agv_validate::compare::RegressionTolerance::default(),
+        );
+    }
     print!("{}", report.summary_text());
 
     if let Some(path) = &args.json {
@@ -219,11 +244,16 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
         .map(|g| {
             format!("[{}] {} {} (is {})", g.gate.variant, g.gate.metric, g.gate.condition, g.value)
         })
+        .chain(report.regressions.iter().map(|r| r.to_string()))
         .collect();
     if failed.is_empty() {
         Ok(Outcome::Ok)
     } else {
-        eprintln!("error: {} gate(s) failed: {}", failed.len(), failed.join("; "));
+        eprintln!(
+            "error: {} gate(s) failed or metric(s) regressed: {}",
+            failed.len(),
+            failed.join("; ")
+        );
         Ok(Outcome::GateFailed)
     }
 }
