@@ -17,8 +17,8 @@
 //! the threshold `T(range)` looked up in a [`GradientThresholdTable`]:
 //!
 //! * OUTNOTCH: `|Δb| > T` → front edge at the junction of the two lines
-//!   (the last x of line i−1), INNOTCH. The level outside is recorded from
-//!   line i−1 at its first reading.
+//!   (the last x of line i−1), INNOTCH. The level outside is recorded
+//!   (see *the level outside* below).
 //! * INNOTCH: travel from the front edge to the current junction > 12 cm
 //!   → reject, OUTNOTCH.
 //!   Otherwise, *before* the depth is accepted: a gradient change from
@@ -33,9 +33,40 @@
 //! (the inside of the front spike) are not rear-edge candidates; the
 //! order front edge → depth → rear edge is the one figure 8.9b shows.
 //!
-//! The level outside is carried to the current x along the board
-//! gradient implied by the heading (`±tan θ'`, see [`SensorMount`]), so
-//! the depth check holds on a slanted course.
+//! **The level outside** (8.6: the current reading "compared with that
+//! recorded outside the notch") is the least-squares line (eqs. 8.14,
+//! 8.15) through the filtered readings kept before the front edge (up to
+//! the rig's 0.5 s, 8.1), carried to the current x along *its measured
+//! gradient*. The range trend a corner sensor sees is not the heading's
+//! `±tan θ'` alone: a sensor `a` ahead of the reference point swings by
+//! `a Δθ'` when the vehicle turns (eq. 4.3), `a κ` per metre — 0.08 m/m
+//! for the front sensors (a = 0.8 m) at κ = 0.1 m⁻¹, 8 mm over a notch,
+//! which pushed true notches out of the 3–5 cm depth window while the
+//! controller was still taking out a heading error. The measured trend
+//! holds both, and a θ' estimate that is still wrong. With less than one
+//! interval's readings (2 cm) before the edge, the level of line i−1 at
+//! its first reading and the heading's gradient (see [`SensorMount`]) are
+//! used. The face level compared with it is the current line's mean
+//! reading ȳ (the regression's least-variance value, eq. 8.21 at x̄), not
+//! the junction's end points, which are extrapolated into the V that a
+//! negative → positive change makes and so read the face too low.
+//!
+//! **Rear edge on a gradual rise.** The rear spike of 8.4 (6–10) starts
+//! as a rise of the notch echo's range as its amplitude fails, which may
+//! take two lines or more; then no *consecutive* change exceeds `T` until
+//! the rise ends, 3–4 cm past the notch end, and the 12 cm travel check
+//! rejects the notch first. *After the depth is accepted*, a line whose
+//! gradient departs from the outside trend by more than `T` is therefore
+//! also a rear edge: on the face the previous line follows the outside
+//! trend, so this is the same threshold on the same gradient change,
+//! measured against a steadier reference than the previous line alone.
+//!
+//! **Junction quantisation.** Junctions come one interval apart, so the
+//! travel and the length between them are whole intervals' travel. The
+//! thesis' limits, 12 cm and 8–12 cm, are 6 and 4–6 intervals at its
+//! 0.2 m/s; they are applied with half the current interval's travel of
+//! slack on either side, so that a vehicle 2 % fast (6 intervals =
+//! 12.3 cm) does not lose every notch to the travel check.
 //!
 //! **Local x** (8.7): the vehicle x at the notch centre is the mean of the
 //! vehicle x at the two edges, "symmetrical around the true centre" (8.7)
@@ -134,13 +165,21 @@ pub struct NotchObservation {
     pub notch_x_m: f64,
 }
 
+/// The range outside a notch: `level_m` at `x_m`, changing by
+/// `gradient` metres of range per metre of x.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct OutsideTrend {
+    level_m: f64,
+    x_m: f64,
+    gradient: f64,
+}
+
 /// INNOTCH bookkeeping.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct InNotch {
     front_x_m: f64,
     theta_local_rad: f64,
-    outside_level_m: f64,
-    outside_x_m: f64,
+    outside: OutsideTrend,
     depth_m: Option<f64>,
     /// The rear edge's junction x and the measured length, once found,
     /// while the rear mid-depth crossing is still to be read.
@@ -150,6 +189,13 @@ struct InNotch {
 /// Filtered readings kept while OUTNOTCH (8.1: the rig keeps 0.5 s, 50
 /// readings, per sensor); the front edge lies within the last interval.
 const KEEP_OUTSIDE: usize = 50;
+/// The outside trend needs this many readings before the front edge
+/// (one control interval's at 100 Hz, 6.12) …
+const MIN_OUTSIDE_READINGS: usize = 10;
+/// … spanning at least this much travel (one interval at the thesis'
+/// 0.2 m/s); otherwise the level of the line before the edge and the
+/// heading's board gradient are used.
+const MIN_OUTSIDE_SPAN_M: f64 = 0.02;
 /// Bound on the readings kept while INNOTCH (12 cm of travel plus a
 /// pending rear crossing at ≥ 0.5 mm per reading).
 const KEEP_INSIDE: usize = 600;
@@ -209,11 +255,16 @@ impl NotchDetector {
         let big = change.abs() > threshold;
         let Some(mut s) = self.state else {
             if big {
+                let dir = if line.x_last_m >= line.x_first_m { 1.0 } else { -1.0 };
+                let outside = self.outside_trend(edge_x_m, dir).unwrap_or(OutsideTrend {
+                    level_m: prev.predict_m(prev.x_first_m),
+                    x_m: prev.x_first_m,
+                    gradient: self.mount.board_gradient(theta_local_rad),
+                });
                 self.state = Some(InNotch {
                     front_x_m: edge_x_m,
                     theta_local_rad,
-                    outside_level_m: prev.predict_m(prev.x_first_m),
-                    outside_x_m: prev.x_first_m,
+                    outside,
                     depth_m: None,
                     rear: None,
                 });
@@ -228,8 +279,11 @@ impl NotchDetector {
         if let (Some(depth_m), Some((rear_x_m, length_m))) = (s.depth_m, s.rear) {
             return self.try_accept(&s, depth_m, rear_x_m, length_m, edge_x_m, events);
         }
+        // 8.6's 12 cm and 8–12 cm with half an interval of slack (module
+        // doc, junction quantisation).
+        let slack_m = 0.5 * (line.x_last_m - prev.x_last_m).abs();
         let travel_m = (edge_x_m - s.front_x_m).abs();
-        if travel_m > self.limits.max_travel_m {
+        if travel_m > self.limits.max_travel_m + slack_m {
             return self.reject(edge_x_m, NotchRejection::TravelExceeded { travel_m }, events);
         }
         match s.depth_m {
@@ -239,8 +293,8 @@ impl NotchDetector {
                 // the x-gradients change sign.
                 let dir = if line.x_last_m >= line.x_first_m { 1.0 } else { -1.0 };
                 if dir * prev.b1 < 0.0 && dir * line.b1 > 0.0 {
-                    let face_m = 0.5 * (prev.end_y_m() + line.predict_m(edge_x_m));
-                    let depth_m = self.outside_at(&s, edge_x_m) - face_m;
+                    // 8.6's "current level", the line's mean (module doc).
+                    let depth_m = self.outside_at(&s, line.mean_x_m) - line.mean_y_m;
                     if (self.limits.depth_min_m..=self.limits.depth_max_m).contains(&depth_m) {
                         s.depth_m = Some(depth_m);
                         self.state = Some(s);
@@ -255,9 +309,13 @@ impl NotchDetector {
                 }
                 None
             }
-            Some(depth_m) if big => {
+            // Rear edge (8.6): a large change from the previous line, or,
+            // on a gradual rise, from the outside trend (module doc).
+            Some(depth_m) if big || (line.b1 - s.outside.gradient).abs() > threshold => {
                 let length_m = (edge_x_m - s.front_x_m).abs();
-                if !(self.limits.length_min_m..=self.limits.length_max_m).contains(&length_m) {
+                let (min_m, max_m) =
+                    (self.limits.length_min_m - slack_m, self.limits.length_max_m + slack_m);
+                if !(min_m..=max_m).contains(&length_m) {
                     return self.reject(
                         edge_x_m,
                         NotchRejection::LengthOutOfBounds { length_m },
@@ -270,9 +328,35 @@ impl NotchDetector {
         }
     }
 
-    /// The level outside the notch carried to `x_m` along the board.
+    /// The level outside the notch carried to `x_m` along the range
+    /// trend measured before the front edge.
     fn outside_at(&self, s: &InNotch, x_m: f64) -> f64 {
-        s.outside_level_m + self.mount.board_gradient(s.theta_local_rad) * (x_m - s.outside_x_m)
+        let o = &s.outside;
+        o.level_m + o.gradient * (x_m - o.x_m)
+    }
+
+    /// The range trend outside the notch (module doc, "level outside"):
+    /// the least-squares line (eqs. 8.14, 8.15) through the kept filtered
+    /// readings up to the front edge `edge_x_m` (travelling along `dir`),
+    /// evaluated at the edge. `None` with fewer than
+    /// [`MIN_OUTSIDE_READINGS`] readings or less than
+    /// [`MIN_OUTSIDE_SPAN_M`] of board behind the edge.
+    fn outside_trend(&self, edge_x_m: f64, dir: f64) -> Option<OutsideTrend> {
+        let before: Vec<(f64, f64)> =
+            self.readings.iter().copied().filter(|(x, _)| dir * (x - edge_x_m) <= 0.0).collect();
+        if before.len() < MIN_OUTSIDE_READINGS {
+            return None;
+        }
+        let fit = crate::sonar::regression::fit_line(&before).ok()?;
+        if (fit.x_last_m - fit.x_first_m).abs() < MIN_OUTSIDE_SPAN_M {
+            return None;
+        }
+        let level_m = fit.predict_m(edge_x_m);
+        (level_m.is_finite() && fit.b1.is_finite()).then_some(OutsideTrend {
+            level_m,
+            x_m: edge_x_m,
+            gradient: fit.b1,
+        })
     }
 
     /// Accept the notch with its centre from the mid-depth crossings, or
