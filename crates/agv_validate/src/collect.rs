@@ -9,8 +9,28 @@
 //!   (`x̂ − x_true`, both at the frame) gives the claimed position in the
 //!   true frame, which is compared with the true notch centres.
 //! * A **passage** (`/sim/notch_passages`) is *eligible* — one a detector
-//!   should find — when it was visible and *datproc* was watching that
-//!   board with that sensor's pair in the frame that contains it (6.12).
+//!   should find — when it was visible, *datproc* was watching that
+//!   board with that sensor's pair in the frame that contains it (6.12),
+//!   and had been watching it, without a break, since its first fitted
+//!   line with the sensor's beam (on the true pose) at least
+//!   [`NOTCH_HISTORY_M`] short of the notch's near end. The detector of §8.6 compares the notch face with
+//!   "that recorded outside the notch" and finds the front edge as a
+//!   gradient change *between two lines*, so it needs a line fitted on
+//!   the board before the notch; a sensor that starts watching on or at
+//!   the edge of a notch (at the start of a run the rear sensors may
+//!   stand next to the first notch) has no outside level and no front
+//!   edge to see, whatever the detector. Nor is a passage eligible when
+//!   the vehicle turned so much while the beam crossed the notch (± the
+//!   same history) that the turn alone moved the sensor along the board,
+//!   relative to the reference point, by more than
+//!   [`NOTCH_ROTATION_SHIFT_M`]: §8.7 measures the notch in the reference
+//!   point's x and adds the sensor offset at one θ', assuming "the
+//!   vehicle's heading ... constant as a sensor passes a notch"; with the
+//!   corner sensors 0.4 m off the centre line, a turn of 0.025 rad over a
+//!   notch already shifts it by 1 cm — the ±1 cm the thesis claims for the
+//!   x measurement (8.7). Such passages occur at the start of a run with a
+//!   large initial misalignment (8.10.3), while the controller steers it
+//!   out at curvatures of 1–3 m⁻¹.
 //! * A **measurement** (8.8, 8.9) claims the true (y, θ') of the reference
 //!   point lies within ± its half-widths of the measured values
 //!   (eqs. 8.24–8.26, nominal 95 %).
@@ -31,7 +51,7 @@
 
 use std::collections::BTreeMap;
 
-use agv_guidance::guidance::{CorrectionKind, CorrectionRefusal, GuidanceEvent};
+use agv_guidance::guidance::{CorrectionKind, CorrectionRefusal, GuidanceEvent, StepOutput};
 use agv_guidance::local_frame::PathSegment;
 use agv_guidance::queue::PreparedQueue;
 use agv_guidance::sonar::notch::events::{NotchRejection, SonarEvent};
@@ -241,6 +261,33 @@ fn line_frame(path: &PathSegment) -> Option<LocalFrame> {
     }
 }
 
+/// Board a sensor's beam must have covered, while *datproc* watched, in
+/// front of a notch's near end for the passage to be eligible: one line
+/// on the board outside the notch (one 100 ms interval, 2 cm at the
+/// thesis' 0.2 m/s, 6.12, 8.5) plus the reach of the beam's footprint,
+/// which meets the notch before the beam centre does (8.4, figure 8.4b
+/// (1); about 3 cm at the 0.5 m ranges of the shipped scenarios).
+pub const NOTCH_HISTORY_M: f64 = 0.05;
+
+/// Largest along-board shift of a sensor relative to the reference point,
+/// caused by the vehicle turning while the beam crosses a notch, for the
+/// passage to be eligible: the thesis' ±1 cm accuracy of the local x
+/// measurement (8.7), which assumes a constant heading over the notch.
+pub const NOTCH_ROTATION_SHIFT_M: f64 = 0.01;
+
+/// Frames within this time of a passage are searched for its crossing
+/// (at the slowest driven speeds, ≥ 0.05 m/s, 20 cm take 4 s).
+const PASSAGE_WINDOW_NS: u64 = 5_000_000_000;
+
+/// Where a sensor's beam was on a board when *datproc* began watching it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct WatchStart {
+    board: usize,
+    /// Along the board from its start, on the true pose; `None` while the
+    /// frames so far had no truth.
+    along_m: Option<f64>,
+}
+
 /// The replay sink of a validation.
 #[derive(Debug, Clone)]
 pub struct Collector {
@@ -252,10 +299,15 @@ pub struct Collector {
     pending: Vec<(EchoTruth, bool)>,
     spike_threshold_m: f64,
     next_passage: usize,
+    /// Per corner sensor being watched: where its watch began.
+    watch: BTreeMap<SensorId, WatchStart>,
     queue: Option<PreparedQueue>,
     boards: BoardMap,
     geometry: Geometry,
     last_truth: Option<Pose>,
+    /// Every true pose seen with its stamp, in time order (for the turn
+    /// over a passage).
+    truth_track: Vec<(u64, Pose)>,
     pub observations: Observations,
 }
 
@@ -279,10 +331,12 @@ impl Collector {
             pending: Vec::new(),
             spike_threshold_m: 0.03,
             next_passage: 0,
+            watch: BTreeMap::new(),
             queue: None,
             boards: BoardMap::default(),
             geometry: Geometry::default(),
             last_truth: None,
+            truth_track: Vec::new(),
             observations: Observations::default(),
         }
     }
@@ -293,6 +347,80 @@ impl Collector {
         let (s, c) = b.heading_rad.sin_cos();
         let p = Pose::new(b.start_x_m + along_m * c, b.start_y_m + along_m * s, b.heading_rad);
         Some(frame.to_local(p).x_m)
+    }
+
+    /// A sensor's beam position along a board (from its start), on the
+    /// true pose: the sensor's projection onto the board line (specular
+    /// reflection, 4.5.2).
+    fn sensor_along_m(&self, sensor: SensorId, truth: Pose, board: usize) -> Option<f64> {
+        let b = self.boards.boards.get(board)?;
+        let at = SensorMount::of(sensor, &self.geometry).placed(truth);
+        let (s, c) = b.heading_rad.sin_cos();
+        Some((at.x_m - b.start_x_m) * c + (at.y_m - b.start_y_m) * s)
+    }
+
+    /// Update the watch starts for this frame: *datproc* reported the
+    /// sensors it watched on the command's board `view` (board index).
+    fn update_watch(&mut self, output: &StepOutput, view: Option<usize>, truth: Option<Pose>) {
+        for sensor in
+            [SensorId::RearLeft, SensorId::FrontLeft, SensorId::RearRight, SensorId::FrontRight]
+        {
+            let report =
+                output.datproc.iter().flat_map(|d| &d.sensors).find(|r| r.sensor == sensor);
+            let (Some(report), Some(board)) = (report, view) else {
+                self.watch.remove(&sensor);
+                continue;
+            };
+            // The watch counts from the first line fitted (a vehicle at
+            // rest gives readings but no line, 6.12).
+            let along_now = truth
+                .filter(|_| report.line.is_some())
+                .and_then(|t| self.sensor_along_m(sensor, t, board));
+            match self.watch.get_mut(&sensor) {
+                Some(w) if w.board == board => {
+                    if w.along_m.is_none() {
+                        w.along_m = along_now;
+                    }
+                }
+                _ => {
+                    self.watch.insert(sensor, WatchStart { board, along_m: along_now });
+                }
+            }
+        }
+    }
+
+    /// The passage's sensor began watching its board at least
+    /// [`NOTCH_HISTORY_M`] before the notch's near end.
+    fn has_history(&self, p: &NotchPassage) -> bool {
+        let Some(start) = self.watch.get(&p.sensor).filter(|w| w.board == p.board) else {
+            return false;
+        };
+        let Some(start_m) = start.along_m else { return false };
+        let half_m = self.boards.boards.get(p.board).map_or(0.0, |b| 0.5 * b.notch_length_m);
+        (p.along_m - start_m).abs() >= half_m + NOTCH_HISTORY_M
+    }
+
+    /// How far the vehicle's turning moved the passage's sensor along the
+    /// board relative to the reference point while the beam was within
+    /// the notch ± [`NOTCH_HISTORY_M`] (true poses); `None` without truth
+    /// there.
+    fn rotation_shift_m(&self, p: &NotchPassage) -> Option<f64> {
+        let b = self.boards.boards.get(p.board)?;
+        let reach_m = 0.5 * b.notch_length_m + NOTCH_HISTORY_M;
+        let (s, c) = b.heading_rad.sin_cos();
+        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+        // The beam's crossing of this notch, not a later pass of the board.
+        let near = |stamp_ns: u64| stamp_ns.abs_diff(p.stamp_ns) <= PASSAGE_WINDOW_NS;
+        for &(_, t) in self.truth_track.iter().filter(|(stamp_ns, _)| near(*stamp_ns)) {
+            let Some(along_m) = self.sensor_along_m(p.sensor, t, p.board) else { continue };
+            if (along_m - p.along_m).abs() > reach_m {
+                continue;
+            }
+            let reference_m = (t.x_m - b.start_x_m) * c + (t.y_m - b.start_y_m) * s;
+            lo = lo.min(along_m - reference_m);
+            hi = hi.max(along_m - reference_m);
+        }
+        (hi >= lo).then_some(hi - lo)
     }
 
     /// True perpendicular distance of a corner sensor to the board line
@@ -483,6 +611,7 @@ impl Sink for Collector {
         }
 
         // Passages inside this frame's interval.
+        self.update_watch(output, view.as_ref().map(|v| v.board_index), truth);
         while let Some(p) = self.passages.get(self.next_passage).copied() {
             if p.stamp_ns > stamp_ns {
                 break;
@@ -491,11 +620,8 @@ impl Sink for Collector {
             let watching = output.datproc.as_ref().is_some_and(|d| Some(d.side) == p.sensor.side())
                 && view.as_ref().is_some_and(|v| v.board_index == p.board);
             let notch_x_m = frame.and_then(|f| self.board_point_x(&f, p.board, p.along_m));
-            self.observations.passages.push(PassageRecord {
-                passage: p,
-                eligible: p.visible && watching && frame.is_some(),
-                notch_x_m,
-            });
+            let eligible = p.visible && watching && frame.is_some() && self.has_history(&p);
+            self.observations.passages.push(PassageRecord { passage: p, eligible, notch_x_m });
         }
         let obs = &mut self.observations;
 
@@ -504,6 +630,7 @@ impl Sink for Collector {
             obs.distance_m += (truth.x_m - previous.x_m).hypot(truth.y_m - previous.y_m);
         }
         self.last_truth = Some(truth);
+        self.truth_track.push((stamp_ns, truth));
         let error = (
             state.pose.x_m - truth.x_m,
             state.pose.y_m - truth.y_m,
@@ -577,6 +704,14 @@ impl Sink for Collector {
     }
 
     fn end(&mut self, summary: &Summary) -> Result<(), SinkError> {
+        for i in 0..self.observations.passages.len() {
+            let p = self.observations.passages[i].passage;
+            if self.observations.passages[i].eligible
+                && self.rotation_shift_m(&p).is_none_or(|d| d > NOTCH_ROTATION_SHIFT_M)
+            {
+                self.observations.passages[i].eligible = false;
+            }
+        }
         self.observations.final_status = match &summary.final_status {
             Status::Running => "running",
             Status::Stopped => "stopped",
