@@ -43,12 +43,18 @@
 //! for the front sensors (a = 0.8 m) at κ = 0.1 m⁻¹, 8 mm over a notch,
 //! which pushed true notches out of the 3–5 cm depth window while the
 //! controller was still taking out a heading error. The measured trend
-//! holds both, and a θ' estimate that is still wrong. With less than one
-//! interval's readings (2 cm) before the edge, the level of line i−1 at
-//! its first reading and the heading's gradient (see [`SensorMount`]) are
-//! used. The face level compared with it is the current line's mean
-//! reading ȳ (the regression's least-variance value, eq. 8.21 at x̄), not
-//! the junction's end points, which are extrapolated into the V that a
+//! holds both, and a θ' estimate that is still wrong. Readings of an
+//! earlier INNOTCH episode (a rejected front edge, e.g. the oscillation
+//! before a notch of figure 8.5b, or the last notch) are not outside
+//! readings and are left out. With less than one interval's readings
+//! (2 cm) left before the edge, the level of line i−1 at its first
+//! reading and the heading's gradient
+//! (see [`SensorMount`]) are used. The face level compared with it is
+//! the current line's mean reading ȳ (8.6: "the current level"; the
+//! regression's least-variance value, eq. 8.21 at x̄) — the previous
+//! line's when the current one departs from the outside trend by more
+//! than `T`, i.e. already rises off the face as the rear edge — not the
+//! junction's end points, which are extrapolated into the V that the
 //! negative → positive change makes and so read the face too low.
 //!
 //! **Rear edge on a gradual rise.** The rear spike of 8.4 (6–10) starts
@@ -209,11 +215,22 @@ pub struct NotchDetector {
     prev_line: Option<LineFit>,
     /// Recent filtered readings `(x_m, range_m)` in time order.
     readings: Vec<(f64, f64)>,
+    /// Where the last INNOTCH episode ended (accepted or rejected): the
+    /// readings before it belonged to a candidate notch, not to the board
+    /// outside one, and are not used for the outside trend.
+    episode_end_x_m: Option<f64>,
 }
 
 impl NotchDetector {
     pub fn new(limits: NotchLimits, mount: SensorMount) -> Self {
-        Self { limits, mount, state: None, prev_line: None, readings: Vec::new() }
+        Self {
+            limits,
+            mount,
+            state: None,
+            prev_line: None,
+            readings: Vec::new(),
+            episode_end_x_m: None,
+        }
     }
 
     /// INNOTCH?
@@ -230,6 +247,7 @@ impl NotchDetector {
         self.state = None;
         self.prev_line = None;
         self.readings.clear();
+        self.episode_end_x_m = None;
     }
 
     /// Record the interval's filtered readings (time order) before
@@ -254,9 +272,13 @@ impl NotchDetector {
         let edge_x_m = prev.x_last_m;
         let big = change.abs() > threshold;
         let Some(mut s) = self.state else {
-            if big {
-                let dir = if line.x_last_m >= line.x_first_m { 1.0 } else { -1.0 };
-                let outside = self.outside_trend(edge_x_m, dir).unwrap_or(OutsideTrend {
+            let dir = if line.x_last_m >= line.x_first_m { 1.0 } else { -1.0 };
+            let measured = self.outside_trend(edge_x_m, dir);
+            // Front edge (8.6): a large change from the previous line, or
+            // from the range trend before it (module doc).
+            let departs = measured.is_some_and(|o| (line.b1 - o.gradient).abs() > threshold);
+            if big || departs {
+                let outside = measured.unwrap_or(OutsideTrend {
                     level_m: prev.predict_m(prev.x_first_m),
                     x_m: prev.x_first_m,
                     gradient: self.mount.board_gradient(theta_local_rad),
@@ -293,8 +315,12 @@ impl NotchDetector {
                 // the x-gradients change sign.
                 let dir = if line.x_last_m >= line.x_first_m { 1.0 } else { -1.0 };
                 if dir * prev.b1 < 0.0 && dir * line.b1 > 0.0 {
-                    // 8.6's "current level", the line's mean (module doc).
-                    let depth_m = self.outside_at(&s, line.mean_x_m) - line.mean_y_m;
+                    // 8.6's "current level": the current line's mean
+                    // reading, or the previous line's when the current one
+                    // already rises off the face as a rear edge (module doc).
+                    let rising = (line.b1 - s.outside.gradient).abs() > threshold;
+                    let face = if rising { &prev } else { line };
+                    let depth_m = self.outside_at(&s, face.mean_x_m) - face.mean_y_m;
                     if (self.limits.depth_min_m..=self.limits.depth_max_m).contains(&depth_m) {
                         s.depth_m = Some(depth_m);
                         self.state = Some(s);
@@ -340,10 +366,16 @@ impl NotchDetector {
     /// readings up to the front edge `edge_x_m` (travelling along `dir`),
     /// evaluated at the edge. `None` with fewer than
     /// [`MIN_OUTSIDE_READINGS`] readings or less than
-    /// [`MIN_OUTSIDE_SPAN_M`] of board behind the edge.
+    /// [`MIN_OUTSIDE_SPAN_M`] of board behind the edge since the last
+    /// INNOTCH episode ended.
     fn outside_trend(&self, edge_x_m: f64, dir: f64) -> Option<OutsideTrend> {
-        let before: Vec<(f64, f64)> =
-            self.readings.iter().copied().filter(|(x, _)| dir * (x - edge_x_m) <= 0.0).collect();
+        let after_episode = |x: f64| self.episode_end_x_m.is_none_or(|e| dir * (x - e) > 0.0);
+        let before: Vec<(f64, f64)> = self
+            .readings
+            .iter()
+            .copied()
+            .filter(|&(x, _)| dir * (x - edge_x_m) <= 0.0 && after_episode(x))
+            .collect();
         if before.len() < MIN_OUTSIDE_READINGS {
             return None;
         }
@@ -380,6 +412,7 @@ impl NotchDetector {
             return None;
         };
         self.state = None;
+        self.episode_end_x_m = Some(now_x_m);
         let observation = NotchObservation {
             front_edge_x_m: s.front_x_m,
             rear_edge_x_m: rear_x_m,
@@ -433,6 +466,7 @@ impl NotchDetector {
         events: &mut Vec<SonarEvent>,
     ) -> Option<NotchObservation> {
         self.state = None;
+        self.episode_end_x_m = Some(x_m);
         events.push(SonarEvent::NotchRejected { x_m, rejection });
         None
     }
