@@ -103,6 +103,8 @@ pub struct PassageRecord {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct FixRecord {
     pub stamp_ns: u64,
+    /// Truth travelled from the start of the run.
+    pub distance_m: f64,
     /// The widest correction of the frame (full > lateral > heading).
     pub kind: CorrectionKind,
     /// Estimate − truth after the correction, global frame.
@@ -644,6 +646,7 @@ impl Sink for Collector {
             let local = frame.map(|f| (f.to_local(state.pose), f.to_local(truth)));
             obs.fixes.push(FixRecord {
                 stamp_ns,
+                distance_m: obs.distance_m,
                 kind,
                 error_x_m: error.0,
                 error_y_m: error.1,

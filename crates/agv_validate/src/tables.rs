@@ -74,6 +74,7 @@ pub fn passage_table(runs: &[(&str, &Observations)], scoring: &Scoring) -> Event
 pub fn fix_table(runs: &[(&str, &Observations)]) -> EventTable {
     let (mut variant, mut log, mut stamp, mut kind) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut dist = Vec::new();
     let (mut ex, mut ey, mut eh, mut along, mut across) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (name, obs) in runs {
@@ -81,6 +82,7 @@ pub fn fix_table(runs: &[(&str, &Observations)]) -> EventTable {
             variant.push(name.to_string());
             log.push(obs.source.clone());
             stamp.push(s(f.stamp_ns));
+            dist.push(Some(f.distance_m));
             kind.push(crate::collect::kind_name(f.kind).to_string());
             ex.push(Some(f.error_x_m));
             ey.push(Some(f.error_y_m));
@@ -95,6 +97,7 @@ pub fn fix_table(runs: &[(&str, &Observations)]) -> EventTable {
             Column { name: "variant", data: ColumnData::Str(variant) },
             Column { name: "log", data: ColumnData::Str(log) },
             Column { name: "stamp_s", data: ColumnData::F64(stamp) },
+            Column { name: "distance_m", data: ColumnData::F64(dist) },
             Column { name: "kind", data: ColumnData::Str(kind) },
             Column { name: "error_x_m", data: ColumnData::F64(ex) },
             Column { name: "error_y_m", data: ColumnData::F64(ey) },

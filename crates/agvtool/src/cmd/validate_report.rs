@@ -10,6 +10,10 @@
 //! * `pr_curve.png` — notch precision against recall, one point per
 //!   variant with its Clopper–Pearson whiskers, the points of each
 //!   `--sweep` joined in value order;
+//! * `fix_errors.png` — the baseline's fix errors (across the path after
+//!   lateral fixes, along it after notch fixes) against distance travelled;
+//! * `per_log.png` — per variant, box plots (min, quartiles, max) of the
+//!   per-log fix RMS error and final error;
 //! * `bands.png` — for the first log, the baseline's lateral (y) and
 //!   heading error against time inside ± the band half-widths;
 //! * `report.md` — the text summary and the plots.
@@ -260,6 +264,138 @@ fn pr_plot(report: &Report, path: &Path) -> Result<()> {
     Ok(())
 }
 
+fn fix_error_plot(observed: &[Vec<Observations>], path: &Path) -> Result<()> {
+    use agv_guidance::guidance::CorrectionKind;
+    let err = plot("fix_errors.png");
+    let logs = observed.first().map(Vec::as_slice).unwrap_or(&[]);
+    let pts = |kind: CorrectionKind| -> Vec<(f64, f64)> {
+        logs.iter()
+            .flat_map(|o| o.fixes.iter())
+            .filter(|f| f.kind == kind)
+            .filter_map(|f| {
+                let e = match kind {
+                    CorrectionKind::Full => f.error_along_m,
+                    _ => f.error_across_m,
+                }?;
+                Some((f.distance_m, e * 1000.0))
+            })
+            .collect()
+    };
+    let lateral = pts(CorrectionKind::HeadingAndLateral);
+    let full = pts(CorrectionKind::Full);
+    let d_max = lateral.iter().chain(&full).map(|p| p.0).fold(1e-3, f64::max);
+    let e_max = lateral.iter().chain(&full).map(|p| p.1.abs()).fold(1.0, f64::max).min(100.0) * 1.1;
+    let root = BitMapBackend::new(path, (1000, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Baseline fix errors against distance travelled", (SANS, 18))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..d_max, -e_max..e_max)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_desc("distance travelled (m)")
+        .y_desc("estimate − truth (mm)")
+        .label_style((SANS, 13))
+        .draw()
+        .map_err(&err)?;
+    for (k, (name, p)) in
+        [("across, after lateral fixes", lateral), ("along, after notch fixes", full)]
+            .into_iter()
+            .enumerate()
+    {
+        let c = colour(k);
+        chart
+            .draw_series(p.iter().map(|&(x, y)| Circle::new((x, y), 2, c.filled())))
+            .map_err(&err)?
+            .label(name)
+            .legend(move |(x, y)| Circle::new((x + 8, y), 4, c.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .label_font((SANS, 13))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(&err)?;
+    root.present().map_err(&err)?;
+    Ok(())
+}
+
+fn per_log_plot(report: &Report, path: &Path) -> Result<()> {
+    let err = plot("per_log.png");
+    let root = BitMapBackend::new(path, (1000, 450)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let (left, right) = root.split_horizontally(500);
+    type Pick = fn(&agv_validate::compare::Headline) -> Option<f64>;
+    let panels: [(&_, &str, Pick); 2] = [
+        (&left, "per-log fix RMS error (mm)", |h| h.fix_error_rms_m),
+        (&right, "per-log final error (mm)", |h| h.final_error_m),
+    ];
+    for (area, title, pick) in panels {
+        let boxes: Vec<Vec<f64>> = report
+            .variants
+            .iter()
+            .map(|v| {
+                let mut x: Vec<f64> =
+                    v.logs.iter().filter_map(|l| pick(&l.headline)).map(|e| e * 1000.0).collect();
+                x.sort_by(f64::total_cmp);
+                x
+            })
+            .collect();
+        let top = boxes.iter().flatten().copied().fold(1.0, f64::max) * 1.1;
+        let n = boxes.len().max(1);
+        let mut chart = ChartBuilder::on(area)
+            .caption(title, (SANS, 15))
+            .margin(10)
+            .x_label_area_size(35)
+            .y_label_area_size(45)
+            .build_cartesian_2d(0.0..n as f64, 0.0..top)
+            .map_err(&err)?;
+        let names: Vec<String> = report.variants.iter().map(|v| v.name.clone()).collect();
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(2 * n + 1)
+            .x_label_formatter(&|x| {
+                let i = x.floor() as usize;
+                if (x - i as f64 - 0.5).abs() < 1e-6 {
+                    names.get(i).cloned().unwrap_or_default()
+                } else {
+                    String::new()
+                }
+            })
+            .label_style((SANS, 12))
+            .draw()
+            .map_err(&err)?;
+        let q = |x: &[f64], p: f64| x[((x.len() - 1) as f64 * p).round() as usize];
+        for (k, x) in boxes.iter().enumerate() {
+            if x.is_empty() {
+                continue;
+            }
+            let (x0, x1, xm) = (k as f64 + 0.25, k as f64 + 0.75, k as f64 + 0.5);
+            let c = colour(k);
+            chart
+                .draw_series([
+                    Rectangle::new([(x0, q(x, 0.25)), (x1, q(x, 0.75))], c.mix(0.5).filled()),
+                    Rectangle::new([(x0, q(x, 0.25)), (x1, q(x, 0.75))], BLACK),
+                ])
+                .map_err(&err)?;
+            chart
+                .draw_series([
+                    PathElement::new(vec![(x0, q(x, 0.5)), (x1, q(x, 0.5))], BLACK.stroke_width(2)),
+                    PathElement::new(vec![(xm, q(x, 0.0)), (xm, q(x, 0.25))], BLACK),
+                    PathElement::new(vec![(xm, q(x, 0.75)), (xm, q(x, 1.0))], BLACK),
+                ])
+                .map_err(&err)?;
+        }
+    }
+    root.present().map_err(&err)?;
+    Ok(())
+}
+
 /// `(estimate − truth, band half-width)` of one coordinate of a frame.
 type ErrorAndHalf = fn(&agv_validate::collect::BandRecord) -> (f64, f64);
 
@@ -319,6 +455,8 @@ pub fn write(dir: &Path, report: &Report, observed: &[Vec<Observations>]) -> Res
     coverage_plot(report, &tmp.join("coverage.png"))?;
     notch_error_plot(report, observed, &tmp.join("notch_errors.png"))?;
     pr_plot(report, &tmp.join("pr_curve.png"))?;
+    fix_error_plot(observed, &tmp.join("fix_errors.png"))?;
+    per_log_plot(report, &tmp.join("per_log.png"))?;
     let first = observed.first().and_then(|logs| logs.iter().find(|o| o.has_truth));
     if let Some(first) = first {
         bands_plot(first, &tmp.join("bands.png"))?;
@@ -334,6 +472,7 @@ pub fn write(dir: &Path, report: &Report, observed: &[Vec<Observations>]) -> Res
     md.push_str("## Claims against truth\n\n![coverage](coverage.png)\n\n");
     md.push_str("## Notch position errors\n\n![notch errors](notch_errors.png)\n\n");
     md.push_str("## Notch precision and recall\n\n![precision-recall](pr_curve.png)\n\n");
+    md.push_str("## Fix errors\n\n![fix errors](fix_errors.png)\n\n![per log](per_log.png)\n\n");
     if let Some(first) = first {
         md.push_str(&format!("## Bands and truth: {}\n\n![bands](bands.png)\n", first.source));
     }
@@ -342,7 +481,14 @@ pub fn write(dir: &Path, report: &Report, observed: &[Vec<Observations>]) -> Res
         std::fs::File::create(&path).with_context(|| format!("writing {}", path.display()))?;
     f.write_all(md.as_bytes())?;
     f.sync_all()?;
-    for png in ["coverage.png", "notch_errors.png", "pr_curve.png", "bands.png"] {
+    for png in [
+        "coverage.png",
+        "notch_errors.png",
+        "pr_curve.png",
+        "fix_errors.png",
+        "per_log.png",
+        "bands.png",
+    ] {
         if let Ok(f) = std::fs::File::open(tmp.join(png)) {
             f.sync_all()?;
         }
