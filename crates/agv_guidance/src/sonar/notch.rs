@@ -95,6 +95,24 @@
 //! found, acceptance waits for it (at most [`NotchLimits::length_max_m`]
 //! of further travel).
 //!
+//! **The thesis variant** (`sonar.notch_detector = "thesis"`, §8.7 as
+//! printed): the centre's vehicle x is the mean of the front and rear
+//! edges' x as §8.6 records them — the junctions of the lines between
+//! which the large gradient changes occur — with no mid-depth crossings
+//! and no filter-lag correction; the notch is accepted at the rear edge
+//! without waiting for a crossing. §8.7 prints no equation, only the
+//! inputs ("the measured x positions of the front and rear edges …, the
+//! position of the sensor … relative to the AGV's reference point, and
+//! the estimated angle of the AGV as the sensor entered the state
+//! INNOTCH"); the mean is the reading of "for the apparent shifts of the
+//! two edges from the notch centre to cancel one another". *Inconsistency
+//! in the printed algorithm*: that cancellation needs edges symmetric
+//! about the centre, but the §8.6 junctions are not (both are where a
+//! spike starts, the outer end of the front spike and the inner end of the
+//! rear one, see *Local x* above), and the edges are read on filtered data
+//! that lag by eq. 8.1's group delay. The printed version is implemented
+//! as printed; `agvtool validate` measures what it costs.
+//!
 //! The notch's own x along the path is the centre's vehicle x
 //! plus the sensor's offset rotated by θ' at the front edge:
 //! `x_notch = x̄_edges + a cos θ' − b sin θ'` with `a` the sensor's
@@ -105,7 +123,7 @@
 pub mod events;
 pub mod track;
 
-use agv_types::config::SonarConfig;
+use agv_types::config::{NotchDetectorKind, SonarConfig};
 use serde::{Deserialize, Serialize};
 
 use crate::sonar::regression::LineFit;
@@ -128,6 +146,8 @@ pub struct NotchLimits {
     /// The range filter in use and its median window (`sonar.filter`).
     pub filter: agv_types::config::RangeFilterKind,
     pub median_window: usize,
+    /// How the centre is placed (`sonar.notch_detector`, module doc).
+    pub detector: NotchDetectorKind,
 }
 
 impl NotchLimits {
@@ -141,6 +161,7 @@ impl NotchLimits {
             filter_alpha: cfg.filter_alpha,
             filter: cfg.filter,
             median_window: cfg.median_window,
+            detector: cfg.notch_detector,
         }
     }
 
@@ -165,7 +186,8 @@ pub struct NotchObservation {
     /// θ' as the sensor entered INNOTCH.
     pub theta_local_rad: f64,
     /// Vehicle reference x when the sensor was opposite the notch centre:
-    /// the mean of the two mid-depth crossings less the filter lag.
+    /// the mean of the two mid-depth crossings less the filter lag
+    /// (default), or of the two edges (`sonar.notch_detector = "thesis"`).
     pub vehicle_x_at_centre_m: f64,
     /// The notch centre's local x as measured (vehicle x + sensor offset).
     pub notch_x_m: f64,
@@ -391,8 +413,8 @@ impl NotchDetector {
         })
     }
 
-    /// Accept the notch with its centre from the mid-depth crossings, or
-    /// wait for the rear crossing (at most `length_max_m` past the rear
+    /// Accept the notch with its centre from the mid-depth crossings (or
+    /// the edges, thesis variant), or wait for the rear crossing (at most `length_max_m` past the rear
     /// edge, then reject).
     fn try_accept(
         &mut self,
@@ -403,7 +425,13 @@ impl NotchDetector {
         now_x_m: f64,
         events: &mut Vec<SonarEvent>,
     ) -> Option<NotchObservation> {
-        let Some(centre_m) = self.mid_depth_centre(s, depth_m, rear_x_m) else {
+        let centre = match self.limits.detector {
+            NotchDetectorKind::MidDepth => self.mid_depth_centre(s, depth_m, rear_x_m),
+            // §8.7 as printed (module doc): the mean of the §8.6 edge
+            // junctions, no crossings, no lag correction.
+            NotchDetectorKind::Thesis => Some(0.5 * (s.front_x_m + rear_x_m)),
+        };
+        let Some(centre_m) = centre else {
             let waited_m = (now_x_m - rear_x_m).abs();
             if waited_m > self.limits.length_max_m {
                 return self.reject(now_x_m, NotchRejection::NoRearCrossing { waited_m }, events);
@@ -469,5 +497,88 @@ impl NotchDetector {
         self.episode_end_x_m = Some(x_m);
         events.push(SonarEvent::NotchRejected { x_m, rejection });
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use agv_types::SensorId;
+
+    /// Readings 2 mm apart; a notch whose filtered shape is symmetric about
+    /// the mean of the two §8.6 edge junctions (`c`), mid-depth crossings
+    /// at `c ± 4.1 cm`, face 4 cm closer than the board at 0.5 m.
+    fn range_m(x_m: f64, c_m: f64) -> f64 {
+        let d = (x_m - c_m).abs();
+        0.5 - 0.04 * ((0.049 - d) / 0.016).clamp(0.0, 1.0)
+    }
+
+    /// One synthetic pass: lines of 10 readings with the gradients of
+    /// figure 8.8b (flat, front spike up, down onto the face, a small
+    /// negative → positive change on the face, flat, rear spike up).
+    fn locate(detector: NotchDetectorKind) -> NotchObservation {
+        let cfg = SonarConfig { notch_detector: detector, ..SonarConfig::default() };
+        let mount = SensorMount {
+            sensor: SensorId::FrontLeft,
+            forward_m: 0.8,
+            lateral_m: -0.4,
+            beam_rad: -std::f64::consts::FRAC_PI_2,
+        };
+        let mut det = NotchDetector::new(NotchLimits::from_config(&cfg), mount);
+        // Interval k's readings are x = 0.9001 + 0.02 k + 0.002 j, j < 10;
+        // the front junction is the last x of interval 3, the rear one the
+        // last x of interval 8.
+        let last_x = |k: usize| 0.9001 + 0.02 * k as f64 + 0.018;
+        let c_m = 0.5 * (last_x(3) + last_x(8));
+        // (gradient, mean range) of each interval's line.
+        let lines = [
+            (0.0, 0.5),
+            (0.0, 0.5),
+            (0.0, 0.5),
+            (0.0, 0.5),
+            (1.0, 0.49),
+            (-1.0, 0.47),
+            (0.05, 0.46),
+            (0.0, 0.46),
+            (0.0, 0.46),
+            (1.0, 0.47),
+        ];
+        let mut events = Vec::new();
+        let mut found = None;
+        for (k, &(b1, mean_y)) in lines.iter().enumerate() {
+            let xs: Vec<f64> =
+                (0..10).map(|j| 0.9001 + 0.02 * k as f64 + 0.002 * j as f64).collect();
+            let readings: Vec<(f64, f64)> = xs.iter().map(|&x| (x, range_m(x, c_m))).collect();
+            let mean_x = xs.iter().sum::<f64>() / 10.0;
+            let pts: Vec<(f64, f64)> =
+                xs.iter().map(|&x| (x, mean_y + b1 * (x - mean_x))).collect();
+            let line = crate::sonar::regression::fit_line(&pts).expect("ten distinct points");
+            det.record(&readings);
+            if let Some(n) = det.step(&line, 0.1, 0.0, &mut events) {
+                found = Some(n);
+            }
+        }
+        found.unwrap_or_else(|| panic!("no notch: {events:?}"))
+    }
+
+    /// §8.7 as printed places the centre at the mean of the edge junctions
+    /// (plus the sensor offset); the default, on a shape symmetric about
+    /// that mean, sits eq. 8.1's group delay, (1 − α)/α = 4 readings =
+    /// 8 mm, behind it.
+    #[test]
+    fn thesis_variant_uses_the_edges_and_no_lag_correction() {
+        let thesis = locate(NotchDetectorKind::Thesis);
+        let mid = locate(NotchDetectorKind::MidDepth);
+        let edges_m = 0.5 * (thesis.front_edge_x_m + thesis.rear_edge_x_m);
+        assert!((thesis.vehicle_x_at_centre_m - edges_m).abs() < 1e-12, "{thesis:?}");
+        assert!((thesis.notch_x_m - (edges_m + 0.8)).abs() < 1e-12, "{thesis:?}");
+        assert!((thesis.length_m - 0.1).abs() < 1e-9, "{thesis:?}");
+        assert!((thesis.depth_m - 0.04).abs() < 1e-9, "{thesis:?}");
+        // Same edges, same depth: only the centre differs.
+        assert_eq!(mid.front_edge_x_m, thesis.front_edge_x_m);
+        assert_eq!(mid.rear_edge_x_m, thesis.rear_edge_x_m);
+        let lag_m = 4.0 * 0.002;
+        let diff_m = thesis.vehicle_x_at_centre_m - mid.vehicle_x_at_centre_m;
+        assert!((diff_m - lag_m).abs() < 1e-9, "difference {diff_m} m, lag {lag_m} m");
     }
 }

@@ -22,7 +22,7 @@ pub use control::{ControlConfig, CurvatureLimiter, GainSchedule};
 pub use correction::{CorrectionConfig, IntervalSigma};
 pub use drive::DriveConfig;
 pub use geometry::Geometry;
-pub use sonar::{RangeFilterKind, SonarConfig};
+pub use sonar::{NotchDetectorKind, RangeFilterKind, SonarConfig};
 pub use speed::SpeedConfig;
 pub use timing::Timing;
 pub use validate::{ConfigError, ConfigIssue, Issues, Validate, line_col, line_of, parse_toml};
@@ -113,6 +113,18 @@ mod tests {
                 .unwrap_err()
                 .to_string();
         assert!(err.contains("geometry.rear_sensor_offset_m"), "{err}");
+    }
+
+    #[test]
+    fn notch_detector_is_read_and_checked() {
+        let cfg = VehicleConfig::from_toml_str("[sonar]\nnotch_detector = \"thesis\"\n", "v.toml")
+            .unwrap();
+        assert_eq!(cfg.sonar.notch_detector, NotchDetectorKind::Thesis);
+        assert_eq!(VehicleConfig::default().sonar.notch_detector, NotchDetectorKind::MidDepth);
+        let err = VehicleConfig::from_toml_str("[sonar]\nnotch_detector = \"edges\"\n", "v.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("v.toml") && err.contains("edges"), "{err}");
     }
 
     #[test]

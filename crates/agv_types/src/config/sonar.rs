@@ -38,11 +38,31 @@ impl RangeFilterKind {
     }
 }
 
+/// How the notch detector places the notch centre (`sonar.notch_detector`).
+/// Both decide *whether* there is a notch the same way (§8.6); they differ
+/// in the vehicle x they report for the centre (§8.7).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum NotchDetectorKind {
+    /// The mean of the filtered readings' two mid-depth crossings less the
+    /// range filter's group delay (our refinement of §8.7, see
+    /// `agv_guidance::sonar::notch`).
+    #[default]
+    MidDepth,
+    /// §8.7 as printed: the mean of the front and rear edges' x at the
+    /// junctions of the §8.6 gradient changes, plus the sensor's offset
+    /// for θ' at the front edge; no mid-depth crossings, no lag correction.
+    Thesis,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct SonarConfig {
     /// The range filter (issue 10 variants; the thesis' is the default).
     pub filter: RangeFilterKind,
+    /// Where the notch centre is placed (issue 10 variants; `mid_depth`,
+    /// the current detector, is the default).
+    pub notch_detector: NotchDetectorKind,
     /// Readings in the running median of `filter = "median"` (odd, 3–15).
     pub median_window: usize,
     /// Factor on the notch gradient-change threshold (8.6, the calibrated
@@ -95,6 +115,7 @@ impl Default for SonarConfig {
     fn default() -> Self {
         Self {
             filter: RangeFilterKind::Recursive,
+            notch_detector: NotchDetectorKind::MidDepth,
             median_window: 5,
             notch_threshold_scale: 1.0,
             temperature_c: 16.0,
