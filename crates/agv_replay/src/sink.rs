@@ -51,16 +51,23 @@ pub trait Sink {
     fn end(&mut self, summary: &Summary) -> Result<(), SinkError>;
 }
 
-/// A sink failed; the message says where and why.
+/// A sink failed: which sink, and the error it met (kept as the source,
+/// so that callers can walk the chain and match its type).
 #[derive(Debug, thiserror::Error)]
-#[error("{sink}: {message}")]
+#[error("{sink}: {source}")]
 pub struct SinkError {
     pub sink: String,
-    pub message: String,
+    #[source]
+    pub source: Box<dyn std::error::Error + Send + Sync + 'static>,
 }
 
 impl SinkError {
-    pub fn new(sink: impl Into<String>, message: impl std::fmt::Display) -> Self {
-        Self { sink: sink.into(), message: message.to_string() }
+    /// A failure of sink `sink`; `source` is the error (or, for a broken
+    /// protocol between driver and sink, a message).
+    pub fn new(
+        sink: impl Into<String>,
+        source: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>,
+    ) -> Self {
+        Self { sink: sink.into(), source: source.into() }
     }
 }

@@ -171,7 +171,7 @@ pub struct RerunSink {
     corrections: Vec<([f32; 2], String)>,
 }
 
-fn err(e: impl std::fmt::Display) -> SinkError {
+fn err(e: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>) -> SinkError {
     SinkError::new(SINK, e)
 }
 
