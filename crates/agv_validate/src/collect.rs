@@ -51,8 +51,9 @@
 
 use std::collections::BTreeMap;
 
-use agv_guidance::guidance::{CorrectionKind, CorrectionRefusal, GuidanceEvent, StepOutput};
-use agv_guidance::local_frame::PathSegment;
+use agv_guidance::guidance::{
+    CorrectionKind, CorrectionRefusal, GuidanceEvent, StepOutput, line_frame,
+};
 use agv_guidance::queue::PreparedQueue;
 use agv_guidance::sonar::notch::events::{NotchRejection, SonarEvent};
 use agv_replay::{FrameRecord, Scene, Sink, SinkError, Summary};
@@ -248,18 +249,6 @@ fn rank(kind: CorrectionKind) -> u8 {
         CorrectionKind::Heading => 0,
         CorrectionKind::HeadingAndLateral => 1,
         CorrectionKind::Full => 2,
-    }
-}
-
-/// The straight local frame of a line segment (the frame datproc uses).
-fn line_frame(path: &PathSegment) -> Option<LocalFrame> {
-    match path {
-        PathSegment::Line(l) => Some(LocalFrame {
-            origin_x_m: l.start_x_m,
-            origin_y_m: l.start_y_m,
-            heading_rad: l.heading_rad,
-        }),
-        PathSegment::Curve(_) => None,
     }
 }
 

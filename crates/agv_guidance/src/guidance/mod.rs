@@ -152,8 +152,9 @@ pub struct Guidance {
     last_wheels: WheelOutput,
 }
 
-/// The straight local frame of a line segment.
-fn line_frame(path: &PathSegment) -> Option<LocalFrame> {
+/// The straight local frame of a line segment (the frame datproc
+/// measures in; `None` for a curve).
+pub fn line_frame(path: &PathSegment) -> Option<LocalFrame> {
     match path {
         PathSegment::Line(l) => Some(LocalFrame {
             origin_x_m: l.start_x_m,
