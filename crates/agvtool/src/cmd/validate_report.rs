@@ -33,6 +33,20 @@ use agv_validate::metrics::match_notches;
 use agv_validate::stats::Proportion;
 use anyhow::{Context, Result, anyhow};
 
+/// The legend every chart of the report draws (one style).
+macro_rules! legend {
+    ($chart:expr, $position:expr, $err:expr) => {
+        $chart
+            .configure_series_labels()
+            .position($position)
+            .label_font((SANS, 13))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(&$err)?
+    };
+}
+
 fn plot(file: &str) -> impl Fn(PlotError) -> anyhow::Error + '_ {
     move |e| anyhow!("{file}: plotting failed: {e}")
 }
@@ -117,14 +131,7 @@ fn coverage_plot(report: &Report, path: &Path) -> Result<()> {
             .label(name)
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 14, y + 5)], c.filled()));
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
-        .label_font((SANS, 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(&err)?;
+    legend!(chart, SeriesLabelPosition::LowerRight, err);
     root.present().map_err(&err)?;
     Ok(())
 }
@@ -183,13 +190,7 @@ fn notch_error_plot(report: &Report, observed: &[Vec<Observations>], path: &Path
             .label(name)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], col.stroke_width(2)));
     }
-    chart
-        .configure_series_labels()
-        .label_font((SANS, 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(&err)?;
+    legend!(chart, SeriesLabelPosition::MiddleRight, err);
     root.present().map_err(&err)?;
     Ok(())
 }
@@ -251,14 +252,7 @@ fn pr_plot(report: &Report, path: &Path) -> Result<()> {
             .map_err(&err)?;
     }
     if !report.sweeps.is_empty() {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerLeft)
-            .label_font((SANS, 13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(&err)?;
+        legend!(chart, SeriesLabelPosition::LowerLeft, err);
     }
     root.present().map_err(&err)?;
     Ok(())
@@ -313,13 +307,7 @@ fn fix_error_plot(observed: &[Vec<Observations>], path: &Path) -> Result<()> {
             .label(name)
             .legend(move |(x, y)| Circle::new((x + 8, y), 4, c.filled()));
     }
-    chart
-        .configure_series_labels()
-        .label_font((SANS, 13))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(&err)?;
+    legend!(chart, SeriesLabelPosition::MiddleRight, err);
     root.present().map_err(&err)?;
     Ok(())
 }
