@@ -5,7 +5,9 @@
 # (the test `sample_logs_replay_bit_for_bit` fails until you do).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build -q -p agvtool
+# Build as the tests do (the same features, so the build is shared with
+# `cargo test` and polars is not rebuilt with other features).
+cargo test -q --workspace --no-run
 agvtool=${CARGO_TARGET_DIR:-target}/debug/agvtool
 export AGVTOOL_NO_PROGRESS=1
 # sample log                      <- scenario

@@ -58,12 +58,7 @@ pub struct ControlInput {
     pub direction: Direction,
 }
 
-/// Why the run must stop (6.14).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum AbortReason {
-    DistanceError { error_m: f64 },
-    HeadingError { heading_rad: f64 },
-}
+pub use agv_types::state::AbortRule;
 
 /// One interval's controller output.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,7 +71,7 @@ pub struct ControlOutput {
     /// `LinearDemandHeading`).
     pub demand_heading_rad: f64,
     /// Set when the abort rule fires; the curvatures are still computed.
-    pub abort: Option<AbortReason>,
+    pub abort: Option<AbortRule>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -174,9 +169,9 @@ impl Controller {
         self.previous_demand_heading_rad = demand_heading_rad;
 
         let abort = if error_m.abs() > self.config.abort_y_m {
-            Some(AbortReason::DistanceError { error_m })
+            Some(AbortRule::DistanceError { error_m })
         } else if input.heading_rad.abs() > self.config.abort_heading_rad {
-            Some(AbortReason::HeadingError { heading_rad: input.heading_rad })
+            Some(AbortRule::HeadingError { heading_rad: input.heading_rad })
         } else {
             None
         };

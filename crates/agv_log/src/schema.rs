@@ -156,7 +156,7 @@ mod tests {
     fn every_record_shape_conforms_to_its_schema() {
         use crate::{CommandQueue, StampedWheels, TruthSample};
         use agv_types::config::{CurvatureLimiter, GainSchedule};
-        use agv_types::state::Status;
+        use agv_types::state::{AbortReason, AbortRule, LostReason, Status};
         use agv_types::*;
 
         let mut config = VehicleConfig::default();
@@ -255,8 +255,10 @@ mod tests {
             Status::Running,
             Status::Stopped,
             Status::Finished,
-            Status::Aborted { reason: "y".into() },
-            Status::Lost { reason: "x".into() },
+            Status::Aborted {
+                reason: AbortReason::Rule(AbortRule::HeadingError { heading_rad: 0.8 }),
+            },
+            Status::Lost { reason: LostReason::CorrectionTooLarge { moved_m: 0.3 } },
         ] {
             conforms(&LogRecord::State(StepState { status, ..StepState::default() }));
         }

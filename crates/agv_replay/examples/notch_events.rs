@@ -15,7 +15,7 @@ impl Sink for Print {
 
     fn frame(&mut self, r: &FrameRecord<'_>) -> Result<(), SinkError> {
         let t = r.frame.stamp_ns as f64 * 1e-9;
-        for s in r.output.datproc.iter().flat_map(|d| &d.sensors) {
+        for s in r.output.datproc.iter().flat_map(|d| d.sensors()) {
             for e in &s.events {
                 match e {
                     SonarEvent::NotchAccepted { observation } => {

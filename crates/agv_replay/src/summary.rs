@@ -135,7 +135,7 @@ impl Tally {
                 _ => {}
             }
         }
-        for s in out.datproc.iter().flat_map(|d| &d.sensors) {
+        for s in out.datproc.iter().flat_map(|d| d.sensors()) {
             for e in &s.events {
                 match e {
                     SonarEvent::NotchAccepted { .. } => self.notches.accepted += 1,

@@ -49,6 +49,14 @@ pub struct FrameTable {
     rows: usize,
 }
 
+/// One correction of a frame (a `Corrected` event).
+struct Applied {
+    kind: CorrectionKind,
+    dx_m: f64,
+    dy_m: f64,
+    dheading_rad: f64,
+}
+
 fn status_name(s: &Status) -> &'static str {
     match s {
         Status::Running => "running",
@@ -170,22 +178,21 @@ impl FrameTable {
         self.f64(&mut i, "wheel_right_steps_per_s", Some(s.wheels.right_steps_per_s));
         self.bool(&mut i, "obstacle", s.obstacle);
         let d = r.output.datproc.as_ref();
-        let sensor = |k: usize| d.and_then(|d| d.sensors.get(k));
         self.str(&mut i, "board_side", d.map_or(String::new(), |d| format!("{:?}", d.side)));
-        for (k, name) in [(0, "rear"), (1, "front")] {
-            let sr = sensor(k);
-            let end = sr.and_then(|s| s.line).map(|l| l.end_y_m());
-            let grad = sr.and_then(|s| s.line).map(|l| l.b1);
-            let (end_name, grad_name, readings_name, notch_name) = match name {
-                "rear" => {
-                    ("rear_line_end_m", "rear_line_gradient", "rear_readings", "rear_in_notch")
-                }
-                _ => {
-                    ("front_line_end_m", "front_line_gradient", "front_readings", "front_in_notch")
-                }
-            };
-            self.f64(&mut i, end_name, end);
-            self.f64(&mut i, grad_name, grad);
+        let sensors = [
+            (
+                d.map(|d| &d.rear),
+                ["rear_line_end_m", "rear_line_gradient", "rear_readings", "rear_in_notch"],
+            ),
+            (
+                d.map(|d| &d.front),
+                ["front_line_end_m", "front_line_gradient", "front_readings", "front_in_notch"],
+            ),
+        ];
+        for (sr, [end_name, grad_name, readings_name, notch_name]) in sensors {
+            let line = sr.and_then(|s| s.line);
+            self.f64(&mut i, end_name, line.map(|l| l.end_y_m()));
+            self.f64(&mut i, grad_name, line.map(|l| l.b1));
             self.u64(&mut i, readings_name, sr.map_or(0, |s| s.readings as u64));
             self.bool(&mut i, notch_name, sr.is_some_and(|s| s.in_notch));
         }
@@ -196,32 +203,25 @@ impl FrameTable {
         self.f64(&mut i, "measured_half_heading_rad", m.map(|m| m.half_heading_rad));
         // A frame may carry a lateral and one or two notch corrections: the
         // kinds are joined with '+', the changes summed.
-        let corrections: Vec<(CorrectionKind, f64, f64, f64)> = r
+        let corrections: Vec<Applied> = r
             .output
             .events
             .iter()
-            .filter_map(|e| match e {
+            .filter_map(|e| match *e {
                 GuidanceEvent::Corrected { kind, dx_m, dy_m, dheading_rad } => {
-                    Some((*kind, *dx_m, *dy_m, *dheading_rad))
+                    Some(Applied { kind, dx_m, dy_m, dheading_rad })
                 }
                 _ => None,
             })
             .collect();
-        let kinds: Vec<&str> = corrections
-            .iter()
-            .map(|c| match c.0 {
-                CorrectionKind::Heading => "heading",
-                CorrectionKind::HeadingAndLateral => "heading_and_lateral",
-                CorrectionKind::Full => "full",
-            })
-            .collect();
-        let sum = |f: fn(&(CorrectionKind, f64, f64, f64)) -> f64| {
+        let kinds: Vec<&str> = corrections.iter().map(|c| c.kind.name()).collect();
+        let sum = |f: fn(&Applied) -> f64| {
             (!corrections.is_empty()).then(|| corrections.iter().map(f).sum::<f64>())
         };
         self.str(&mut i, "correction", kinds.join("+"));
-        self.f64(&mut i, "correction_dx_m", sum(|c| c.1));
-        self.f64(&mut i, "correction_dy_m", sum(|c| c.2));
-        self.f64(&mut i, "correction_dheading_rad", sum(|c| c.3));
+        self.f64(&mut i, "correction_dx_m", sum(|c| c.dx_m));
+        self.f64(&mut i, "correction_dy_m", sum(|c| c.dy_m));
+        self.f64(&mut i, "correction_dheading_rad", sum(|c| c.dheading_rad));
         let notch = r.output.events.iter().find_map(|e| match e {
             GuidanceEvent::NotchIdentified { true_x_m, measured_x_m, .. } => {
                 Some((*true_x_m, *measured_x_m))

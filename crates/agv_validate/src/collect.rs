@@ -210,15 +210,6 @@ pub struct Observations {
     pub distance_m: f64,
 }
 
-/// The snake_case name of a correction kind (as in the JSON).
-pub fn kind_name(kind: CorrectionKind) -> &'static str {
-    match kind {
-        CorrectionKind::Heading => "heading",
-        CorrectionKind::HeadingAndLateral => "heading_and_lateral",
-        CorrectionKind::Full => "full",
-    }
-}
-
 /// The snake_case name of a refusal reason (as in the JSON).
 pub fn refusal_name(refusal: &CorrectionRefusal) -> &'static str {
     match refusal {
@@ -357,7 +348,7 @@ impl Collector {
             [SensorId::RearLeft, SensorId::FrontLeft, SensorId::RearRight, SensorId::FrontRight]
         {
             let report =
-                output.datproc.iter().flat_map(|d| &d.sensors).find(|r| r.sensor == sensor);
+                output.datproc.iter().flat_map(|d| d.sensors()).find(|r| r.sensor == sensor);
             let (Some(report), Some(board)) = (report, view) else {
                 self.watch.remove(&sensor);
                 continue;
@@ -466,7 +457,7 @@ impl Sink for Collector {
         for (i, event) in output.events.iter().enumerate() {
             match event {
                 GuidanceEvent::Corrected { kind, dx_m, dy_m, dheading_rad } => {
-                    *obs.corrections.entry(kind_name(*kind).to_string()).or_default() += 1;
+                    *obs.corrections.entry(kind.name().to_string()).or_default() += 1;
                     obs.innovations.push(Innovation {
                         stamp_ns,
                         kind: *kind,
@@ -520,7 +511,7 @@ impl Sink for Collector {
             }
         }
 
-        for report in output.datproc.iter().flat_map(|d| &d.sensors) {
+        for report in output.datproc.iter().flat_map(|d| d.sensors()) {
             for e in &report.events {
                 match e {
                     SonarEvent::FrontEdge { .. } => obs.notch_front_edges += 1,
@@ -544,11 +535,11 @@ impl Sink for Collector {
             current.push(e);
         }
         let processed: Vec<SensorId> =
-            output.datproc.iter().flat_map(|d| d.sensors.iter().map(|s| s.sensor)).collect();
+            output.datproc.iter().flat_map(|d| d.sensors().map(|s| s.sensor)).collect();
         let rejected: Vec<(SensorId, f64)> = output
             .datproc
             .iter()
-            .flat_map(|d| &d.sensors)
+            .flat_map(|d| d.sensors())
             .flat_map(|s| {
                 s.events.iter().filter_map(move |e| match e {
                     SonarEvent::SpikeRejected { raw_m, .. } => Some((s.sensor, *raw_m)),

@@ -83,7 +83,7 @@ pub fn fix_table(runs: &[(&str, &Observations)]) -> EventTable {
             log.push(obs.source.clone());
             stamp.push(s(f.stamp_ns));
             dist.push(Some(f.distance_m));
-            kind.push(crate::collect::kind_name(f.kind).to_string());
+            kind.push(f.kind.name().to_string());
             ex.push(Some(f.error_x_m));
             ey.push(Some(f.error_y_m));
             eh.push(Some(f.error_heading_rad));

@@ -25,12 +25,12 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use agv_guidance::guidance::{GuidanceEvent, SensorReport, StepOutput};
+use agv_guidance::guidance::{GuidanceEvent, StepOutput};
 use agv_guidance::sonar::notch::events::SonarEvent;
 use agv_replay::{FrameRecord, Scene, Sink, SinkError, Summary};
+use agv_types::Pose;
 use agv_types::angle::angle_diff;
 use agv_types::config::Geometry;
-use agv_types::{Pose, SonarEcho};
 use rerun::{
     LineStrips2D, Points2D, RecordingStream, RecordingStreamBuilder, SeriesLines, SeriesPoints,
     TextDocument, TimeCell,
@@ -165,7 +165,6 @@ pub struct RerunSink {
     events: TextBuffer,
     frames_buffered: usize,
     last_send: Instant,
-    previous_stamp_ns: Option<u64>,
     estimate_track: Vec<[f32; 2]>,
     truth_track: Vec<[f32; 2]>,
     corrections: Vec<([f32; 2], String)>,
@@ -251,7 +250,6 @@ impl RerunSink {
             events: TextBuffer::default(),
             frames_buffered: 0,
             last_send: Instant::now(),
-            previous_stamp_ns: None,
             estimate_track: Vec::new(),
             truth_track: Vec::new(),
             corrections: Vec::new(),
@@ -381,9 +379,9 @@ impl RerunSink {
         // Rays and line ends; empty when no datproc ran, so stale ones vanish.
         let mut rays = Vec::new();
         let mut line_ends = Vec::new();
-        for s in record.output.datproc.iter().flat_map(|d| &d.sensors) {
-            if let Some(&(_, range)) = s.samples.last()
-                && let Some((o, v)) = geometry::sensor_ray(geometry, pose, s.sensor, range)
+        for s in record.output.datproc.iter().flat_map(|d| d.sensors()) {
+            if let Some(sample) = s.samples.last()
+                && let Some((o, v)) = geometry::sensor_ray(geometry, pose, s.sensor, sample.range_m)
             {
                 rays.push((f32x2(o), f32x2(v)));
             }
@@ -465,26 +463,24 @@ impl RerunSink {
             s.push(paths::LATERAL_MEASURED, t, k, m.y_m);
             s.push(paths::HEADING_MEASURED, t, k, m.heading_rad.to_degrees());
         }
-        for (slot, report) in d.sensors.iter().enumerate() {
+        let compensated = d.measurement.map(|m| [m.rear_m, m.front_m]);
+        for (slot, report) in d.sensors().into_iter().enumerate() {
             let Some((_, p)) = run.sensors.iter().find(|(id, _)| *id == report.sensor) else {
                 continue;
             };
-            let stamps =
-                sample_stamps(report, record.frame.echoes.as_slice(), self.previous_stamp_ns, t);
-            for (&(_, range), &ts) in report.samples.iter().zip(&stamps) {
-                s.push(&p.raw, ts, k, range);
+            for sample in &report.samples {
+                s.push(&p.raw, sample.stamp_ns, k, sample.range_m);
             }
-            if let (Some(line), Some(&first), Some(&last)) =
-                (&report.line, stamps.first(), stamps.last())
+            if let (Some(line), Some(first), Some(last)) =
+                (&report.line, report.samples.first(), report.samples.last())
             {
-                s.push(&p.fit, first, k, line.predict_m(line.x_first_m));
-                s.push(&p.fit, last, k, line.end_y_m());
+                s.push(&p.fit, first.stamp_ns, k, line.predict_m(line.x_first_m));
+                s.push(&p.fit, last.stamp_ns, k, line.end_y_m());
                 s.push(&p.gradient, t, k, line.b1);
             }
             s.push(&p.in_notch, t, k, if report.in_notch { 1.0 } else { 0.0 });
-            if let Some(m) = &d.measurement {
-                let compensated = if slot == 0 { m.rear_m } else { m.front_m };
-                s.push(&p.compensated, t, k, compensated);
+            if let Some(distance_m) = compensated.and_then(|c| c.get(slot).copied()) {
+                s.push(&p.compensated, t, k, distance_m);
             }
         }
     }
@@ -495,7 +491,7 @@ impl RerunSink {
         for e in &out.events {
             self.events.push(t, k, guidance_level(e), format!("{e:?}"));
         }
-        for s in out.datproc.iter().flat_map(|d| &d.sensors) {
+        for s in out.datproc.iter().flat_map(|d| d.sensors()) {
             for e in &s.events {
                 self.events.push(t, k, sonar_level(e), format!("{}: {e:?}", s.sensor.name()));
             }
@@ -510,28 +506,6 @@ impl RerunSink {
         self.last_send = Instant::now();
         Ok(())
     }
-}
-
-/// Stamps for a sensor's raw samples. `datproc` keeps the echoes of the
-/// sensor that yielded a valid range, in order (6.12), so when the counts
-/// agree the echo stamps are the samples' stamps; otherwise (an echo was
-/// dropped by the range floor or limit) the samples are spread evenly over
-/// the interval, as 6.12 spreads their x.
-fn sample_stamps(
-    report: &SensorReport,
-    echoes: &[SonarEcho],
-    previous_ns: Option<u64>,
-    now_ns: u64,
-) -> Vec<u64> {
-    let own: Vec<u64> =
-        echoes.iter().filter(|e| e.sensor == report.sensor).map(|e| e.stamp_ns).collect();
-    let n = report.samples.len();
-    if own.len() == n {
-        return own;
-    }
-    let start = previous_ns.unwrap_or(now_ns).min(now_ns);
-    let span = (now_ns - start) as f64;
-    (1..=n).map(|i| start + (span * i as f64 / n as f64).round() as u64).collect()
 }
 
 fn guidance_level(e: &GuidanceEvent) -> Level {
@@ -599,7 +573,6 @@ impl Sink for RerunSink {
         self.buffer_events(record);
         self.run = Some(run);
         result?;
-        self.previous_stamp_ns = Some(stamp);
         self.frames_buffered += 1;
         let live_due = self.pacer.is_some() && self.last_send.elapsed() >= LIVE_FLUSH;
         if self.frames_buffered >= self.options.block_frames.max(1) || live_due {

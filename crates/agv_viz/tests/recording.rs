@@ -40,7 +40,7 @@ fn saves_a_closed_loop_run_to_a_non_empty_rrd() {
         run.outputs.iter().any(|o| o
             .datproc
             .as_ref()
-            .is_some_and(|d| d.sensors.iter().any(|s| s.line.is_some())))
+            .is_some_and(|d| d.sensors().iter().any(|s| s.line.is_some())))
     );
     assert!(
         run.outputs

@@ -4,7 +4,7 @@
 //! Everything here is plain serde data, so that replay can compare it and
 //! viewers can show it.
 
-use agv_types::state::StepState;
+use agv_types::state::{AbortReason, LostReason, StepState};
 use agv_types::{SensorId, Side};
 use serde::{Deserialize, Serialize};
 
@@ -21,14 +21,27 @@ pub struct StepOutput {
     pub events: Vec<GuidanceEvent>,
 }
 
+/// One valid range reading of the interval (§6.12).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RangeSample {
+    /// The echo's transmit time.
+    pub stamp_ns: u64,
+    /// Local x of the reference point at the transmit, interpolated over
+    /// the interval (§6.12), in the tracks' frame: the segment's local x
+    /// less the shifts of this segment's full corrections.
+    pub track_x_m: f64,
+    /// Range from the time of flight, before filtering.
+    pub range_m: f64,
+}
+
 /// One corner sensor's interval.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SensorReport {
     pub sensor: SensorId,
     /// Valid ranges (after the 10 cm floor and the range limit).
     pub readings: usize,
-    /// Raw ranges of the interval with the local x of each (6.12).
-    pub samples: Vec<(f64, f64)>,
+    /// The valid readings of the interval, in transmit order.
+    pub samples: Vec<RangeSample>,
     /// The interval's fitted line (after any refit).
     pub line: Option<LineFit>,
     /// INNOTCH after this interval.
@@ -68,9 +81,17 @@ pub struct Measurement {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DatprocReport {
     pub side: Side,
-    /// Rear, then front sensor of `side`.
-    pub sensors: Vec<SensorReport>,
+    /// The rear and front sensor of `side`.
+    pub rear: SensorReport,
+    pub front: SensorReport,
     pub measurement: Option<Measurement>,
+}
+
+impl DatprocReport {
+    /// The two sensors, rear first.
+    pub fn sensors(&self) -> [&SensorReport; 2] {
+        [&self.rear, &self.front]
+    }
 }
 
 /// Which coordinates a correction changed (4.3, 6.12).
@@ -81,8 +102,25 @@ pub enum CorrectionKind {
     Heading,
     /// θ and the one global coordinate normal to an axis-parallel path.
     HeadingAndLateral,
-    /// X, Y and θ after a notch was identified (8.7).
+    /// X, Y and θ after a notch was identified (§8.7).
     Full,
+}
+
+impl CorrectionKind {
+    /// The one name of the kind, as serde writes it and tables print it.
+    pub fn name(self) -> &'static str {
+        match self {
+            CorrectionKind::Heading => "heading",
+            CorrectionKind::HeadingAndLateral => "heading_and_lateral",
+            CorrectionKind::Full => "full",
+        }
+    }
+}
+
+impl std::fmt::Display for CorrectionKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 /// Why a measurement did not correct the estimate.
@@ -135,10 +173,10 @@ pub enum GuidanceEvent {
     AmbiguousNotch { sensor: SensorId, measured_x_m: f64, candidates: usize },
     /// The front sensor's obstacle flag was raised or cleared (6.17).
     Obstacle { set: bool, range_m: Option<f64> },
-    /// The controller's abort rule fired (6.14).
-    Aborted { reason: String },
-    /// The vehicle is lost (4.4.2, 6.12).
-    Lost { reason: String },
+    /// The run was aborted: the abort rule (§6.14) or a fault of a stage.
+    Aborted { reason: AbortReason },
+    /// The vehicle is lost (§4.4.2, §6.12).
+    Lost { reason: LostReason },
     /// The queue is complete.
     Finished,
 }

@@ -85,6 +85,19 @@ pub struct LineStats {
     pub residual_ss_m2: f64,
 }
 
+impl From<&super::regression::LineFit> for LineStats {
+    /// The one conversion from a fitted line to its interval statistics.
+    fn from(line: &super::regression::LineFit) -> Self {
+        LineStats {
+            n: line.n,
+            x_end_m: line.x_last_m,
+            x_mean_m: line.mean_x_m,
+            sxx_m2: line.sxx_m2,
+            residual_ss_m2: line.rss_m2,
+        }
+    }
+}
+
 /// Why an interval cannot be computed.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum ConfidenceError {

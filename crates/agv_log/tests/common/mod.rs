@@ -88,8 +88,12 @@ pub fn sample_records() -> Vec<TimedRecord> {
             }),
         });
         let x = 0.02 * k as f64;
-        let status =
-            if k == 40 { Status::Aborted { reason: "test".into() } } else { Status::Running };
+        let status = if k == 40 {
+            let rule = agv_types::state::AbortRule::DistanceError { error_m: 1.0 + x };
+            Status::Aborted { reason: agv_types::state::AbortReason::Rule(rule) }
+        } else {
+            Status::Running
+        };
         out.push(TimedRecord {
             log_time_ns: t,
             record: LogRecord::State(StepState {

@@ -7,6 +7,9 @@ use serde::{Deserialize, Serialize};
 use crate::frame::{LocalPose, Pose};
 use crate::samples::WheelOutput;
 
+mod reasons;
+pub use reasons::{AbortReason, AbortRule, FaultStage, LostReason};
+
 /// Odometric error bands (4.4.2): lower and upper bounds of each global
 /// coordinate. Heading bounds are unwrapped around the estimate (the lower
 /// bound may be below 0 or the upper above 2π).
@@ -57,7 +60,10 @@ impl PoseBands {
 }
 
 /// What the vehicle is doing.
-#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+///
+/// On the wire the reasons are their fixed texts (`reasons`), so logs of
+/// earlier builds read as the same typed reason.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Status {
     /// Executing a line, curve or wall-follow segment.
@@ -68,10 +74,16 @@ pub enum Status {
     /// The queue is done.
     Finished,
     /// Stopped by the abort rule (6.14) or a guidance fault.
-    Aborted { reason: String },
+    Aborted {
+        #[schemars(with = "String")]
+        reason: AbortReason,
+    },
     /// Stopped because the error bands or a correction say the vehicle is
     /// lost (4.4.2, 6.12).
-    Lost { reason: String },
+    Lost {
+        #[schemars(with = "String")]
+        reason: LostReason,
+    },
 }
 
 impl Status {
