@@ -11,7 +11,7 @@ fn error_of(edit: impl Fn(&str) -> String) -> String {
     let edited = edit(&text);
     assert_ne!(edited, text, "the edit did not apply");
     let source = path.display().to_string();
-    let e = prepare_text(&edited, &source, path.parent().unwrap()).unwrap_err();
+    let e = prepare_text(&edited, &source, path.parent().unwrap()).unwrap_err().to_string();
     assert!(e.contains(BASE), "does not name the file: {e}");
     e
 }

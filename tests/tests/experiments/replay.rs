@@ -151,7 +151,7 @@ fn a_board_across_the_path_is_refused_by_simulate_and_replay() {
         "{}\n{ACROSS}",
         SCENARIO.replace("boards_file = \"../boards/section-8.10.1.toml\"\n", ""),
     );
-    let e = prepare_text(&inline, "blocked.toml", &scenario_path("")).unwrap_err();
+    let e = prepare_text(&inline, "blocked.toml", &scenario_path("")).unwrap_err().to_string();
     assert!(e.contains("across"), "{e}");
 
     let mut records = simulate();

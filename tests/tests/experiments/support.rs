@@ -20,21 +20,48 @@ pub fn tables() -> Tables {
     Tables::shipped().unwrap()
 }
 
+/// Why a scenario could not be prepared; every message names the
+/// scenario's source.
+#[derive(Debug, thiserror::Error)]
+pub enum SupportError {
+    #[error("{0}")]
+    Scenario(#[from] agv_types::config::ConfigError),
+    #[error("{source_name}: cannot read {path}: {error}")]
+    Read { source_name: String, path: PathBuf, error: std::io::Error },
+    #[error("{source_name}: {error}")]
+    Vehicle { source_name: String, error: agv_types::config::ConfigError },
+    #[error("{source_name}: {error}")]
+    Boards { source_name: String, error: agv_types::board::BoardMapError },
+    /// Most of prepare's errors already name the source.
+    #[error("{}", named(source_name, &error.to_string()))]
+    Prepare { source_name: String, error: agv_sim::closed_loop::PrepareError },
+}
+
+fn named(source_name: &str, message: &str) -> String {
+    if message.starts_with(source_name) {
+        message.to_string()
+    } else {
+        format!("{source_name}: {message}")
+    }
+}
+
 /// Parse, resolve and prepare a scenario given as text; every error names
 /// `source` and the problem.
-pub fn prepare_text(text: &str, source: &str, dir: &Path) -> Result<Prepared, String> {
-    let scenario = Scenario::from_toml_str(text, source).map_err(|e| e.to_string())?;
+pub fn prepare_text(text: &str, source: &str, dir: &Path) -> Result<Prepared, SupportError> {
+    let scenario = Scenario::from_toml_str(text, source)?;
+    let source_name = || source.to_string();
     let read = |p: &str| {
         let path = dir.join(p);
         std::fs::read_to_string(&path)
-            .map_err(|e| format!("{source}: cannot read {}: {e}", path.display()))
             .map(|t| (t, path.display().to_string()))
+            .map_err(|error| SupportError::Read { source_name: source_name(), path, error })
     };
     let vehicle = match scenario.vehicle_source() {
         VehicleSource::Inline(v) => v.clone(),
         VehicleSource::File(p) => {
             let (t, name) = read(p)?;
-            VehicleConfig::from_toml_str(&t, &name).map_err(|e| format!("{source}: {e}"))?
+            VehicleConfig::from_toml_str(&t, &name)
+                .map_err(|error| SupportError::Vehicle { source_name: source_name(), error })?
         }
         VehicleSource::Default => VehicleConfig::default(),
     };
@@ -42,21 +69,24 @@ pub fn prepare_text(text: &str, source: &str, dir: &Path) -> Result<Prepared, St
         BoardsSource::Inline(b) => BoardMap { boards: b.to_vec() },
         BoardsSource::File(p) => {
             let (t, name) = read(p)?;
-            BoardMap::from_toml_str(&t, &name).map_err(|e| format!("{source}: {e}"))?
+            BoardMap::from_toml_str(&t, &name)
+                .map_err(|error| SupportError::Boards { source_name: source_name(), error })?
         }
         BoardsSource::None => BoardMap::default(),
     };
-    prepare(&scenario, source, vehicle, boards, &tables()).map_err(|e| {
-        // Most of prepare's errors already name the source.
-        let e = e.to_string();
-        if e.starts_with(source) { e } else { format!("{source}: {e}") }
-    })
+    prepare(&scenario, source, vehicle, boards, &tables())
+        .map_err(|error| SupportError::Prepare { source_name: source_name(), error })
 }
 
-pub fn prepare_file(name: &str) -> Result<Prepared, String> {
+pub fn prepare_file(name: &str) -> Result<Prepared, SupportError> {
     let path = scenario_path(name);
-    let text = std::fs::read_to_string(&path).map_err(|e| format!("{name}: {e}"))?;
-    prepare_text(&text, &path.display().to_string(), path.parent().unwrap())
+    let text = std::fs::read_to_string(&path).map_err(|error| SupportError::Read {
+        source_name: name.to_string(),
+        path: path.clone(),
+        error,
+    })?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    prepare_text(&text, &path.display().to_string(), dir)
 }
 
 /// One frame of a run.
