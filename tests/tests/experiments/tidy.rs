@@ -699,3 +699,78 @@ fn crate_name_patterns_match_whole_name_parts() {
     assert!(name_matches("zstd-sys", "zstd") && name_matches("clap_builder", "clap"));
     assert!(!name_matches("polarsx", "polars") && !name_matches("arrowhead", "arrow"));
 }
+
+// ---- one citation style for thesis references ----
+//
+// Issue #9 ("Readable references"): "§6.12" for sections, "eq. 8.19" for
+// equations, never a bare "6.12". The rules (which numbers are the thesis'
+// real sections and equations, read from the thesis text; which numbers are
+// values; how lists and ranges are written) live once, in
+// `scripts/cite-style.py`; these tests run its `--check` rather than keep a
+// second copy of them here that could drift. Both skip, with a note, when
+// python3 or the thesis text (exit status 3) is not there.
+
+/// Runs `scripts/cite-style.py --check` (plus `extra` arguments) from the
+/// workspace root; `None` when the check cannot run here.
+fn cite_style_check(extra: &[&std::ffi::OsStr]) -> Option<std::process::Output> {
+    let root = agv_system_tests::workspace_root();
+    let out = match Command::new("python3")
+        .arg(root.join("scripts").join("cite-style.py"))
+        .arg("--check")
+        .args(extra)
+        .current_dir(&root)
+        .output()
+    {
+        Ok(out) => out,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            eprintln!("skipped: python3 not found ({e})");
+            return None;
+        }
+        Err(e) => panic!("running scripts/cite-style.py: {e}"),
+    };
+    if out.status.code() == Some(3) {
+        eprintln!("skipped: {}", String::from_utf8_lossy(&out.stderr).trim());
+        return None;
+    }
+    Some(out)
+}
+
+#[test]
+fn thesis_references_use_one_citation_style() {
+    let Some(out) = cite_style_check(&[]) else {
+        return;
+    };
+    assert!(
+        out.status.success(),
+        "bare thesis references in comments or docs (run `python3 scripts/cite-style.py` \
+         to restyle them, `--dry-run` to see how):\n{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+#[test]
+fn citation_check_fails_on_a_bare_reference() {
+    let dir = tempfile::tempdir().expect("temporary directory");
+    let src = dir.path().join("crates").join("x").join("src");
+    std::fs::create_dir_all(&src).expect("creating the synthetic crate");
+    std::fs::write(
+        src.join("lib.rs"),
+        "//! Notch detection (thesis §8.6, eq. 8.1).\n\
+         /// Correction (4.3, 6.12), 0.5 m from the board.\n\
+         pub const NOT_A_REFERENCE: &str = \"6.12\";\n\
+         pub fn gain() -> f64 {\n    4.3 // a value, not eq. 4.3\n}\n",
+    )
+    .expect("writing the synthetic source");
+    let root_arg = [std::ffi::OsStr::new("--root"), dir.path().as_os_str()];
+    let Some(out) = cite_style_check(&root_arg) else {
+        return;
+    };
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(1), "{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    // Only the doc line with the bare pair: the styled header, the string
+    // literal and the number in code are not references.
+    let lines: Vec<&str> = stdout.lines().filter(|l| l.starts_with("crates/")).collect();
+    assert_eq!(lines.len(), 1, "{stdout}");
+    assert!(lines[0].starts_with("crates/x/src/lib.rs:2:"), "{stdout}");
+}
