@@ -1,10 +1,10 @@
-//! Per-cell fits of the characterisation (thesis 4.6.3–4.6.5, 8.2).
+//! Per-cell fits of the characterisation (thesis §4.6.3–§4.6.5, §8.2).
 //!
 //! For each (distance, angle) cell, from the readings of its segments
 //! ([`crate::frame`]):
 //!
 //! * **Spikes** — readings more than 5 robust σ from the cell's median
-//!   offset (the singular spurious readings of 8.3) are counted and left
+//!   offset (the singular spurious readings of §8.3) are counted and left
 //!   out of every statistic below.
 //! * **Raw** mean and σ of `offset = measured − true` (the raw readings
 //!   γ_i). For a static test the true distance is the set-point, so this
@@ -13,11 +13,11 @@
 //!   (`y_i = (1 − α) y_{i−1} + α γ_i`, α = 0.2) started at `y_0 = γ_0`;
 //!   the first `burn_in` outputs (default 25 = 5/α, where the start value
 //!   still weighs (1 − α)²⁵ = 0.4 %) are dropped. The tables 4.1 / 4.2 are
-//!   of filtered ranges (4.6.3), so the cell's **mean range** is the true
+//!   of filtered ranges (§4.6.3), so the cell's **mean range** is the true
 //!   distance of the node + the mean filtered offset and its **σ** is the
 //!   filtered σ. The filtered/raw σ ratio is reported beside both
 //!   predictions: `√(α/(2 − α)) = 0.333` for white noise and the thesis'
-//!   `α/(1 − α) = 0.25` (eq. 8.2, "a factor of four", 4.6.3).
+//!   `α/(1 − α) = 0.25` (eq. 8.2, "a factor of four", §4.6.3).
 //! * **Confidence interval** on the mean (offset): filtered readings are
 //!   strongly autocorrelated (τ = (2 − α)/α = 9 for white input), so the
 //!   interval is computed from the raw readings with the effective sample
@@ -27,7 +27,7 @@
 //! * **Visibility** — accepted echoes / transmits. A cell with fewer than
 //!   `min_readings` usable readings is *missing* (the thesis' `-`): its
 //!   counts are reported, its values are not guessed.
-//! * **Normality** (4.6.5, figure 4.8) — per static segment, a chi-square
+//! * **Normality** (§4.6.5, figure 4.8) — per static segment, a chi-square
 //!   test against a normal time of flight counted by the 0.8 MHz timer
 //!   ([`crate::stats::quantised_normal_chi_square`]); per cell and pooled,
 //!   the tests add. Skewness and excess kurtosis of the raw residuals,

@@ -64,7 +64,7 @@ pub fn source_of(code: u8) -> SampleSource {
 }
 
 /// Build the table. Pass samples closer than `min_clearance_m` to a notch
-/// edge or board end are kept off-grid (the split echoes there, 8.4, are
+/// edge or board end are kept off-grid (the split echoes there, §8.4, are
 /// not the characterisation of a plain face).
 pub fn build(
     samples: &[EchoSample],

@@ -19,7 +19,7 @@ pub struct Grid {
 }
 
 /// Default snap tolerance in distance (0.5 cm: the placement accuracy of
-/// a "carefully measured" set-point, 4.6.2).
+/// a "carefully measured" set-point, §4.6.2).
 pub const DEFAULT_SNAP_DISTANCE_M: f64 = 0.005;
 /// Default snap tolerance in angle (0.25°).
 pub const DEFAULT_SNAP_ANGLE_RAD: f64 = 0.25 * std::f64::consts::PI / 180.0;

@@ -3,7 +3,7 @@
 //!
 //! A log is one of:
 //!
-//! * a **static test** (4.6.2, 4.6.3): the vehicle stands still in front of
+//! * a **static test** (§4.6.2, §4.6.3): the vehicle stands still in front of
 //!   a board. The set-point of each corner sensor is its true
 //!   perpendicular distance and incidence angle to the board it faces,
 //!   computed from the simulator truth and the board map
@@ -14,7 +14,7 @@
 //!
 //! Every transmit of a characterised sensor becomes one [`EchoSample`],
 //! echo or not, so visibility (fraction of transmits with an accepted
-//! echo) can be measured. Ranges are computed as the rig does (6.17,
+//! echo) can be measured. Ranges are computed as the rig does (§6.17,
 //! `agv_guidance::sonar::ranging::Ranger` at the speed of sound of the
 //! logged temperature, eq. 4.4); readings the ranger rejects count as no
 //! echo.

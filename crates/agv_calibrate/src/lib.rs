@@ -1,7 +1,7 @@
 //! Fits the sonar characterisation of Pears (1989) from logs: the offset
 //! table (mean filtered range, table 4.1), the noise table (σ of the
-//! filtered range, table 4.2), their statistics (4.6.3–4.6.5, 8.2) and the
-//! notch gradient-change threshold table (8.6), and writes them in the
+//! filtered range, table 4.2), their statistics (§4.6.3–§4.6.5, §8.2) and the
+//! notch gradient-change threshold table (§8.6), and writes them in the
 //! layout the core loads (`calibration/pears1989/`,
 //! `calibration/notch_threshold/`). An analysis crate: polars is used only
 //! here and in the table crate `agv_table`, which writes its tables.

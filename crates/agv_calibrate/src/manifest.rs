@@ -1,5 +1,5 @@
 //! The run manifest of rig characterisation logs: which log was taken at
-//! which true distance and incidence angle (thesis 4.6.2, 4.6.3: "a
+//! which true distance and incidence angle (thesis §4.6.2, §4.6.3: "a
 //! transducer set placed at specific and carefully measured ranges and
 //! orientations relative to a correction board"). Rig logs carry no
 //! truth, so the set-point has to come from here.

@@ -1,7 +1,7 @@
-//! A monotone model of the offset surface (thesis 4.6.4, figure 4.4).
+//! A monotone model of the offset surface (thesis §4.6.4, figure 4.4).
 //!
 //! The offset `measured − true` grows as the echo weakens, with range and
-//! with incidence angle (4.6.4: "offset errors are also a function of
+//! with incidence angle (§4.6.4: "offset errors are also a function of
 //! range and orientation"; the detection point moves through the 1 ms
 //! pulse as the amplitude drops). The model is the weighted least-squares
 //! surface that is non-decreasing along every row (angle) and every
@@ -15,7 +15,7 @@
 //! Holes inside the measured region (a missing cell with measured cells
 //! on both sides in its row, else in its column) are then filled by
 //! linear interpolation of the model along that line, so the core's
-//! interpolation (8.8) never meets a gap inside the region. Nothing is
+//! interpolation (§8.8) never meets a gap inside the region. Nothing is
 //! extrapolated: cells outside the region stay missing.
 //!
 //! *Choice*: isotonic rather than a parametric smooth surface — the

@@ -1,4 +1,4 @@
-//! The notch gradient-change threshold table (thesis 8.6: "a threshold
+//! The notch gradient-change threshold table (thesis §8.6: "a threshold
 //! value is set for changes in gradient between consecutive line
 //! segments ... by using the measured perpendicular distance from a
 //! correction board in an empirically defined table"; its "tolerances ...
@@ -6,9 +6,9 @@
 //! moved at a variety of distances relative to a correction board").
 //!
 //! From board passes with truth, each corner sensor's readings are
-//! processed as the core does — the spike filter of 8.2/8.3
+//! processed as the core does — the spike filter of §8.2/§8.3
 //! (`SpikeFilter`), one least-squares line per control interval with the
-//! refit at the data maximum (8.5, 8.6, `fit_interval`) — against the
+//! refit at the data maximum (§8.5, §8.6, `fit_interval`) — against the
 //! true travel along the board. Each junction of two consecutive lines
 //! gives a gradient change `|Δb| = |b1_{i−1} − b1_i|`, located at the last
 //! reading of line i−1. By the truth, a junction is

@@ -8,7 +8,7 @@
 //! * `residual_histogram.png` — pooled standardised raw residuals with
 //!   the unit Gaussian (figure 4.8);
 //! * `thresholds.png` — quiet and edge gradient changes and the fitted
-//!   threshold vs distance (8.6), when board passes were given.
+//!   threshold vs distance (§8.6), when board passes were given.
 
 pub use agv_plot::PlotError;
 use agv_plot::SANS;

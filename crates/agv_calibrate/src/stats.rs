@@ -2,7 +2,7 @@
 //! detection, the recursive filter of eq. 4.5 / 8.1, the integrated
 //! autocorrelation time (for the effective sample size of a mean), and a
 //! chi-square test of normality that respects the 0.8 MHz timer's
-//! quantisation (4.6.2).
+//! quantisation (§4.6.2).
 //!
 //! Invariant: functions return `None` (never NaN) when the data cannot
 //! support the statistic.
@@ -34,7 +34,7 @@ pub fn median(x: &[f64]) -> Option<f64> {
 
 /// Spikes: readings further than `k` robust standard deviations
 /// (1.4826 × the median absolute deviation) from the median. The thesis'
-/// spurious readings (8.3) are singular and far out; on Gaussian noise
+/// spurious readings (§8.3) are singular and far out; on Gaussian noise
 /// `k = 5` flags 6 in 10⁷. A zero MAD (constant data) flags nothing.
 pub fn spike_mask(x: &[f64], k: f64) -> Vec<bool> {
     let Some(med) = median(x) else { return Vec::new() };
@@ -146,7 +146,7 @@ impl ChiSquare {
 }
 
 /// Chi-square test that integer timer counts `ticks` come from a normal
-/// time of flight counted by a timer of random phase (4.6.2: the start and
+/// time of flight counted by a timer of random phase (§4.6.2: the start and
 /// stop pulses fall anywhere within a clock cycle; the simulator does the
 /// same): `n = ⌊x + u⌋`, `u ~ U(0, 1)`, `x ~ N(μ, σ²)` in ticks. Then
 /// `P(n ≤ k) = ∫_k^{k+1} Φ((t − μ)/σ) dt = J(k+1) − J(k)` with

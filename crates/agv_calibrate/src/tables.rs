@@ -166,7 +166,7 @@ impl CellDiff {
 }
 
 /// Compare `fitted` with `reference` at every node of `fitted`'s grid
-/// (the reference interpolated there, as the core would, 8.8).
+/// (the reference interpolated there, as the core would, §8.8).
 pub fn compare(fitted: &Tables, reference: &SonarCharacterisation) -> Vec<CellDiff> {
     let mut out = Vec::new();
     for (r, &d) in fitted.distances_m.iter().enumerate() {

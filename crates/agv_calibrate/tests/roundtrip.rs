@@ -1,5 +1,5 @@
 //! Simulated characterisation with tables 4.1/4.2 as the truth, calibrated
-//! back (thesis 4.6.3): offsets within their confidence intervals for all
+//! back (thesis §4.6.3): offsets within their confidence intervals for all
 //! but the expected few percent, σ within 10 %, missing cells missing, and
 //! board passes agreeing with the static tests.
 
@@ -129,7 +129,7 @@ fn static_tests_recover_tables_4_1_and_4_2() {
     assert!(model.mean_cell_m(0, 2).is_some());
     assert!(cal.model.present() > cal.tables.present());
     // The fitted table in the core: corrections on held-out simulated runs
-    // (the 8.10.1 corrected run on seeds the fit never saw) are at least as
+    // (the §8.10.1 corrected run on seeds the fit never saw) are at least as
     // accurate as with the shipped table, to a millimetre, on average over
     // six runs (one run's final error varies by millimetres with the seed).
     let seeds = 71..=76u64;
@@ -142,7 +142,7 @@ fn static_tests_recover_tables_4_1_and_4_2() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Distance of the true final pose from the goal of the 8.10.1 corrected
+/// Distance of the true final pose from the goal of the §8.10.1 corrected
 /// 5 m run, with the core compensating with `calibration` (the rig's sonar
 /// follows Tables 4.1/4.2).
 fn held_out_final_error_m(calibration: &SonarCharacterisation, seed: u64) -> f64 {
@@ -182,7 +182,7 @@ fn held_out_final_error_m(calibration: &SonarCharacterisation, seed: u64) -> f64
 
 #[test]
 fn thesis_factor_four_gives_filtered_sigma_four_thirds_of_the_table() {
-    // With the simulator's default raw σ = 4 × table σ (4.6.3's "factor
+    // With the simulator's default raw σ = 4 × table σ (§4.6.3's "factor
     // of four"), white-noise filtering leaves 4/3 of the table's σ: the
     // thesis' factor is not that of eq. 4.5 on white noise.
     let dir = tmp("factor4");

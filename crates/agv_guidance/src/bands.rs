@@ -1,19 +1,19 @@
-//! Odometric error bands (thesis 4.4.2, 4.4.3, 6.11, figure 4.2).
+//! Odometric error bands (thesis §4.4.2, §4.4.3, §6.11, figure 4.2).
 //!
 //! The true wheel travel over an interval is assumed to lie in
-//! `[β, α] × measured` for each wheel (4.4.2). Each global coordinate
+//! `[β, α] × measured` for each wheel (§4.4.2). Each global coordinate
 //! keeps a lower and an upper bound ([`PoseBands`]), expanded every
 //! interval and reset to the estimated error of a position correction.
 //!
 //! Two expansion rules ([`BandRule`]):
 //!
 //! * [`BandRule::Thesis`] (default, for faithful replay): the heuristic of
-//!   4.4.2, see [`expand_thesis`]. It does **not** always keep the truth
+//!   §4.4.2, see [`expand_thesis`]. It does **not** always keep the truth
 //!   inside the bands: see `tests/bands_validity.rs` for the minimal
 //!   counterexamples and the report in [`expand_thesis`].
 //! * [`BandRule::Sound`]: an interval-arithmetic enclosure of every pose
 //!   reachable with wheel distances in the boxes and a start pose in the
-//!   bands, see [`expand_sound`]. For it the claim of 4.4.3 holds.
+//!   bands, see [`expand_sound`]. For it the claim of §4.4.3 holds.
 //!
 //! # Invariants
 //!
@@ -117,7 +117,7 @@ fn sinc_range(x: Interval) -> Interval {
 }
 
 /// The point of `[lo, hi]` (unwrapped headings) with the smallest angular
-/// distance to `target` (4.4.2: "closest to π / 0 / 3π/2 / π/2").
+/// distance to `target` (§4.4.2: "closest to π / 0 / 3π/2 / π/2").
 pub fn heading_closest_to(lo_rad: f64, hi_rad: f64, target_rad: f64) -> f64 {
     let band = Interval { lo: lo_rad, hi: hi_rad };
     if band.contains_angle(target_rad) {
@@ -166,7 +166,7 @@ fn check_bands(b: &PoseBands) -> Result<(), BandError> {
     }
 }
 
-/// The thesis' band expansion for one interval (4.4.2, 6.11), from the
+/// The thesis' band expansion for one interval (§4.4.2, §6.11), from the
 /// bands at the start of the interval and the measured signed wheel
 /// distances `d1_m` (left), `d2_m` (right):
 ///
@@ -189,9 +189,9 @@ fn check_bands(b: &PoseBands) -> Result<(), BandError> {
 ///   Each bound is propagated
 ///   from its own previous value. Curvature error is ignored for X, Y, as
 ///   the thesis says. The heading is the *start-of-interval* band because
-///   5.19 takes `θᵢ₋₁`.
+///   eq. 5.19 takes `θᵢ₋₁`.
 ///
-/// # Where the 4.4.3 claim fails for this rule (tests `bands_validity.rs`)
+/// # Where the §4.4.3 claim fails for this rule (tests `bands_validity.rs`)
 ///
 /// The heading band is exact (Δθ is linear in the wheel distances, so the
 /// corners give its extremes). X and Y are not:
@@ -275,7 +275,7 @@ pub fn expand_thesis(
 /// `ΔY ∈ L · sin(M)`; interval arithmetic encloses every value its
 /// operands can take, correlated or not. The increment does not depend on
 /// the start position, so `X' ∈ X + ΔX` (Minkowski sum of intervals), the
-/// same for Y and θ. Induction over intervals gives 4.4.3's claim. Bounds
+/// same for Y and θ. Induction over intervals gives §4.4.3's claim. Bounds
 /// are widened by a relative 1e-12 and one ulp so that float rounding
 /// cannot break the enclosure.
 pub fn expand_sound(
@@ -317,10 +317,10 @@ pub fn expand_sound(
 /// distance, so the counted heading change differs from the true one by
 /// less than `2 k_dr / W_b` (eq. 5.4 with ±1 count on each wheel) and the
 /// reference point's travel by less than `k_dr` (the mean of the two
-/// wheels' ±1 count, eq. 5.3, in either direction). 4.4.2's α/β factors
+/// wheels' ±1 count, eq. 5.3, in either direction). §4.4.2's α/β factors
 /// scale the *counted* travel and cannot cover this: right after a
 /// correction has narrowed the bands to the measurement's interval, a
-/// single count (0.5° of heading, 7.3.2) takes the estimate out of them.
+/// single count (0.5° of heading, §7.3.2) takes the estimate out of them.
 /// The margin does not grow; the expansion then carries it like any other
 /// width.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -497,7 +497,7 @@ impl ErrorBands {
         Ok(())
     }
 
-    /// Contract the bands after a position correction (4.4.2, figure 4.2):
+    /// Contract the bands after a position correction (§4.4.2, figure 4.2):
     /// the estimate becomes `pose` and the bands `bands`, the estimated
     /// error of the correction. The bands must be finite, ordered and
     /// contain the pose (heading modulo 2π; it is re-unwrapped around the
@@ -528,7 +528,7 @@ impl ErrorBands {
                 .contains_angle(pose.heading_rad)
     }
 
-    /// Lost along a board (4.4.2 (2)): the band half-width along the
+    /// Lost along a board (§4.4.2 (2)): the band half-width along the
     /// board direction `direction_rad` is at least `lost_half_width_m`
     /// (±0.5 m: a notch seen could be either of two, 1 m apart).
     pub fn is_lost_along(&self, direction_rad: f64, config: &BandConfig) -> bool {
@@ -552,7 +552,7 @@ mod quantisation_tests {
         let g = Geometry::default();
         let m = quantisation_margin(&g);
         assert!((m.heading_rad - 2.0 * g.metres_per_count / g.wheelbase_m).abs() < 1e-15);
-        // One count of difference is about half a degree (7.3.2).
+        // One count of difference is about half a degree (§7.3.2).
         assert!(
             (0.5 * m.heading_rad).to_degrees() > 0.45 && (0.5 * m.heading_rad).to_degrees() < 0.55
         );

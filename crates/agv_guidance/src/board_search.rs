@@ -1,9 +1,9 @@
-//! Board search (thesis 6.9): match every linear command (LF, WF) of a
+//! Board search (thesis §6.9): match every linear command (LF, WF) of a
 //! prepared queue against the correction board map and fill in where a
 //! board lies in the command's local frame ([`BoardView`]: `y_lw`, `x0`,
 //! `x1` of figure 6.2 and the notch array).
 //!
-//! A board is observable from a line segment when (6.9):
+//! A board is observable from a line segment when (§6.9):
 //! 1. it is parallel to the segment (within [`BoardSearchParams::
 //!    parallel_tolerance_rad`], running either way);
 //! 2. the perpendicular separation is within the observable distance,
@@ -13,11 +13,11 @@
 //! 3. segment and board overlap along the segment by at least `s_r`
 //!    (10 cm, the distance from the reference point to a rear sensor);
 //!
-//! and, a consequence of needing both sensors for a correction (4.1), the
+//! and, a consequence of needing both sensors for a correction (eq. 4.1), the
 //! window of reference-point positions where *both* sensors face the
 //! board is not empty.
 //!
-//! Frame: the segment's local frame of 5.25 (origin at its start, x along
+//! Frame: the segment's local frame of eq. 5.25 (origin at its start, x along
 //! the vehicle's demand heading θ₀, y to the right). The rear corner
 //! sensors sit `s_r` *behind* the reference point and the front ones `s_f`
 //! ahead of it along the vehicle's heading (eqs. 4.1, 4.2: the sensor
@@ -26,7 +26,7 @@
 //! (θ' ≈ 0). With the segment covering `[a, b]` (`[0, L]` forward,
 //! `[−L, 0]` in reverse) and the board `[b₀, b₁]`:
 //! * `x0 = max(a, b₀ + s_r)`, `x1 = min(b, b₁ − s_f)`: both sensors see
-//!   the board (the overlap "shrunk slightly", 6.9);
+//!   the board (the overlap "shrunk slightly", §6.9);
 //! * observable notches: centres within the segment expanded by the
 //!   sensor positions, `[a − s_r, b + s_f]`.
 //!
@@ -34,7 +34,7 @@
 //! window is kept (the thesis' array row holds one board; it does not say
 //! which wins); ties go to the earlier board in the map.
 //!
-//! A WF command needs its board (its feedback is ultrasonic, 5.2): board
+//! A WF command needs its board (its feedback is ultrasonic, §5.2): board
 //! search fails when a WF finds none, when the board is on the other side
 //! than its `L`/`R`, or when the printed `y_lw` differs from the board's
 //! by more than [`BoardSearchParams::wall_follow_y_lw_tolerance_m`].
@@ -56,7 +56,7 @@ pub struct BoardSearchParams {
     /// Largest angle between a board and a segment still "parallel"
     /// (our choice: 0.5°, the validation's heading tolerance).
     pub parallel_tolerance_rad: f64,
-    /// Observable perpendicular separation (6.9: 1.5 m).
+    /// Observable perpendicular separation (§6.9: 1.5 m).
     pub max_separation_m: f64,
     /// Agreement of a WF's printed `y_lw` (whole cm) with its board.
     pub wall_follow_y_lw_tolerance_m: f64,
@@ -110,7 +110,7 @@ fn list(issues: &[BoardSearchIssue]) -> String {
     issues.iter().map(|i| format!("\n  {i}")).collect()
 }
 
-/// Board search with the default tolerances (6.9). Replaces the board
+/// Board search with the default tolerances (§6.9). Replaces the board
 /// information of every row; on error the queue is unchanged.
 pub fn board_search(
     queue: &mut PreparedQueue,

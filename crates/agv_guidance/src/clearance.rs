@@ -1,12 +1,12 @@
 //! Boards in the vehicle's way: a queue whose path would take the vehicle
 //! body into a correction board is refused before it runs (the rig would
-//! hit the board; 6.7's validation is about the queue alone, this is about
+//! hit the board; §6.7's validation is about the queue alone, this is about
 //! the queue in its environment).
 //!
 //! The path of every moving command is sampled every centimetre
 //! ([`agv_types::geometry::PathSegment::point_at`], §5.7); a board
 //! obstructs it where the board face comes within `w/2` of the reference
-//! point's track (the vehicle's half width, 4.2). Invariant: pure and
+//! point's track (the vehicle's half width, §4.2). Invariant: pure and
 //! total; a non-finite board or path yields no obstruction rather than a
 //! panic (board maps and queues are validated on load).
 
@@ -140,7 +140,7 @@ mod tests {
 
     #[test]
     fn curves_are_checked_along_their_arc() {
-        // 8.10.3's curve: centre (2, 0.9), r = 0.9. A board through the arc's
+        // §8.10.3's curve: centre (2, 0.9), r = 0.9. A board through the arc's
         // midpoint obstructs it; one at the centre does not.
         let q = prepared("LF,F,0.2,0.0,2.0,0.0\nCF,F,0.1,0.9,90.0,2.9,0.9\nST,0\n");
         let g = VehicleConfig::default().geometry;

@@ -1,4 +1,4 @@
-//! The steering controller (thesis 6.14, 6.15, 7.1–7.6).
+//! The steering controller (thesis §6.14, §6.15, §7.1–§7.6).
 //!
 //! Per control interval, from the local position `(y, θ')`:
 //!
@@ -9,27 +9,27 @@
 //! κ     =  limit(κ_dem, κ_{i−1})               (6.15, 7.39 or none)
 //! ```
 //!
-//! * **Linear limiter, two forms.** `Linear` is 7.39 as printed, on the
-//!   whole κ_dem. The thesis' analysis of it (7.43, 7.54) and so tables 7.1
-//!   and 7.2 put the block in series with the open loop 7.36, outside the
+//! * **Linear limiter, two forms.** `Linear` is eq. 7.39 as printed, on the
+//!   whole κ_dem. The thesis' analysis of it (eqs. 7.43, 7.54) and so tables 7.1
+//!   and 7.2 put the block in series with the open loop eq. 7.36, outside the
 //!   θ' loop; that is `LinearDemandHeading`, the same recursive filter
-//!   (7.41) on θ'_r before 7.2. With k_p = 4, k_pd = 0.823, k_l = 0.2 at
+//!   (eq. 7.41) on θ'_r before §7.2. With k_p = 4, k_pd = 0.823, k_l = 0.2 at
 //!   0.2 m/s the first gives t_r ≈ 15.2 s, the second 14.0 s (table 7.1:
 //!   13.99, figure 7.15a: "approximately 14 s"); see
 //!   `tests/chapter7_control.rs`.
 //!
-//! * **Sign of κ_seg.** 7.32 prints `κ = κ_lp − κ_seg`, but with
-//!   `θ̇' = Vκ − Vκ_seg` (7.23) the segment curvature must be *added* to
-//!   the applied curvature to cancel; 7.32's κ is the state `κ − κ_seg` of
-//!   7.34. We follow 7.40: `κ_dem = κ_lp + κ_seg`.
+//! * **Sign of κ_seg.** eq. 7.32 prints `κ = κ_lp − κ_seg`, but with
+//!   `θ̇' = Vκ − Vκ_seg` (eq. 7.23) the segment curvature must be *added* to
+//!   the applied curvature to cancel; eq. 7.32's κ is the state `κ − κ_seg` of
+//!   eq. 7.34. We follow eq. 7.40: `κ_dem = κ_lp + κ_seg`.
 //! * **Gains.** Fixed, or velocity dependent: `k_p = c/V`, `k_pd = ρ·k_p`,
-//!   with `V` held at `min_speed_m_s` below it (7.37, 7.38, 7.5). 7.37 is
+//!   with `V` held at `min_speed_m_s` below it (eqs. 7.37, 7.38, §7.5). eq. 7.37 is
 //!   printed `k_p = 5/4V`, but the text (k_p = 4 at 0.2 m/s, 8 at 0.1 m/s)
 //!   fixes it as `4/(5V) = 0.8/V`, the default.
 //! * **Reverse.** With `V < 0` the characteristic equation 7.13 is stable
 //!   only if both gains are negated; the thesis multiplies them by `d_n`
-//!   (7.2). The gains reported are these signed gains.
-//! * **Abort** (6.14) when `|y − y_lw| > abort_y_m` or `|θ'| >
+//!   (§7.2). The gains reported are these signed gains.
+//! * **Abort** (§6.14) when `|y − y_lw| > abort_y_m` or `|θ'| >
 //!   abort_heading_rad` (1 m, 45°): the distance *error* is checked, as the
 //!   wall-follow `y` is the distance to the board.
 //!
@@ -49,11 +49,11 @@ pub struct ControlInput {
     /// Local heading θ' (rad).
     pub heading_rad: f64,
     /// Demand offset `y_lw` of the followed line from the local frame's
-    /// x axis (7.1; the 20 cm step of 7.3.1, the board separation in WF).
+    /// x axis (§7.1; the 20 cm step of §7.3.1, the board separation in WF).
     pub y_offset_m: f64,
     /// κ_seg of the current segment.
     pub segment_curvature_per_m: f64,
-    /// Base speed magnitude `|V|` after ramping (6.13), ≥ 0.
+    /// Base speed magnitude `|V|` after ramping (§6.13), ≥ 0.
     pub speed_m_s: f64,
     pub direction: Direction,
 }
@@ -67,7 +67,7 @@ pub struct ControlOutput {
     /// Signed gains in force (`d_n·k`).
     pub k_p: f64,
     pub k_pd: f64,
-    /// Demand local heading θ'_r (7.1; after the filter of
+    /// Demand local heading θ'_r (§7.1; after the filter of
     /// `LinearDemandHeading`).
     pub demand_heading_rad: f64,
     /// Set when the abort rule fires; the curvatures are still computed.
@@ -80,7 +80,7 @@ pub enum ControlError {
     InvalidInput,
 }
 
-/// Wheel-speed units for the `MaxDeltaWheelSpeed` limiter (6.15, 6.10).
+/// Wheel-speed units for the `MaxDeltaWheelSpeed` limiter (§6.15, eq. 6.10).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SteeringScale {
     /// W_b (m).
@@ -94,7 +94,7 @@ pub fn scheduled_gains(schedule: &GainSchedule, speed_m_s: f64) -> (f64, f64) {
     match *schedule {
         GainSchedule::Fixed { k_p, k_pd } => (k_p, k_pd),
         GainSchedule::VelocityDependent { k_p_times_speed, k_pd_ratio, min_speed_m_s } => {
-            // 7.37, 7.38; held below min_speed (7.5).
+            // eqs. 7.37, 7.38; held below min_speed (§7.5).
             let k_p = k_p_times_speed / speed_m_s.max(min_speed_m_s);
             (k_p, k_pd_ratio * k_p)
         }
@@ -106,7 +106,7 @@ pub fn scheduled_gains(schedule: &GainSchedule, speed_m_s: f64) -> (f64, f64) {
 pub struct Controller {
     config: ControlConfig,
     scale: SteeringScale,
-    /// κ_{i−1} of 7.39.
+    /// κ_{i−1} of eq. 7.39.
     previous_applied_per_m: f64,
     /// Filtered θ'_r of the previous interval (`LinearDemandHeading`).
     previous_demand_heading_rad: f64,
@@ -121,7 +121,7 @@ impl Controller {
         &self.config
     }
 
-    /// κ applied in the previous interval (κ_{i−1} of 7.39).
+    /// κ applied in the previous interval (κ_{i−1} of eq. 7.39).
     pub fn previous_applied_per_m(&self) -> f64 {
         self.previous_applied_per_m
     }
@@ -152,15 +152,15 @@ impl Controller {
         let (k_p, k_pd) = scheduled_gains(&self.config.gains, input.speed_m_s);
         let (k_p, k_pd) = (d_n * k_p, d_n * k_pd);
         let error_m = input.y_m - input.y_offset_m;
-        let mut demand_heading_rad = -k_pd * error_m; // 7.1
+        let mut demand_heading_rad = -k_pd * error_m; // eq. 7.1
         if let CurvatureLimiter::LinearDemandHeading { k_l } = self.config.limiter {
             let prev = self.previous_demand_heading_rad;
-            demand_heading_rad = prev + k_l * (demand_heading_rad - prev); // 7.41 on θ'_r
+            demand_heading_rad = prev + k_l * (demand_heading_rad - prev); // eq. 7.41 on θ'_r
         }
-        let local_position_per_m = k_p * (demand_heading_rad - input.heading_rad); // 7.2
+        let local_position_per_m = k_p * (demand_heading_rad - input.heading_rad); // eq. 7.2
         let segment_per_m =
             if self.config.use_segment_curvature { input.segment_curvature_per_m } else { 0.0 };
-        let demand_per_m = local_position_per_m + segment_per_m; // 7.40
+        let demand_per_m = local_position_per_m + segment_per_m; // eq. 7.40
         let applied_per_m = self.limit(demand_per_m, input.speed_m_s);
         if !applied_per_m.is_finite() {
             return Err(ControlError::InvalidInput);
@@ -189,7 +189,7 @@ impl Controller {
         })
     }
 
-    /// Curvature-rate limiting (6.15, 7.6).
+    /// Curvature-rate limiting (§6.15, §7.6).
     fn limit(&self, demand_per_m: f64, speed_m_s: f64) -> f64 {
         let prev = self.previous_applied_per_m;
         match self.config.limiter {
@@ -198,7 +198,7 @@ impl Controller {
                 prev + (demand_per_m - prev).clamp(-max_delta_per_m, max_delta_per_m)
             }
             CurvatureLimiter::MaxDeltaWheelSpeed { max_delta_steps_per_s } => {
-                // V_rel = V·W_b·κ/2 (6.10) in steps/s, both terms at the
+                // V_rel = V·W_b·κ/2 (eq. 6.10) in steps/s, both terms at the
                 // current base speed: Δκ ≤ 2·ΔV_rel,max / (V·W_b·steps/m).
                 let per_curvature =
                     speed_m_s * self.scale.wheelbase_m * self.scale.steps_per_metre / 2.0;
@@ -210,7 +210,7 @@ impl Controller {
                     demand_per_m
                 }
             }
-            CurvatureLimiter::Linear { k_l } => prev + k_l * (demand_per_m - prev), // 7.39
+            CurvatureLimiter::Linear { k_l } => prev + k_l * (demand_per_m - prev), // eq. 7.39
         }
     }
 }
@@ -257,7 +257,7 @@ mod tests {
             controller(GainSchedule::Fixed { k_p: 4.0, k_pd: 1.0 }, CurvatureLimiter::None, true);
         let o = c.step(&input(0.1, 0.05)).unwrap();
         assert!((o.demand_heading_rad + 0.1).abs() < 1e-12);
-        // 7.3: κ = −k_p k_pd y − k_p θ'.
+        // eq. 7.3: κ = −k_p k_pd y − k_p θ'.
         assert!((o.curvature.applied_per_m - (-0.4 - 0.2)).abs() < 1e-12);
         // Left of the path and parallel: turn right (positive κ).
         assert!(c.step(&input(-0.1, 0.0)).unwrap().curvature.applied_per_m > 0.0);

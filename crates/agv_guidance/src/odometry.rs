@@ -1,15 +1,15 @@
-//! Odometry (thesis 4.4.1, 5.6 eqs 5.1–5.19, 6.11): encoder counter
+//! Odometry (thesis §4.4.1, §5.6 eqs. 5.1–5.19, §6.11): encoder counter
 //! differencing and the constant-radius arc pose update per control
 //! interval.
 //!
 //! # Model
 //!
 //! Over one interval the left and right wheels travel `Δd₁ = k_dr n₁` and
-//! `Δd₂ = k_dr n₂` (5.2, 5.3). The heading changes by
-//! `Δθ = (Δd₁ − Δd₂) / W_b` (5.4: more travel on the left turns the vehicle
+//! `Δd₂ = k_dr n₂` (eqs. 5.2, 5.3). The heading changes by
+//! `Δθ = (Δd₁ − Δd₂) / W_b` (eq. 5.4: more travel on the left turns the vehicle
 //! right, i.e. θ grows, in the clockwise convention of `agv_types`) and the
-//! reference point moves along an arc of radius `r = d̄ / Δθ` (5.5–5.7),
-//! `d̄ = (Δd₁ + Δd₂)/2`; when `n₁ == n₂` the path is a straight line (4.4.1).
+//! reference point moves along an arc of radius `r = d̄ / Δθ` (eqs. 5.5–5.7),
+//! `d̄ = (Δd₁ + Δd₂)/2`; when `n₁ == n₂` the path is a straight line (§4.4.1).
 //!
 //! [`advance`] / [`advance_by_distances`] use the clean vector form of that
 //! arc, integrated exactly:
@@ -19,13 +19,13 @@
 //! ```
 //!
 //! which equals `r sinΔθ (cos θ, sin θ) + r (1 − cos Δθ) (−sin θ, cos θ)`
-//! (5.14–5.16 with signed `r`, `Δθ`), reduces to `d̄ (cos θ, sin θ)` when
+//! (eqs. 5.14–5.16 with signed `r`, `Δθ`), reduces to `d̄ (cos θ, sin θ)` when
 //! `Δθ = 0` (the thesis' straight case, exactly: `sinc 0 = 1`), and has no
 //! `r → ∞` cancellation for tiny turns. All quantities are signed: reverse
 //! travel has negative counts, a wheel turning backwards in a tight turn a
 //! negative count.
 //!
-//! [`advance_eq_5_19`] is the thesis' own sign-variable form (5.10–5.13,
+//! [`advance_eq_5_19`] is the thesis' own sign-variable form (eqs. 5.10–5.13,
 //! 5.17–5.19) kept as a reference; the tests prove it equal to [`advance`].
 //!
 //! # Invariants
@@ -135,7 +135,7 @@ pub fn heading_change_rad(d1_m: f64, d2_m: f64, wheelbase_m: f64) -> f64 {
     (d1_m - d2_m) / wheelbase_m
 }
 
-/// Position increment `(ΔX, ΔY)` of the arc model (5.5–5.16, clean vector
+/// Position increment `(ΔX, ΔY)` of the arc model (eqs. 5.5–5.16, clean vector
 /// form, see the module docs) from start heading `heading_rad` and signed
 /// wheel distances. Inputs are assumed finite (callers check).
 pub fn arc_increment_m(heading_rad: f64, d1_m: f64, d2_m: f64, wheelbase_m: f64) -> (f64, f64) {
@@ -146,7 +146,7 @@ pub fn arc_increment_m(heading_rad: f64, d1_m: f64, d2_m: f64, wheelbase_m: f64)
 }
 
 /// Pose after the wheels travel the signed distances `d1_m` (left) and
-/// `d2_m` (right), arc model (5.4–5.16). Errors on non-finite input or a
+/// `d2_m` (right), arc model (eqs. 5.4–5.16). Errors on non-finite input or a
 /// non-positive wheelbase; the heading of the result is in `[0, 2π)`.
 pub fn advance_by_distances(
     pose: Pose,
@@ -167,13 +167,13 @@ pub fn advance_by_distances(
 }
 
 /// Pose after signed incremental counts `n1` (left) and `n2` (right):
-/// `Δd = k_dr n` (5.2) then [`advance_by_distances`].
+/// `Δd = k_dr n` (eq. 5.2) then [`advance_by_distances`].
 pub fn advance(pose: Pose, n1: i32, n2: i32, geometry: &Geometry) -> Result<Pose, OdometryError> {
     let k_dr = positive("metres_per_count", geometry.metres_per_count)?;
     advance_by_distances(pose, k_dr * f64::from(n1), k_dr * f64::from(n2), geometry.wheelbase_m)
 }
 
-/// `s_x` of 5.17: +1 in the first and fourth quadrants of θ ∈ [0, 2π),
+/// `s_x` of eq. 5.17: +1 in the first and fourth quadrants of θ ∈ [0, 2π),
 /// −1 in the second and third. Quadrants are half-open,
 /// `[0, π/2), [π/2, π), [π, 3π/2), [3π/2, 2π)`; on a boundary the factor it
 /// multiplies, `|cos θ|`, is zero to rounding, so the choice is immaterial.
@@ -185,7 +185,7 @@ fn s_x(theta: f64) -> f64 {
     }
 }
 
-/// `s_y` of 5.18: +1 in the first and second quadrants, −1 in the third
+/// `s_y` of eq. 5.18: +1 in the first and second quadrants, −1 in the third
 /// and fourth.
 fn s_y(theta: f64) -> f64 {
     if theta < std::f64::consts::PI { 1.0 } else { -1.0 }
@@ -198,17 +198,17 @@ fn s_y(theta: f64) -> f64 {
 ///
 /// # Reading of `d_n` (our choice, documented)
 ///
-/// In 5.17–5.19 the direction enters only through `d_n`, so the thesis'
+/// In eqs. 5.17–5.19 the direction enters only through `d_n`, so the thesis'
 /// `n₁`, `n₂` are counts *in the direction of travel* (positive when both
-/// wheels turn the way `d_n` says; the encoders of 3.4.2 count pulses and
+/// wheels turn the way `d_n` says; the encoders of §3.4.2 count pulses and
 /// the direction comes from the command). Signed counts `N` from an
-/// up/down counter are therefore `N = d_n n`. With that reading 5.17–5.19
+/// up/down counter are therefore `N = d_n n`. With that reading eqs. 5.17–5.19
 /// agree with the signed arc model exactly (tests `odometry_forms.rs`); if
 /// instead signed counts were fed *and* `d_n = −1`, the along-track term
 /// would be flipped twice and a reversing vehicle would move forwards (a
-/// test shows this). The third row of the 5.19 matrix prints
+/// test shows this). The third row of the eq. 5.19 matrix prints
 /// `θᵢ = θᵢ₋₁ + r d_n Δθ`, which is dimensionally a length; we read it as
-/// `θᵢ = θᵢ₋₁ + d_n Δθ`, the only reading consistent with 5.4 in reverse.
+/// `θᵢ = θᵢ₋₁ + d_n Δθ`, the only reading consistent with eq. 5.4 in reverse.
 pub fn advance_eq_5_19(
     pose: Pose,
     n1_travel: i32,
@@ -227,7 +227,7 @@ pub fn advance_eq_5_19(
     let n2 = f64::from(n2_travel);
 
     let (dx, dy, dtheta) = if n1_travel == n2_travel {
-        // Straight line (4.4.1, 6.11): resolve the distance along θ.
+        // Straight line (§4.4.1, §6.11): resolve the distance along θ.
         let d = k_dr * n1;
         (d_n * sx * d * abs_cos, d_n * sy * d * abs_sin, 0.0)
     } else {

@@ -1,4 +1,4 @@
-//! The basic path planner of thesis 6.8 and appendix 3: the radius and
+//! The basic path planner of thesis §6.8 and appendix 3: the radius and
 //! start of a 90° curve at an inside corner, and the line–curve–line
 //! commands that drive it.
 //!
@@ -8,20 +8,20 @@
 //! reference point; the *back* corners) to `s_f` ahead of it (the *front*
 //! corners). In the approach frame — origin at the curve start, `x` along
 //! the approach heading, `y` towards the inside of the turn — the vehicle
-//! follows a quarter circle of radius `r` about `(0, r)` (A3.3, A3.4).
+//! follows a quarter circle of radius `r` about `(0, r)` (eqs. A3.3, A3.4).
 //!
 //! * The innermost body point is the back inside corner, at `r − w/2` from
 //!   the centre; the inside corner of the aisles lies on the 45° bisector
 //!   at `r − w/2 − c`, so it clears by `c` (first critical position). That
 //!   puts the corner at `X_s = (r − c − w/2)/√2` ahead of the curve start
-//!   (A3.13) and `Y_s = r − X_s` across from the vehicle's centre line: the
-//!   lane the vehicle must hold before the curve (A3.14).
+//!   (eq. A3.13) and `Y_s = r − X_s` across from the vehicle's centre line: the
+//!   lane the vehicle must hold before the curve (eq. A3.14).
 //! * The outer front corner reaches furthest along `x`,
-//!   `X_fl = (r + w/2) sin θ + s_f cos θ` (A3.5), at `tan θ = (2r + w)/(2 s_f)`
-//!   (A3.7); it must clear the far wall of the aisle entered (width `a`)
-//!   by `c` (second critical position), which is `f(r) = 0` (6.1, A3.9).
+//!   `X_fl = (r + w/2) sin θ + s_f cos θ` (eq. A3.5), at `tan θ = (2r + w)/(2 s_f)`
+//!   (eq. A3.7); it must clear the far wall of the aisle entered (width `a`)
+//!   by `c` (second critical position), which is `f(r) = 0` (eqs. 6.1, A3.9).
 //!
-//! `f` is convex in `r` (`f' = sin θ − 1/√2` rises with `r`, 6.2) and grows
+//! `f` is convex in `r` (`f' = sin θ − 1/√2` rises with `r`, eq. 6.2) and grows
 //! without bound, so Newton–Raphson started to the right of every root
 //! descends monotonically onto the largest root: the widest curve that
 //! fits. Left turns are the mirror image ("inside" is then the left).
@@ -101,7 +101,7 @@ pub fn psi(radius_m: f64, body: &Body) -> f64 {
     (2.0 * radius_m + body.width_m) / (2.0 * body.front_m)
 }
 
-/// Angle turned at the second critical position, `θ = atan ψ` (6.4, A3.7).
+/// Angle turned at the second critical position, `θ = atan ψ` (eqs. 6.4, A3.7).
 pub fn critical_angle_rad(radius_m: f64, body: &Body) -> f64 {
     psi(radius_m, body).atan()
 }
@@ -125,7 +125,7 @@ pub fn corner_function_derivative(radius_m: f64, body: &Body) -> f64 {
     p / q * theta.cos() + p * p / q * theta.sin() - FRAC_1_SQRT_2
 }
 
-/// Curve start relative to the inside corner: `(X_s, Y_s)` of A3.13 and
+/// Curve start relative to the inside corner: `(X_s, Y_s)` of eqs. A3.13 and
 /// A3.14 — the corner is `X_s` ahead of the start along the approach and
 /// `Y_s` across from the vehicle's centre line towards the inside.
 pub fn curve_start_offsets_m(radius_m: f64, clearance_m: f64, body: &Body) -> (f64, f64) {
@@ -141,7 +141,7 @@ pub struct RadiusSolution {
 }
 
 /// The demand radius: the largest root of `f(r) = 0` by Newton–Raphson
-/// (6.8), which must leave room for the inside corner (`r > w/2 + c`).
+/// (§6.8), which must leave room for the inside corner (`r > w/2 + c`).
 pub fn corner_radius_m(
     aisle_m: f64,
     clearance_m: f64,
@@ -208,18 +208,18 @@ pub struct CornerPlan {
     pub start_m: (f64, f64),
     pub end_m: (f64, f64),
     pub centre_m: (f64, f64),
-    /// `Y_s` (A3.14): the lane to hold before the curve, as the distance of
+    /// `Y_s` (eq. A3.14): the lane to hold before the curve, as the distance of
     /// the vehicle's centre line from the inside wall of the approach.
     pub lane_from_inside_wall_m: f64,
-    /// `X_s` (A3.13): the curve starts this far before the corner.
+    /// `X_s` (eq. A3.13): the curve starts this far before the corner.
     pub start_before_corner_m: f64,
     /// LF to the curve start, CF through 90°, LF out of the corner.
     pub commands: [Command; 3],
 }
 
-/// Plans the line–curve–line commands for a corner (6.8, appendix 3).
+/// Plans the line–curve–line commands for a corner (§6.8, appendix 3).
 /// The vehicle must already be in the lane `Y_s` when the first line
-/// command ends (the lane change before it is the user's, 6.8).
+/// command ends (the lane change before it is the user's, §6.8).
 pub fn plan_corner(
     request: &CornerRequest,
     body: &Body,

@@ -1,21 +1,21 @@
-//! Command-queue validation and preparation (thesis 5.7, 6.2, 6.7, 6.10).
+//! Command-queue validation and preparation (thesis §5.7, §6.2, §6.7, §6.10).
 //!
 //! [`validate`] turns a parsed [`Queue`] into a [`PreparedQueue`]: the
 //! thesis' *command queue array* (figure 6.2), one [`PreparedCommand`] row
 //! per command with the redundant, derived entries filled in (start and
-//! end pose, the line or curve geometry, the curve centre 5.26–5.27 and
+//! end pose, the line or curve geometry, the curve centre eqs. 5.26–5.27 and
 //! its end point, the curvature), so that the control interrupt never has
-//! to recompute them. [`stpchk`] is the routine of 6.10 that appends a
-//! `ST,0`. Board search (6.9) fills [`PreparedCommand::board`] later, see
+//! to recompute them. [`stpchk`] is the routine of §6.10 that appends a
+//! `ST,0`. Board search (§6.9) fills [`PreparedCommand::board`] later, see
 //! `board_search`.
 //!
-//! # Rules (6.7: "sensible limits" and "incongruities")
+//! # Rules (§6.7: "sensible limits" and "incongruities")
 //!
 //! Limits ([`ValidationLimits`]): every number finite; `0 < speed ≤
 //! max_speed` (0.5 m/s, 6.7); headings in `[0°, 360°)`; `min_radius ≤ |r|
 //! ≤ max_radius`; `0° < angle ≤ 360°`; `0 ≤ wait ≤ max_wait`; the LF
-//! distance offset below the controller's abort distance (6.14: 1 m);
-//! `|y_lw|` within the observable 1.5 m (6.9) with its sign matching the
+//! distance offset below the controller's abort distance (§6.14: 1 m);
+//! `|y_lw|` within the observable 1.5 m (§6.9) with its sign matching the
 //! WF side.
 //!
 //! Incongruities with the previous command (the first command's
@@ -35,7 +35,7 @@
 //! * Lines: `end = start + d_n·length·(cos θ₀, sin θ₀)`, `end.heading = θ₀`.
 //!   The printed end point is projected onto the line (it lies within the
 //!   position tolerance of it), so the chain stays exactly continuous.
-//! * Curves: `end` is the arc end of 5.19 over the whole curve; a CF whose
+//! * Curves: `end` is the arc end of eq. 5.19 over the whole curve; a CF whose
 //!   end was omitted gets it filled in (`command.end_xy_m`).
 //! * Stops: `start == end`, no geometry, speed 0, direction of the
 //!   previous command (figure 6.2).
@@ -49,21 +49,21 @@ use agv_types::{Command, Direction, Pose, Side, VehicleConfig};
 use serde::{Deserialize, Serialize};
 
 /// The geometry of one command segment, in the global frame, as the
-/// local-frame transformations (5.7) need it.
+/// local-frame transformations (§5.7) need it.
 ///
 /// Headings are the **vehicle's** demand heading (the way it faces), in
 /// `[0, 2π)`, clockwise from +X as everywhere (see `agv_types`). Driving
 /// forward the vehicle moves along `(cos θ, sin θ)`; in reverse it moves
-/// backwards, along `−(cos θ, sin θ)` (`d_n = −1`, 5.17–5.19), still
+/// backwards, along `−(cos θ, sin θ)` (`d_n = −1`, eqs. 5.17–5.19), still
 /// facing θ. Use [`PreparedCommand::direction`] for `d_n`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum SegmentGeometry {
     /// LF and WF: a straight line from the start point. The local frame
-    /// of 5.25 has its origin at the start and its x axis along
+    /// of eq. 5.25 has its origin at the start and its x axis along
     /// `heading_rad` (θ₀); the segment ends at local `x = d_n·length_m`.
     Line { start_x_m: f64, start_y_m: f64, heading_rad: f64, length_m: f64 },
-    /// CF: an arc of constant radius (5.7.2). `start_heading_rad` is θ_s,
+    /// CF: an arc of constant radius (§5.7.2). `start_heading_rad` is θ_s,
     /// the end heading of the previous command; the centre is eq.
     /// 5.26–5.27, `X_c = X_s − r sin θ_s`, `Y_c = Y_s + r cos θ_s`;
     /// `radius_m` is signed, positive for a right turn (θ increasing when
@@ -81,7 +81,7 @@ pub enum SegmentGeometry {
 }
 
 /// Where a correction board lies in the local frame of a linear command
-/// (6.9, figure 6.2 columns 6–8 and the "notch array"). Filled by
+/// (§6.9, figure 6.2 columns 6–8 and the "notch array"). Filled by
 /// `board_search`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BoardView {
@@ -91,7 +91,7 @@ pub struct BoardView {
     /// Which sensor pair sees the board.
     pub side: Side,
     /// `y_lw`: separation of the path from the board, signed as the sixth
-    /// entry of the command queue array (6.10): positive when the board is
+    /// entry of the command queue array (§6.10): positive when the board is
     /// on the vehicle's left, negative on its right. Equals minus the
     /// board's local `y` in the segment frame.
     pub y_lw_m: f64,
@@ -126,7 +126,7 @@ pub struct PreparedCommand {
     /// Demand curvature of the segment, `1/r` for a curve (figure 6.2
     /// column 6), 0 otherwise.
     pub curvature_per_m: f64,
-    /// LF distance offset (7.3.1): demand path displaced this far to the
+    /// LF distance offset (§7.3.1): demand path displaced this far to the
     /// right (local +y). 0 when absent.
     pub offset_m: f64,
     /// Correction board information; `None` until board search finds one.
@@ -143,7 +143,7 @@ impl PreparedCommand {
         }
     }
 
-    /// The segment as the local-frame code takes it (5.7); `None` for a
+    /// The segment as the local-frame code takes it (§5.7); `None` for a
     /// stop.
     pub fn path(&self) -> Option<crate::local_frame::PathSegment> {
         use crate::local_frame::{CurvePath, LinePath, PathSegment};
@@ -206,10 +206,10 @@ impl PreparedQueue {
 /// takes the speed and offset limits from the vehicle configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ValidationLimits {
-    /// 6.7: 0.5 m/s (`drive.max_speed_m_s`).
+    /// §6.7: 0.5 m/s (`drive.max_speed_m_s`).
     pub max_speed_m_s: f64,
     /// Tightest curve accepted. Not printed in the thesis; 0.1 m is our
-    /// choice (tight turns with a reversed inner wheel are allowed, 6.16,
+    /// choice (tight turns with a reversed inner wheel are allowed, §6.16,
     /// but at 0.5 m/s a 0.1 m radius already turns 0.5 rad per 100 ms
     /// interval).
     pub min_radius_m: f64,
@@ -217,10 +217,10 @@ pub struct ValidationLimits {
     pub max_radius_m: f64,
     /// Longest stop wait (our choice: one hour).
     pub max_wait_s: f64,
-    /// The LF distance offset must be below the abort distance (6.14:
+    /// The LF distance offset must be below the abort distance (§6.14:
     /// 1 m, `control.abort_y_m`) or the run aborts at once.
     pub max_offset_m: f64,
-    /// WF separation: observable distance of 6.9 (1.5 m).
+    /// WF separation: observable distance of §6.9 (1.5 m).
     pub max_wall_separation_m: f64,
     /// Agreement of end points (5 cm: half the 0.1 m print resolution).
     pub position_tolerance_m: f64,
@@ -357,7 +357,7 @@ impl ValidationError {
 pub enum Stpchk {
     /// The last command already is a stop.
     AlreadyStops,
-    /// `ST,0` was appended (the user is to be told, 6.10).
+    /// `ST,0` was appended (the user is to be told, §6.10).
     AppendedStop,
     /// The queue is empty; nothing to execute, nothing appended.
     Empty,
@@ -376,7 +376,7 @@ pub fn stpchk(queue: &mut Queue) -> Stpchk {
     }
 }
 
-/// Validate a queue against the limits of `cfg` (6.7) from the demand
+/// Validate a queue against the limits of `cfg` (§6.7) from the demand
 /// path's initial pose and prepare its rows (see the module docs).
 pub fn validate(
     queue: &Queue,
@@ -667,7 +667,7 @@ impl Chain {
     }
 
     /// Common part of LF and WF: congruity with the previous command and
-    /// the line geometry (5.7.1).
+    /// the line geometry (§5.7.1).
     fn line(
         &mut self,
         row: &mut PreparedCommand,
@@ -730,10 +730,10 @@ impl Chain {
     }
 }
 
-/// The arc of a CF from `start` (5.7.2, 5.26–5.27) and its end pose: the
-/// odometry update 5.19 over the whole curve, i.e. with `Δθ = d_n·sgn(r)·
+/// The arc of a CF from `start` (§5.7.2, eqs. 5.26–5.27) and its end pose: the
+/// odometry update eq. 5.19 over the whole curve, i.e. with `Δθ = d_n·sgn(r)·
 /// angle`, `ΔX = r[sin Δθ cos θ − (1 − cos Δθ) sin θ]`, `ΔY = r[sin Δθ
-/// sin θ + (1 − cos Δθ) cos θ]` (5.14–5.16), which is the point
+/// sin θ + (1 − cos Δθ) cos θ]` (eqs. 5.14–5.16), which is the point
 /// `(X_c + r sin θ_e, Y_c − r cos θ_e)` of the circle.
 pub fn arc(
     start: Pose,

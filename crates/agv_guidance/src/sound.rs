@@ -91,10 +91,10 @@ mod tests {
         // §4.6.2: two ticks of quantisation = 0.42 mm.
         let two = tof_ticks_to_range_m(2, 800_000.0, 337.0).unwrap();
         assert!((two - 0.000_421_25).abs() < 1e-9);
-        // 4.6.4: a 1 ms pulse (800 ticks) = 16.85 cm.
+        // §4.6.4: a 1 ms pulse (800 ticks) = 16.85 cm.
         let pulse = tof_ticks_to_range_m(800, 800_000.0, 337.0).unwrap();
         assert!((pulse - 0.1685).abs() < 1e-12);
-        // 6.2: a 10 ms transmit interval gives 1.685 m unambiguous range.
+        // §6.2: a 10 ms transmit interval gives 1.685 m unambiguous range.
         let max = tof_ticks_to_range_m(8000, 800_000.0, 337.0).unwrap();
         assert!((max - 1.685).abs() < 1e-12);
     }

@@ -1,26 +1,26 @@
 //! Base speed control: the *ramp* routine and the obstacle flag (thesis
-//! 6.10.1, 6.13, figure 6.10, 6.17). A pure state machine stepped once per
+//! §6.10.1, §6.13, figure 6.10, §6.17). A pure state machine stepped once per
 //! control interval `T_s`.
 //!
 //! Each step picks the demand speed `V_d` and moves the base speed `V`
 //! toward it:
 //!
-//! * `V_d` is zero while the obstacle flag is set (6.17); else the next
+//! * `V_d` is zero while the obstacle flag is set (§6.17); else the next
 //!   segment's demand once the distance remaining has fallen to the
-//!   ramp-down distance `x_r = (V_d1² − V_d2²)/(2 r_0)` (6.6) and that
+//!   ramp-down distance `x_r = (V_d1² − V_d2²)/(2 r_0)` (eq. 6.6) and that
 //!   demand is lower; else the current segment's demand. A higher next
-//!   demand is taken at the start of the next segment (6.10.1). Inside
+//!   demand is taken at the start of the next segment (§6.10.1). Inside
 //!   `x_r` a vehicle slower than `√(V_d2² + 2 r_0 x)` (the speed from which
 //!   the nominal ramp still ends at `V_d2`) accelerates toward it, so a
 //!   segment started from rest inside its ramp-down zone is still driven.
-//! * Accelerating: `V += r_0·T_s` (6.13).
-//! * Decelerating: `V −= r_d·T_s` with `r_d = (V² − V_d²)/(2 x)` (6.7),
+//! * Accelerating: `V += r_0·T_s` (§6.13).
+//! * Decelerating: `V −= r_d·T_s` with `r_d = (V² − V_d²)/(2 x)` (eq. 6.7),
 //!   `x` the distance remaining in the segment, or for an obstacle the
-//!   measured range less the standoff (6.13: "calculated using the current
+//!   measured range less the standoff (§6.13: "calculated using the current
 //!   base speed and the measured range to the obstacle"). `r_d` is clamped
 //!   to `[min_decel, max_decel]` (figure 6.10); with `x ≤ 0` it is
 //!   `max_decel`.
-//! * `V` never overshoots `V_d` (6.13).
+//! * `V` never overshoots `V_d` (§6.13).
 //!
 //! Invariant: the base speed is finite and ≥ 0 (a magnitude; the travel
 //! direction is the command's). Invalid input returns an error and leaves
@@ -47,9 +47,9 @@ pub struct SpeedInput {
 pub enum SpeedPhase {
     /// Demand of the current segment.
     Segment,
-    /// Ramping down to the lower demand of the next segment (6.10.1).
+    /// Ramping down to the lower demand of the next segment (§6.10.1).
     EndRampDown,
-    /// Stopping for an obstacle (6.17).
+    /// Stopping for an obstacle (§6.17).
     Obstacle,
 }
 
@@ -73,12 +73,12 @@ pub enum SpeedError {
     InvalidInterval,
 }
 
-/// Ramp-down distance `x_r` (6.6); 0 when `v2 ≥ v1`.
+/// Ramp-down distance `x_r` (eq. 6.6); 0 when `v2 ≥ v1`.
 pub fn ramp_down_distance_m(v1_m_s: f64, v2_m_s: f64, ramp_m_s2: f64) -> f64 {
     if v2_m_s >= v1_m_s { 0.0 } else { (v1_m_s * v1_m_s - v2_m_s * v2_m_s) / (2.0 * ramp_m_s2) }
 }
 
-/// Dynamic deceleration `r_d` (6.7), limited (figure 6.10).
+/// Dynamic deceleration `r_d` (eq. 6.7), limited (figure 6.10).
 pub fn dynamic_decel_m_s2(v_m_s: f64, v_d_m_s: f64, distance_m: f64, cfg: &SpeedConfig) -> f64 {
     if distance_m <= 0.0 {
         return cfg.max_decel_m_s2;
@@ -103,7 +103,7 @@ impl SpeedState {
         self.base_m_s
     }
 
-    /// Stop dead (abort, 6.10.2/6.14).
+    /// Stop dead (abort, §6.10.2/§6.14).
     pub fn halt(&mut self) {
         self.base_m_s = 0.0;
     }
@@ -136,7 +136,7 @@ impl SpeedState {
             // which the nominal ramp still arrives at V_d2 at the end (a
             // segment begun from rest, or resumed after an obstacle), the
             // vehicle may accelerate toward that speed; faster, it ramps
-            // down by 6.7. Without this a short segment after a stop, or
+            // down by §6.7. Without this a short segment after a stop, or
             // one resumed in its ramp-down zone, would never be driven.
             let profile_m_s = (input.next_demand_m_s.powi(2)
                 + 2.0 * cfg.ramp_m_s2 * input.remaining_m.max(0.0))
@@ -163,14 +163,14 @@ impl SpeedState {
     }
 }
 
-/// The front "soft bumper" flag (6.17): set when the obstacle sensor reads
+/// The front "soft bumper" flag (§6.17): set when the obstacle sensor reads
 /// below `obstacle_stop_m`, cleared `obstacle_clear_s` after the obstacle
 /// has gone.
 ///
 /// Between readings (a dropped echo, or an obstacle closer than the 10 cm
 /// reading floor) the range to stop for is dead-reckoned: the last range
 /// minus the distance travelled since. The thesis ramps down on "the
-/// measured range to the obstacle" (6.13); holding a stale range would let
+/// measured range to the obstacle" (§6.13); holding a stale range would let
 /// the vehicle roll on at the deceleration computed for a farther
 /// obstacle.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -185,7 +185,7 @@ impl ObstacleMonitor {
     /// previous update (≥ 0). Returns the range to stop for while the flag
     /// is set.
     ///
-    /// `blind_below_m` is the sensor's reading floor (8.3: 10 cm): while the
+    /// `blind_below_m` is the sensor's reading floor (§8.3: 10 cm): while the
     /// dead-reckoned range is below it the obstacle cannot be seen to go,
     /// so the clearing time does not run and the vehicle stays stopped.
     pub fn update(

@@ -1,25 +1,25 @@
 //! Wheel speeds from base speed and curvature, and their stepper
-//! quantisation (thesis 5.8, 6.15, 6.16, equations 5.31–5.43, 6.8–6.9).
+//! quantisation (thesis §5.8, §6.15, §6.16, equations 5.31–5.43, 6.8–6.9).
 //!
-//! * `V₁ = V(1 + W_b κ/2)` (left), `V₂ = V(1 − W_b κ/2)` (right), 6.8/6.9.
-//!   With 5.1/5.4 (left counts minus right counts turn θ up), a faster left
+//! * `V₁ = V(1 + W_b κ/2)` (left), `V₂ = V(1 − W_b κ/2)` (right), eqs. 6.8/6.9.
+//!   With §5.1/§5.4 (left counts minus right counts turn θ up), a faster left
 //!   wheel is a right turn, i.e. positive κ: consistent.
 //! * `V` is signed (`d_n·|V|`): in reverse both wheels run backwards. A
 //!   wheel whose speed comes out negative in forward travel (or positive
-//!   in reverse) is a *tight turn* (6.16): that wheel runs against the
+//!   in reverse) is a *tight turn* (§6.16): that wheel runs against the
 //!   travel direction.
 //! * Steps per metre = steps/rev × (wheel teeth / motor teeth) / (π
-//!   d_wheel) with d_wheel from k_dr (5.3): the 7:36 reduction means the
+//!   d_wheel) with d_wheel from k_dr (§5.3): the 7:36 reduction means the
 //!   wheel turns 7/36 of a motor revolution. (With it, one divisor count
 //!   on each wheel at 0.2 m/s is κ = 0.00226 m⁻¹, the thesis' 0.00227 of
-//!   7.3.2.)
-//! * The timer divisor is `n = round(f/|v|)` with `v = f/n` (5.32, f =
+//!   §7.3.2.)
+//! * The timer divisor is `n = round(f/|v|)` with `v = f/n` (eq. 5.32, f =
 //!   400 kHz); a speed below `f/max_divisor` is zero. The divisor is at
 //!   least 1.
 //! * Maximum speed: if a wheel would exceed `max_speed_m_s`, both wheel
 //!   demands are scaled by the same factor (curvature kept, base speed
 //!   reduced) and `saturated` is set. The thesis only limits base speed
-//!   (6.7); the scaling rule is our choice.
+//!   (§6.7); the scaling rule is our choice.
 
 use agv_types::WheelOutput;
 use agv_types::config::{DriveConfig, Geometry};
@@ -41,7 +41,7 @@ pub struct WheelCommand {
     pub steps_per_s: f64,
     /// Realised signed wheel speed (m/s).
     pub speed_m_s: f64,
-    /// The wheel runs against the direction of travel (6.16).
+    /// The wheel runs against the direction of travel (§6.16).
     pub tight_turn: bool,
 }
 
@@ -60,13 +60,13 @@ pub struct WheelSpeeds {
 }
 
 impl WheelSpeeds {
-    /// Base speed `(V₁ + V₂)/2` realised by the quantised wheels (5.41).
+    /// Base speed `(V₁ + V₂)/2` realised by the quantised wheels (eq. 5.41).
     pub fn realised_speed_m_s(&self) -> f64 {
         0.5 * (self.left.speed_m_s + self.right.speed_m_s)
     }
 
     /// Curvature `(V₁ − V₂)/(W_b V)` realised by the quantised wheels
-    /// (5.42); `None` at zero base speed.
+    /// (eq. 5.42); `None` at zero base speed.
     pub fn realised_curvature_per_m(&self, wheelbase_m: f64) -> Option<f64> {
         let v = self.realised_speed_m_s();
         (v != 0.0).then(|| (self.left.speed_m_s - self.right.speed_m_s) / (wheelbase_m * v))
@@ -104,7 +104,7 @@ fn quantise(
 }
 
 /// Wheel speed outputs for signed base speed `speed_m_s` (= d_n·|V|) and
-/// curvature `curvature_per_m` (6.8, 6.9, 6.16, 5.32).
+/// curvature `curvature_per_m` (eqs. 6.8, 6.9, §6.16, eq. 5.32).
 pub fn wheel_outputs(
     speed_m_s: f64,
     curvature_per_m: f64,
@@ -241,7 +241,7 @@ mod tests {
 
     #[test]
     fn smallest_curvature_at_0_2_m_s_matches_7_3_2() {
-        // 7.3.2: "the smallest curvature that the AGV can actuate ... at a
+        // §7.3.2: "the smallest curvature that the AGV can actuate ... at a
         // base speed of 0.2 m/s is 0.00227 m⁻¹". Sweep small demands and
         // find the smallest non-zero realised curvature.
         let (g, d) = cfg();

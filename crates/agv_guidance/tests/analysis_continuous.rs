@@ -1,4 +1,4 @@
-//! The basic loop of thesis 7.2–7.5 against the thesis' own numbers and
+//! The basic loop of thesis §7.2–§7.5 against the thesis' own numbers and
 //! against an independent state-space simulation.
 
 use agv_guidance::analysis::continuous::{critical_k_pd, steady_curve_curvature_per_m};
@@ -12,7 +12,7 @@ fn basic(k_p: f64, k_pd: f64, v: f64) -> BasicLoop {
 
 #[test]
 fn critical_loop_has_double_pole_minus_0_4() {
-    // 7.3.1: k_p = 4, k_pd = 1, V = 0.2 m/s gives a double pole at −0.4.
+    // §7.3.1: k_p = 4, k_pd = 1, V = 0.2 m/s gives a double pole at −0.4.
     let l = basic(4.0, 1.0, 0.2);
     assert_eq!(l.damping(), Damping::Critical);
     for p in l.poles() {
@@ -25,7 +25,7 @@ fn critical_loop_has_double_pole_minus_0_4() {
 
 #[test]
 fn rise_time_of_20cm_step_is_11_9s() {
-    // 7.19: (1 + 0.4 t_r) e^{−0.4 t_r} = 0.05 gives t_r = 11.9 s.
+    // eq. 7.19: (1 + 0.4 t_r) e^{−0.4 t_r} = 0.05 gives t_r = 11.9 s.
     let l = basic(4.0, 1.0, 0.2);
     let t_r = l.rise_time_95_s().unwrap();
     assert!((t_r - 11.9).abs() < 0.05, "t_r = {t_r}");
@@ -36,7 +36,7 @@ fn rise_time_of_20cm_step_is_11_9s() {
 
 #[test]
 fn underdamped_overshoot_0_39_at_9_47s() {
-    // 7.18–7.21: k_p = 1, k_pd = 3: ξ = 0.289, M_p = 0.39, t_p = 9.47 s.
+    // eqs. 7.18–7.21: k_p = 1, k_pd = 3: ξ = 0.289, M_p = 0.39, t_p = 9.47 s.
     let l = basic(1.0, 3.0, 0.2);
     assert_eq!(l.damping(), Damping::Under);
     assert!((l.damping_factor() - 0.289).abs() < 0.0005);
@@ -73,7 +73,7 @@ fn closed_form_matches_state_space_simulation_in_all_three_cases() {
 
 #[test]
 fn closed_form_solves_the_state_equation() {
-    // ÿ + k_pV ẏ + k_p k_pd V² y = 0 with y(0) = 1, ẏ(0) = 0 (7.13, A4.13),
+    // ÿ + k_pV ẏ + k_p k_pd V² y = 0 with y(0) = 1, ẏ(0) = 0 (eqs. 7.13, A4.13),
     // checked by finite differences.
     for (k_p, k_pd) in [(4.0, 1.0), (1.0, 3.0), (8.0, 1.0)] {
         let l = basic(k_p, k_pd, 0.2);
@@ -100,7 +100,7 @@ fn damping_regimes_follow_7_15() {
 
 #[test]
 fn velocity_dependent_gains_keep_the_rise_time() {
-    // 7.5: k_p ∝ 1/V and k_pd = k_p/4 fix the poles: (4, 1) at 0.2 m/s and
+    // §7.5: k_p ∝ 1/V and k_pd = k_p/4 fix the poles: (4, 1) at 0.2 m/s and
     // (8, 2) at 0.1 m/s have the same rise time.
     let fast = basic(4.0, 1.0, 0.2).rise_time_95_s().unwrap();
     let slow = basic(8.0, 2.0, 0.1).rise_time_95_s().unwrap();
@@ -109,7 +109,7 @@ fn velocity_dependent_gains_keep_the_rise_time() {
 
 #[test]
 fn reverse_driving_needs_negative_gains() {
-    // 7.2: with V < 0 the loop is stable only when k_p, k_pd < 0 (d_n).
+    // §7.2: with V < 0 the loop is stable only when k_p, k_pd < 0 (d_n).
     let rev = basic(-4.0, -1.0, -0.2);
     assert!(rev.is_stable());
     let fwd = basic(4.0, 1.0, 0.2);
@@ -128,15 +128,15 @@ fn reverse_driving_needs_negative_gains() {
 
 #[test]
 fn curve_offset_without_segment_curvature_7_31() {
-    // 7.4: r_seg = 0.9 m: y_ss = −22.27 cm (4, 1) and −6.48 cm (8, 2);
-    // κ_ss = 0.89 m⁻¹ for (4, 1) (7.28).
+    // §7.4: r_seg = 0.9 m: y_ss = −22.27 cm (4, 1) and −6.48 cm (8, 2);
+    // κ_ss = 0.89 m⁻¹ for (4, 1) (eq. 7.28).
     let y1 = steady_curve_offset_m(0.9, 4.0, 1.0, 0.0).unwrap();
     assert!((y1 * 100.0 - -22.27).abs() < 0.005, "{y1}");
     let k1 = steady_curve_curvature_per_m(0.9, y1).unwrap();
     assert!((k1 - 0.89).abs() < 0.005, "{k1}");
     let y2 = steady_curve_offset_m(0.9, 8.0, 2.0, 0.0).unwrap();
     assert!((y2 * 100.0 - -6.48).abs() < 0.005, "{y2}");
-    // The root satisfies 7.29.
+    // The root satisfies eq. 7.29.
     assert_abs_diff_eq!(y1, 1.0 / (4.0 * (y1 - 0.9)), epsilon = 1e-12);
 }
 

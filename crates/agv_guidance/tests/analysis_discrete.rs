@@ -1,6 +1,6 @@
-//! The sampled loop of thesis 7.7: z-transforms 7.46, 7.51, 7.53, the
+//! The sampled loop of thesis §7.7: z-transforms eqs. 7.46, 7.51, 7.53, the
 //! w-plane critical gain as a double z-plane pole, and the effect of the
-//! sampling interval (7.7.4, 7.7.5).
+//! sampling interval (§7.7.4, §7.7.5).
 
 use agv_guidance::analysis::discrete::to_w_plane;
 use agv_guidance::analysis::{BasicLoop, DiscreteLoop, LimitedLoop, Poly, Rational};
@@ -32,7 +32,7 @@ const EQ_7_46_GAIN: f64 = 7.7909e-4;
 fn eq_7_46_gain() {
     // Thesis 0.00079; unexplained. The ZOH closed form gives 7.791e-4,
     // which rounds to 0.00078: the printed value is 1.1e-5 (1.4 %) higher.
-    // The same closed form reproduces 7.46's zero (−0.974) and pole
+    // The same closed form reproduces eq. 7.46's zero (−0.974) and pole
     // (0.923) above and all of eq. 7.53 (1.873e-3, −0.9355, 0.819), so the
     // printed gain looks like a slip in the thesis rather than another
     // discretisation.
@@ -118,7 +118,7 @@ fn bilinear_transform_round_trips_a_point() {
 
 #[test]
 fn s_plane_gain_sampled_at_100ms_behaves_like_the_continuous_loop() {
-    // 7.7.5 (1): at T_s = 100 ms the continuous model is a good
+    // §7.7.5 (1): at T_s = 100 ms the continuous model is a good
     // approximation: sampled rise time within 2 samples of 11.86 s, no
     // overshoot of note.
     let d = DiscreteLoop::new(4.0, 0.2, None, 0.1).unwrap();
@@ -134,7 +134,7 @@ fn s_plane_gain_sampled_at_100ms_behaves_like_the_continuous_loop() {
 
 #[test]
 fn doubling_t_s_barely_changes_the_unlimited_loop() {
-    // 7.7.5 (2): unlimited, T_s = 200 ms: almost identical to 100 ms.
+    // §7.7.5 (2): unlimited, T_s = 200 ms: almost identical to 100 ms.
     let at = |t_s| DiscreteLoop::new(4.0, 0.2, None, t_s).unwrap().step(1.0).unwrap();
     let (a, b) = (at(0.1), at(0.2));
     assert!((a.rise_time_95_s - b.rise_time_95_s).abs() <= 0.2);
@@ -143,7 +143,7 @@ fn doubling_t_s_barely_changes_the_unlimited_loop() {
 
 #[test]
 fn the_limited_loop_is_more_sensitive_to_t_s() {
-    // 7.7.4: the rate-limited loop overshoots as T_s grows past 0.2 s and
+    // §7.7.4: the rate-limited loop overshoots as T_s grows past 0.2 s and
     // its critical gain must be recomputed from the w-plane.
     let os = |t_s| {
         DiscreteLoop::new(10.0, 0.2, Some(0.1), t_s)

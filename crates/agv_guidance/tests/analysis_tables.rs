@@ -85,7 +85,7 @@ fn check_row(got: f64, printed: f64, half_unit: f64, what: &str, differs: Option
     }
 }
 
-/// s-plane critical `k_pd`: 7.15 without a limiter, the breakaway of 7.43
+/// s-plane critical `k_pd`: eq. 7.15 without a limiter, the breakaway of eq. 7.43
 /// with one.
 fn s_plane_k_pd(k_p: f64, k_l: Option<f64>) -> f64 {
     match k_l {
@@ -171,7 +171,7 @@ table_7_1_row!(
 
 #[test]
 fn text_of_7_6_k_p_10_k_l_0_1() {
-    // 7.6: k_p = 10, k_l = 0.1: k_pd = 0.962, t_r = 11.73 s, 0.832 m
+    // §7.6: k_p = 10, k_l = 0.1: k_pd = 0.962, t_r = 11.73 s, 0.832 m
     // (the latter from the rounded gain 0.962).
     let k_pd = s_plane_k_pd(10.0, Some(0.1));
     within(k_pd, 0.962, 0.0005, "k_pd");
@@ -181,7 +181,7 @@ fn text_of_7_6_k_p_10_k_l_0_1() {
 
 #[test]
 fn text_of_7_6_ratio_4_93() {
-    // 7.6: k_l = 0.2 needs k_pd = 0.81, so k_p/k_pd goes from 4 to 4.93.
+    // §7.6: k_l = 0.2 needs k_pd = 0.81, so k_p/k_pd goes from 4 to 4.93.
     let k_pd = s_plane_k_pd(4.0, Some(0.2));
     within(k_pd, 0.81, 0.005, "k_pd");
     within(4.0 / k_pd, 4.93, 0.005, "ratio");

@@ -1,4 +1,4 @@
-//! Error bands of 4.4.2 (Thesis rule) and their bookkeeping: heading band,
+//! Error bands of §4.4.2 (Thesis rule) and their bookkeeping: heading band,
 //! figure 4.2, sign care in reverse, reset, wrap, lost tests, bad input.
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
@@ -170,7 +170,7 @@ fn lost_along_a_board_and_in_general() {
     assert!(!eb.is_lost(&cfg) && !eb.is_lost_along(0.0, &cfg));
     // A diagonal board sees both widths: 0.49 cos 45° + 0.3 sin 45° ≥ 0.5.
     assert!(eb.is_lost_along(PI / 4.0, &cfg));
-    // Driving uncorrected eventually gets lost (4.4.2 (2)).
+    // Driving uncorrected eventually gets lost (§4.4.2 (2)).
     let g = Geometry::default();
     let mut eb = ErrorBands::new(Pose::new(0.0, 0.0, 0.0)).unwrap();
     let steps = (0..10_000).take_while(|_| {

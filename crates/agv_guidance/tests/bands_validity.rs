@@ -1,9 +1,9 @@
-//! The claim of 4.4.3: "given that the distance travelled by each drive
+//! The claim of §4.4.3: "given that the distance travelled by each drive
 //! wheel is within the proposed error bands, and the wheelbase is exact,
 //! the true position lies within the generated bands".
 //!
 //! * `BandRule::Sound` satisfies it: property test over random paths.
-//! * `BandRule::Thesis` (the 4.4.2 heuristic) does not: minimal
+//! * `BandRule::Thesis` (the §4.4.2 heuristic) does not: minimal
 //!   counterexamples below each assert the violation and measure it.
 
 use std::f64::consts::TAU;
@@ -60,7 +60,7 @@ fn factor() -> impl Strategy<Value = f64> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
-    /// 4.4.3 holds for the Sound rule: truth ∈ bands after every interval,
+    /// §4.4.3 holds for the Sound rule: truth ∈ bands after every interval,
     /// from zero-width bands or from a correction's bands with the truth
     /// anywhere inside them.
     #[test]

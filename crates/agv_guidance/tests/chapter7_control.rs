@@ -2,7 +2,7 @@
 //! vehicle: every 100 ms the controller reads the exact pose in the
 //! segment's local frame, and the vehicle then follows the applied
 //! curvature exactly, at constant speed, for one interval (a zero-order
-//! hold, as in 7.7.2). No encoder quantisation unless a test says so.
+//! hold, as in §7.7.2). No encoder quantisation unless a test says so.
 //!
 //! Each test prints its measured numbers next to the thesis' (run with
 //! `--nocapture` to see them).
@@ -95,7 +95,7 @@ fn fixed(k_p: f64, k_pd: f64, limiter: CurvatureLimiter, use_seg: bool) -> Contr
     }
 }
 
-/// The 7.3.1 step: LF on heading 0 with y_lw = 20 cm, vehicle on the
+/// The §7.3.1 step: LF on heading 0 with y_lw = 20 cm, vehicle on the
 /// x axis at full speed.
 fn step_sim(speed: f64, config: ControlConfig, direction: Direction) -> Sim {
     Sim {
@@ -154,7 +154,7 @@ fn critically_damped_step_7_3_1() {
         run.local.iter().map(|l| l.heading_rad).fold(f64::MIN, f64::max).to_degrees();
     let k0 = run.out[0].curvature.applied_per_m;
     let (_, y_max) = peak(&run);
-    // The analytic double pole (7.14) and t_r of 7.19.
+    // The analytic double pole (eq. 7.14) and t_r of eq. 7.19.
     let pole = -4.0 * 0.2 / 2.0;
     let t_r_analytic = {
         let f = |t: f64| (1.0 - pole * t) * (pole * t).exp() - 0.05;
@@ -176,7 +176,7 @@ fn critically_damped_step_7_3_1() {
     assert!(within(t_r, 11.9, 0.05), "{t_r}");
     assert!(within(peak_heading_deg, 8.5, 0.05), "{peak_heading_deg}");
     assert!(within(k0, 0.8, 0.05), "{k0}");
-    // Right turn first (positive κ), then left (7.3.1, figure 7.3d).
+    // Right turn first (positive κ), then left (§7.3.1, figure 7.3d).
     assert!(k0 > 0.0 && run.out.iter().any(|o| o.curvature.applied_per_m < -0.01));
     // Critically damped: no more than a trace of overshoot.
     assert!(y_max < 0.2 * 1.01, "{y_max}");
@@ -188,7 +188,7 @@ fn underdamped_step_7_3_1() {
         step_sim(0.2, fixed(1.0, 3.0, CurvatureLimiter::None, true), Direction::Forward).run(40.0);
     let (t_p, y_max) = peak(&run);
     let m_p = y_max / 0.2 - 1.0;
-    // Analytic 7.18, 7.20, 7.21.
+    // Analytic eqs. 7.18, 7.20, 7.21.
     let xi = (1.0f64 * 3.0).sqrt() / (2.0 * 3.0);
     let w = (1.0f64 * 3.0).sqrt() * 0.2;
     let m_p_analytic = (-std::f64::consts::PI * xi / (1.0 - xi * xi).sqrt()).exp();
@@ -208,7 +208,7 @@ fn curve_sim(k_p: f64, k_pd: f64, use_seg: bool, start_y: f64) -> Sim {
 }
 
 fn curve_sim_dir(k_p: f64, k_pd: f64, use_seg: bool, start_y: f64, direction: Direction) -> Sim {
-    // 7.4: CF,F,0.08,0.9,360.0 entered from a line on heading 0.
+    // §7.4: CF,F,0.08,0.9,360.0 entered from a line on heading 0.
     Sim {
         segment: PathSegment::Curve(CurvePath {
             start_x_m: 1.0,
@@ -248,7 +248,7 @@ fn curve_without_segment_curvature_7_4() {
         assert!(within(y_cm, thesis_cm, 0.05), "{y_cm}");
         assert!(last.heading_rad.abs() < 1e-3);
         if k_p == 4.0 {
-            // 7.28: κ_ss = 1/(r − y_ss) = 0.89 m⁻¹.
+            // eq. 7.28: κ_ss = 1/(r − y_ss) = 0.89 m⁻¹.
             assert!(within(k_ss, 0.89, 0.05), "{k_ss}");
         }
     }
@@ -260,7 +260,7 @@ fn curve_with_segment_curvature_7_4() {
     let worst = run.local.iter().map(|l| l.y_m.abs()).fold(0.0, f64::max);
     println!("7.4 with κ_seg: max |y| = {:.3} mm (thesis ≈ 0)", worst * 1e3);
     assert!(worst < 1e-9);
-    // 7.9: a 50 cm error entering the curve decays without overshoot.
+    // eq. 7.9: a 50 cm error entering the curve decays without overshoot.
     let run = curve_sim(4.0, 1.0, true, -0.5).run(60.0);
     let last = run.local.last().unwrap().y_m;
     let overshoot = run.local.iter().map(|l| l.y_m).fold(f64::MIN, f64::max);
@@ -285,7 +285,7 @@ fn reverse_curve_follows_with_segment_curvature() {
     let (yf, yr) = (fwd.local.last().unwrap().y_m, rev.local.last().unwrap().y_m);
     println!("reverse curve: y(60 s) from 20 cm = {:.3} mm (forward {:.3} mm)", yr * 1e3, yf * 1e3);
     assert!(yr.abs() < 0.002 && yf.abs() < 0.002);
-    // Without κ_seg the reverse offset is the mirror of 7.31's: the
+    // Without κ_seg the reverse offset is the mirror of eq. 7.31's: the
     // vehicle still sits outside the curve.
     let run = curve_sim_dir(4.0, 1.0, false, 0.0, Direction::Reverse).run(60.0);
     let y = run.local.last().unwrap().y_m;
@@ -354,10 +354,10 @@ fn linear_limiter_7_6() {
         run.out[0].curvature.applied_per_m, lit.out[0].curvature.applied_per_m
     );
     assert!(within(t_series, 14.0, 0.05), "{t_series}");
-    // 7.39 as printed is markedly slower: the thesis' analysis does not
+    // eq. 7.39 as printed is markedly slower: the thesis' analysis does not
     // describe it (its block sits outside the θ' loop).
     assert!(t_literal > 14.0 * 1.05, "{t_literal}");
-    // 7.39: the first interval takes k_l of the demand.
+    // eq. 7.39: the first interval takes k_l of the demand.
     assert!((lit.out[0].curvature.applied_per_m - 0.2 * 4.0 * 0.823 * 0.2).abs() < 1e-12);
     assert!((run.out[0].demand_heading_rad - 0.2 * 0.823 * 0.2).abs() < 1e-12);
     // Table 7.1 (CC, continuous domain, k_p·V = 0.8): k_l, k_pd, t_r.
@@ -411,7 +411,7 @@ fn nonlinear_limiters_7_6() {
     let b =
         step_sim(0.2, fixed(4.0, 1.0, CurvatureLimiter::None, true), Direction::Forward).run(30.0);
     assert_eq!(a.local, b.local);
-    // ΔV_rel ≤ 10 steps/s (6.15): Δκ ≤ 2·10/(V·W_b·steps/m) per interval.
+    // ΔV_rel ≤ 10 steps/s (§6.15): Δκ ≤ 2·10/(V·W_b·steps/m) per interval.
     let run = step_sim(
         0.2,
         fixed(4.0, 1.0, CurvatureLimiter::MaxDeltaWheelSpeed { max_delta_steps_per_s: 10.0 }, true),

@@ -1,6 +1,6 @@
-//! Coverage of the 8.9 intervals on synthetic Gaussian lines: a seeded
+//! Coverage of the §8.9 intervals on synthetic Gaussian lines: a seeded
 //! generator (SplitMix64 + Box–Muller, written here) draws noisy sensor
-//! readings along straight lines; least squares (8.14, 8.15) fits them;
+//! readings along straight lines; least squares (eqs. 8.14, 8.15) fits them;
 //! the fraction of trials whose interval holds the true value must be
 //! within one percentage point of nominal.
 
@@ -38,8 +38,8 @@ fn fit(rng: &mut Rng, n: usize, dx: f64, a: f64, b: f64, sigma: f64) -> (f64, Li
     let y_mean = ys.iter().sum::<f64>() / nf;
     let sxx: f64 = xs.iter().map(|x| (x - x_mean).powi(2)).sum();
     let sxy: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - x_mean) * (y - y_mean)).sum();
-    let b1 = sxy / sxx; // 8.14
-    let b0 = y_mean - b1 * x_mean; // 8.15
+    let b1 = sxy / sxx; // eq. 8.14
+    let b0 = y_mean - b1 * x_mean; // eq. 8.15
     let rss: f64 = xs.iter().zip(&ys).map(|(x, y)| (y - b0 - b1 * x).powi(2)).sum();
     let x_end = xs[n - 1];
     (

@@ -1,4 +1,4 @@
-//! Student's t quantiles (8.22) and the typed errors of 8.21–8.26.
+//! Student's t quantiles (eq. 8.22) and the typed errors of eqs. 8.21–8.26.
 
 use agv_guidance::sonar::confidence::{ConfidenceError, LineStats, position_interval, t_quantile};
 use agv_guidance::sonar::offset::PositionError;
@@ -49,8 +49,8 @@ fn printed_table_values() {
 
 #[test]
 fn the_thesis_quantile_0_9875_is_consistent_with_the_density() {
-    // 8.22 with α = 0.025: t(n − 2, 0.9875), for the n of a 100 ms
-    // interval (about ten readings) and the 2 < n < 20 guard of 6.12.
+    // eq. 8.22 with α = 0.025: t(n − 2, 0.9875), for the n of a 100 ms
+    // interval (about ten readings) and the 2 < n < 20 guard of §6.12.
     for dof in [1u32, 2, 3, 8, 10, 17] {
         let q = t_quantile(0.9875, dof as f64).unwrap();
         let p = t_cdf(q, dof);
@@ -67,7 +67,7 @@ fn stats() -> LineStats {
 
 #[test]
 fn end_point_interval_by_hand() {
-    // 8.21: s = √(8e-6/8) = 1 mm; s.d. = s √(1/10 + 0.009²/3.3e-4).
+    // eq. 8.21: s = √(8e-6/8) = 1 mm; s.d. = s √(1/10 + 0.009²/3.3e-4).
     let s = stats();
     let sd = 1e-3 * (0.1f64 + 0.009 * 0.009 / 3.3e-4).sqrt();
     assert!((s.end_point_sd_m().unwrap() - sd).abs() < 1e-15);
@@ -122,12 +122,12 @@ fn position_interval_analytic() {
     let g = Geometry::default();
     let l = g.sensor_baseline_m();
     let d = 0.002;
-    // Parallel, equal widths: δθ' = 2δ/L (8.25), δy ≈ δ.
+    // Parallel, equal widths: δθ' = 2δ/L (eq. 8.25), δy ≈ δ.
     let p = position_interval(&g, 0.5, 0.5, d, d).unwrap();
     assert!((p.angle_half_width_rad - 2.0 * d / l).abs() < 1e-15);
     assert!((p.angle_range_rad.1 - (2.0 * d / l).asin()).abs() < 1e-15);
     assert!((p.distance_half_width_m - d).abs() < 1e-5 * d * 100.0, "{p:?}");
-    // 8.9: the rear sensor dominates δy (s_r ≪ s_f): ∂y/∂y₁ = 1 − s_r/L,
+    // §8.9: the rear sensor dominates δy (s_r ≪ s_f): ∂y/∂y₁ = 1 − s_r/L,
     // ∂y/∂y₂ = s_r/L at θ' = 0.
     let rear_only = position_interval(&g, 0.5, 0.5, d, 0.0).unwrap();
     let front_only = position_interval(&g, 0.5, 0.5, 0.0, d).unwrap();

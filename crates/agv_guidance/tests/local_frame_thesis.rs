@@ -1,5 +1,5 @@
-//! Local-frame transforms against the thesis (5.7.1, 5.7.2): the projection
-//! form 5.20–5.24, the headings 0/90/180/270°, the 0/2π wrap, right and
+//! Local-frame transforms against the thesis (§5.7.1, §5.7.2): the projection
+//! form eqs. 5.20–5.24, the headings 0/90/180/270°, the 0/2π wrap, right and
 //! left curves, reverse travel and round trips.
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
@@ -20,8 +20,8 @@ fn line(x: f64, y: f64, heading_deg: f64, length: f64, direction: Direction) -> 
     }
 }
 
-/// The thesis' projection form: 5.20/5.21 (project along Y) or 5.23/5.24
-/// (project along X), and L from 5.22. The thesis switches by quadrant of
+/// The thesis' projection form: eqs. 5.20/5.21 (project along Y) or eqs. 5.23/5.24
+/// (project along X), and L from eq. 5.22. The thesis switches by quadrant of
 /// its figure 5.4 to keep the projection well conditioned; here the switch
 /// is |cos θ₀| ≥ |sin θ₀|, which covers 0° and 90° as the text requires.
 fn thesis_line_y_and_l(p: &LinePath, x: f64, y: f64) -> (f64, f64) {
@@ -29,13 +29,13 @@ fn thesis_line_y_and_l(p: &LinePath, x: f64, y: f64) -> (f64, f64) {
     let (x2, y2) = p.end();
     let t0 = p.heading_rad;
     let yy = if t0.cos().abs() >= t0.sin().abs() {
-        let y_line = (x - x1) / (x2 - x1) * (y2 - y1) + y1; // 5.20
-        (y - y_line) * t0.cos() // 5.21
+        let y_line = (x - x1) / (x2 - x1) * (y2 - y1) + y1; // eq. 5.20
+        (y - y_line) * t0.cos() // eq. 5.21
     } else {
-        let x_line = (y - y1) / (y2 - y1) * (x2 - x1) + x1; // 5.23
-        (x_line - x) * t0.sin() // 5.24
+        let x_line = (y - y1) / (y2 - y1) * (x2 - x1) + x1; // eq. 5.23
+        (x_line - x) * t0.sin() // eq. 5.24
     };
-    let l = ((x2 - x).powi(2) + (y2 - y).powi(2) - yy * yy).sqrt(); // 5.22
+    let l = ((x2 - x).powi(2) + (y2 - y).powi(2) - yy * yy).sqrt(); // eq. 5.22
     (yy, l)
 }
 
@@ -93,7 +93,7 @@ fn remaining_is_signed_and_the_magnitude_is_5_22() {
     let after = p.to_local(Pose::new(2.1, 0.1, 0.0)).unwrap();
     assert!((before.remaining_m - 0.1).abs() < EPS);
     assert!((after.remaining_m + 0.1).abs() < EPS);
-    // The thesis' magnitude cannot tell the two apart (6.10.2).
+    // The thesis' magnitude cannot tell the two apart (§6.10.2).
     assert!((before.remaining_magnitude_m() - after.remaining_magnitude_m()).abs() < EPS);
 }
 
@@ -201,7 +201,7 @@ fn curve_across_the_heading_wrap() {
 
 #[test]
 fn full_circle_is_tracked_with_the_hint() {
-    // 7.4's CF,F,0.08,0.9,360.0: start and end coincide.
+    // §7.4's CF,F,0.08,0.9,360.0: start and end coincide.
     let c = curve(1.0, 0.0, 0.0, 0.9, 360.0, Direction::Forward);
     let mut hint = 0.0;
     for i in 0..=72 {

@@ -1,5 +1,5 @@
-//! Odometry (thesis 5.6, 6.11): the clean arc form against the thesis'
-//! sign-variable form 5.17–5.19, independent geometry, and counters.
+//! Odometry (thesis §5.6, §6.11): the clean arc form against the thesis'
+//! sign-variable form eqs. 5.17–5.19, independent geometry, and counters.
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
@@ -98,7 +98,7 @@ fn right_turn_raises_heading_and_thesis_curve_example() {
     let p = advance(Pose::new(0.0, 0.0, 0.0), 9, 7, &g).unwrap();
     assert!((p.heading_rad - 2.0 * g.metres_per_count / g.wheelbase_m).abs() < 1e-15);
     assert!(p.y_m > 0.0, "right of +X is +Y");
-    // 7.3.2: one count of difference is 0.5 degrees.
+    // §7.3.2: one count of difference is 0.5 degrees.
     let one = advance(Pose::new(0.0, 0.0, 0.0), 1, 0, &g).unwrap();
     assert!((one.heading_rad - 0.00872).abs() < 1e-12);
     assert!((one.heading_rad.to_degrees() - 0.5).abs() < 0.001);
@@ -166,7 +166,7 @@ fn pose_strategy() -> impl Strategy<Value = Pose> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
-    /// 5.17–5.19 (with counts along the direction of travel) equal the
+    /// eqs. 5.17–5.19 (with counts along the direction of travel) equal the
     /// clean arc form in every quadrant, both directions, both turns.
     #[test]
     fn thesis_form_equals_clean_form(pose in pose_strategy(), n1 in -60..60i32, n2 in -60..60i32) {

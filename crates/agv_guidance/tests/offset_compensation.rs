@@ -1,4 +1,4 @@
-//! Offset compensation (8.8) on ranges generated through table 4.1
+//! Offset compensation (§8.8) on ranges generated through table 4.1
 //! (measured = true + offset).
 
 use agv_guidance::sonar::offset::{
@@ -61,7 +61,7 @@ fn sweep(d_lo: f64, d_hi: f64, max_deg: f64) -> Sweep {
             let da = (position.pose.angle_rad - pose.angle_rad).abs();
             out.worst_y_m = out.worst_y_m.max(dy);
             out.worst_angle_rad = out.worst_angle_rad.max(da);
-            // 4.6.5 / 8.8 envelope: ±0.5 cm; θ' within the 0.1° tolerance.
+            // §4.6.5 / §8.8 envelope: ±0.5 cm; θ' within the 0.1° tolerance.
             assert!(dy <= 0.005, "{pose:?}: y off by {dy}");
             assert!(da <= 0.1f64.to_radians(), "{pose:?}: θ' off by {da}");
         }
@@ -84,7 +84,7 @@ fn sweep(d_lo: f64, d_hi: f64, max_deg: f64) -> Sweep {
 
 #[test]
 fn recovers_true_pose_within_the_thesis_envelope() {
-    // 4.6.5: ±0.5 cm "for ranges below 60cm and angles within 20 degrees"
+    // §4.6.5: ±0.5 cm "for ranges below 60cm and angles within 20 degrees"
     // and for 1 m within 10°. Every such pose must converge.
     for (lo, hi, deg) in [(0.21, 0.60, 20.0), (0.21, 1.00, 10.0)] {
         let s = sweep(lo, hi, deg);

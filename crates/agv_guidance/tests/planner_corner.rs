@@ -1,4 +1,4 @@
-//! The corner planner of thesis 6.8 / appendix 3, checked independently:
+//! The corner planner of thesis §6.8 / appendix 3, checked independently:
 //! the planned commands are driven by a simple kinematic integrator and
 //! the body rectangle is swept past walls built from the request alone.
 

@@ -1,5 +1,5 @@
-//! Board search (thesis 6.9) on synthetic boards around paths on every
-//! axis heading, and on the thesis' 8.10 experiments.
+//! Board search (thesis §6.9) on synthetic boards around paths on every
+//! axis heading, and on the thesis' §8.10 experiments.
 
 use agv_guidance::board_search::{BoardSearchParams, board_search, observe};
 use agv_guidance::queue::{PreparedQueue, validate};
@@ -192,7 +192,7 @@ fn section_8_10_1_five_metres_beside_the_board() {
     assert_eq!(report.matches, vec![(0, 0)]);
     let v = q.commands[0].board.as_ref().unwrap();
     assert_eq!(v.side, Side::Left);
-    assert!(close(v.y_lw_m, 0.85)); // 8.10.2: "displaced from the correction board by 85cm"
+    assert!(close(v.y_lw_m, 0.85)); // §8.10.2: "displaced from the correction board by 85cm"
     // The board starts level with the path: the rear sensors, s_r behind
     // the reference point, reach it at x = s_r.
     assert!(close(v.x0_m, S_R) && close(v.x1_m, 5.0 - S_F));

@@ -1,5 +1,5 @@
-//! Command-queue validation (thesis 6.7), stpchk (6.10) and the prepared
-//! segment geometry (5.7, 5.26–5.27), on the thesis' own queues.
+//! Command-queue validation (thesis §6.7), stpchk (§6.10) and the prepared
+//! segment geometry (§5.7, eqs. 5.26–5.27), on the thesis' own queues.
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
@@ -186,7 +186,7 @@ fn arc_end_matches_integrated_motion_all_turns_and_directions() {
 fn arc_end_is_equation_5_14_5_15_in_every_quadrant() {
     // Forward, one "interval" covering the whole curve: ΔX = r[sin Δθ cos θ
     // − (1 − cos Δθ) sin θ], ΔY = r[sin Δθ sin θ + (1 − cos Δθ) cos θ],
-    // with r and Δθ both negative for a left turn (5.16).
+    // with r and Δθ both negative for a left turn (eq. 5.16).
     for heading_deg in [10.0, 100.0, 190.0, 280.0, 0.0, 90.0, 180.0, 270.0] {
         for (radius, angle_deg) in [(0.9, 90.0), (-0.9, 90.0), (2.5, 30.0), (-1.2, 200.0)] {
             let theta = f64::to_radians(heading_deg);
@@ -243,7 +243,7 @@ fn incongruities_are_caught_with_their_rule() {
     assert_eq!(rules("LF,R,0.2,0.0,2.0,0.0\n", ORIGIN), [EndBehindStart]);
     assert_eq!(rules("LF,F,0.2,0.0,0.0,0.0\n", ORIGIN), [ZeroLength]);
     assert_eq!(rules("WF,F,R,0.2,2.0,0.0,100\n", ORIGIN), [WallSideMismatch]);
-    // The queue starts at the initial pose: the 8.10.3 queue from (0, 1).
+    // The queue starts at the initial pose: the §8.10.3 queue from (0, 1).
     assert_eq!(
         rules(thesis_queue("8.10.3"), Pose::new(0.0, 1.0, 0.0)),
         [EndNotOnLine, CurveEndMismatch]

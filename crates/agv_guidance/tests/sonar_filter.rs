@@ -1,4 +1,4 @@
-//! Filter properties of thesis 8.2 and 8.3 (figures 8.1–8.3).
+//! Filter properties of thesis §8.2 and §8.3 (figures 8.1–8.3).
 use crate::sonar_support;
 use agv_guidance::sonar::filter::{FilterVerdict, SpikeFilter};
 use sonar_support::Rng;
@@ -8,9 +8,9 @@ fn run(f: &mut SpikeFilter, ys: &[f64]) -> Vec<f64> {
     f.filter_batch(&pts).iter().map(|r| r.filtered_m).collect()
 }
 
-/// 8.2: σ_f/σ on stationary white Gaussian noise. The EWMA's variance
+/// eq. 8.2: σ_f/σ on stationary white Gaussian noise. The EWMA's variance
 /// ratio is α/(2−α), so σ_f/σ = √(α/(2−α)) = 1/3 for α = 0.2; the thesis'
-/// eq. 8.2 states α/(1−α) = 1/4 (its measured "factor of four", 4.6.3).
+/// eq. 8.2 states α/(1−α) = 1/4 (its measured "factor of four", §4.6.3).
 #[test]
 fn noise_reduction_matches_ewma_theory_not_eq_8_2() {
     let alpha = 0.2;

@@ -94,14 +94,14 @@ fn one_notch_per_notch_at_the_right_x() {
             assert_eq!(found, 20, "d={d}");
         }
         // The centre from the mid-depth crossings less the filter lag
-        // (8.7, see `notch`): the thesis' ±1 cm, here a few millimetres
+        // (§8.7, see `notch`): the thesis' ±1 cm, here a few millimetres
         // and no bias (the junction edges gave −1.1 cm on average).
         assert!(mean.abs() < 0.003, "d={d}: mean {mean}");
         assert!(worst < 0.005, "d={d}: worst {worst}");
     }
 }
 
-/// Notch x with a heading: the sensor offset is rotated by θ' (8.7) and
+/// Notch x with a heading: the sensor offset is rotated by θ' (§8.7) and
 /// the depth test follows the board's slant.
 #[test]
 fn notch_x_at_a_heading() {
@@ -178,7 +178,7 @@ fn spikes_are_rejected_and_no_notch_appears() {
 }
 
 /// A person crossing between board and sensor: a long deep dip is not a
-/// notch (8.6: depth and 12 cm travel limits).
+/// notch (§8.6: depth and 12 cm travel limits).
 #[test]
 fn person_crossing_is_rejected() {
     let mut rng = Rng::new(9);
@@ -233,7 +233,7 @@ fn oscillation_before_a_notch_is_rejected_then_the_notch_accepted() {
     assert!(rejected >= 1 && edges >= 2, "{:?}", r.events);
 }
 
-/// 6.12 guards: too few echoes, non-contiguous travel, non-finite input.
+/// §6.12 guards: too few echoes, non-contiguous travel, non-finite input.
 #[test]
 fn guards_report_and_do_not_panic() {
     let mut t = track(left(0.0));

@@ -122,7 +122,7 @@ impl VehicleRecord {
     }
 }
 
-/// `/agv/commands`: the command queue, as thesis text lines (6.2, e.g.
+/// `/agv/commands`: the command queue, as thesis text lines (§6.2, e.g.
 /// `LF,F,0.2,0.0,5.0,0.0`) and in structured form. The two lists describe
 /// the same queue; `lines` may be empty when the queue was built in code.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
@@ -133,17 +133,17 @@ pub struct CommandQueue {
 
 /// `/agv/run`: what else a replay needs to reproduce the run: where the
 /// queue's path starts, the estimate and error bands the core started
-/// from, whether board search ran (6.9: without it no corrections are
+/// from, whether board search ran (§6.9: without it no corrections are
 /// made), and the calibration tables the core used (so that a log replays
 /// on its own, with no files beside it).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RunRecord {
-    /// Start of the queue's first segment (its validation start, 6.7).
+    /// Start of the queue's first segment (its validation start, §6.7).
     pub path_start: Pose,
-    /// The core's initial estimate and its error bands (4.4.2).
+    /// The core's initial estimate and its error bands (§4.4.2).
     pub initial_estimate: Pose,
     pub initial_bands: PoseBands,
-    /// Board search was run before execution (6.9).
+    /// Board search was run before execution (§6.9).
     pub board_search: bool,
     pub calibration: CalibrationRecord,
 }

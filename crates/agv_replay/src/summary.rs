@@ -45,11 +45,11 @@ pub struct CorrectionCounts {
 /// Counts of notch outcomes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct NotchCounts {
-    /// Accepted by a sensor's detector (8.6).
+    /// Accepted by a sensor's detector (§8.6).
     pub accepted: usize,
     /// Rejected by a detector (travel, depth, length).
     pub rejected: usize,
-    /// Matched to a board notch (8.7).
+    /// Matched to a board notch (§8.7).
     pub identified: usize,
     pub spurious: usize,
     pub ambiguous: usize,

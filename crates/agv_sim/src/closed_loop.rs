@@ -23,7 +23,7 @@ use crate::scenario::Scenario;
 use crate::sonar::Characterisation;
 use crate::world::{Rig, RigSetup, SonarTruth, Truth};
 
-/// The thesis' tables as the simulator's ground truth (4.6.3): offset =
+/// The thesis' tables as the simulator's ground truth (§4.6.3): offset =
 /// Table 4.1 − true distance, σ_filtered = Table 4.2.
 ///
 /// The query is first put onto the table's measured region
@@ -31,7 +31,7 @@ use crate::world::{Rig, RigSetup, SonarTruth, Truth};
 /// line is taken *on* it, so floating rounding in the geometry (a sensor
 /// exactly on a cell) never turns a measured cell into "no echo". *Our
 /// extrapolation, for the simulator only*: below the table's first row
-/// (20 cm) and down to the sonar's 10 cm floor (8.3: shorter readings
+/// (20 cm) and down to the sonar's 10 cm floor (§8.3: shorter readings
 /// are ignored) the sensor behaves like the first row, same offset and
 /// spread; below 10 cm there is no echo. The core's tables
 /// (`agv_types::calibration`) still refuse to extrapolate.
@@ -52,7 +52,7 @@ impl Characterisation for SonarCharacterisation {
 /// the scenarios set).
 pub const TABLE_SNAP: f64 = 1e-6;
 
-/// The simulator's sonar floor (8.3: readings below 10 cm are ignored).
+/// The simulator's sonar floor (§8.3: readings below 10 cm are ignored).
 pub const SIM_RANGE_FLOOR_M: f64 = 0.10;
 
 /// Where the simulator looks up `(range, |incidence|)` in `table` (see
@@ -260,7 +260,7 @@ mod tests {
     }
 
     /// The vehicle placed 20 cm and 3° off the start of its queue while
-    /// its estimate says it is on it (8.10.2, 8.10.3).
+    /// its estimate says it is on it (§8.10.2, §8.10.3).
     const MISPLACED: &str = r#"
 seed = 1
 duration_s = 5.0
@@ -275,7 +275,7 @@ y_m = 0.2
 heading_rad = 0.05
 "#;
 
-    /// The AGV knows only its estimate: the queue is validated (6.7) from
+    /// The AGV knows only its estimate: the queue is validated (§6.7) from
     /// the estimated start, not from the true pose it cannot see.
     #[test]
     fn the_queue_is_validated_from_the_estimate_not_the_true_pose() {

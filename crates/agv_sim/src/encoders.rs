@@ -1,10 +1,10 @@
-//! Optical shaft encoders on the drive wheels (thesis 3.2, 3.4.2, 4.4.1).
+//! Optical shaft encoders on the drive wheels (thesis §3.2, §3.4.2, §4.4.1).
 //!
 //! One hundred pulses per wheel revolution, direction-aware (two channels
-//! in quadrature, 3.4.2), counted by a hardware counter `counter_bits`
+//! in quadrature, §3.4.2), counted by a hardware counter `counter_bits`
 //! wide that wraps. The count is the floor of the accumulated wheel
 //! rotation × counts per revolution, so the quantisation error is in
-//! `[0, 1)` count (4.4.1 item 4) and never accumulates.
+//! `[0, 1)` count (§4.4.1 item 4) and never accumulates.
 //!
 //! Invariants: without a dropout, `counter = (initial + ⌊rev·cpr⌋) mod
 //! 2^bits`; during a dropout the counter is frozen and the pulses of that

@@ -135,7 +135,7 @@ impl Crossing {
 }
 
 /// Error of the initial pose *estimate* relative to the true initial pose
-/// (8.10.2 starts the vehicle misaligned); the sim only reports it, the
+/// (§8.10.2 starts the vehicle misaligned); the sim only reports it, the
 /// guidance core is initialised with true pose + this error.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]

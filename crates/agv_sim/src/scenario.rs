@@ -73,7 +73,7 @@ fn default_true() -> bool {
 pub struct Scenario {
     pub seed: u64,
     pub duration_s: f64,
-    /// Position corrections on or off (off reproduces 8.10.1's uncorrected runs).
+    /// Position corrections on or off (off reproduces §8.10.1's uncorrected runs).
     #[serde(default = "default_true")]
     pub corrections: bool,
     #[serde(default)]
@@ -90,12 +90,12 @@ pub struct Scenario {
     pub inline_boards: Option<BoardMap>,
     #[serde(default)]
     pub boards_file: Option<String>,
-    /// Command queue lines in the thesis text format (6.2).
+    /// Command queue lines in the thesis text format (§6.2).
     pub queue: Vec<String>,
     pub initial_pose: PoseSpec,
     #[serde(default)]
     pub initial_estimate_error: PoseError,
-    /// Half-widths of the estimate's initial error bands (4.4.2); each is
+    /// Half-widths of the estimate's initial error bands (§4.4.2); each is
     /// widened to at least the magnitude of `initial_estimate_error`, so
     /// the true pose starts inside the bands.
     #[serde(default)]
@@ -128,7 +128,7 @@ pub enum BoardsSource<'a> {
 }
 
 /// Validate one board with the board-map rules (`Board::check_into`,
-/// 4.2, 6.9), for boards inlined in a scenario or a rig setup.
+/// §4.2, §6.9), for boards inlined in a scenario or a rig setup.
 pub fn validate_board(board: &Board, i: &mut Issues) {
     let mut found = Vec::new();
     board.check_into(&mut found);

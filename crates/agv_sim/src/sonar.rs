@@ -1,16 +1,16 @@
-//! Ultrasonic ranging (thesis 3.4.1, 4.5.2, 4.6, 6.17, 8.3, 8.4).
+//! Ultrasonic ranging (thesis §3.4.1, §4.5.2, §4.6, §6.17, §8.3, §8.4).
 //!
-//! Five sensors (3.2): four corner sensors looking sideways — rear ones
+//! Five sensors (§3.2): four corner sensors looking sideways — rear ones
 //! `s_r` and front ones `s_f` ahead of the reference point, at ∓w/2
 //! laterally (left at local y = −w/2, y being positive to the right) —
 //! and the obstacle sensor at the front centre looking forward
 //! ([`SensorMount`], the placement shared with the core and calibration).
 //! All fire together on a common start signal every transmit interval
-//! (3.4.1).
+//! (§3.4.1).
 //!
 //! # Echo model
 //!
-//! * **Specular reflection (4.5.2).** The boards are smooth at 40 kHz, so a
+//! * **Specular reflection (§4.5.2).** The boards are smooth at 40 kHz, so a
 //!   plane face returns the echo from the foot of the perpendicular from
 //!   the sensor: the true range is the perpendicular distance, whatever
 //!   the sensor's orientation. The *incidence angle* is the angle between
@@ -19,12 +19,12 @@
 //!   its centre, incidence = the angle off the sensor axis.
 //! * **Visibility, offset and spread** come from a [`Characterisation`]
 //!   (Tables 4.1/4.2): `None` outside its region = no echo (the effective
-//!   beam narrows with range, 4.5.2). Measured range = true range +
+//!   beam narrows with range, §4.5.2). Measured range = true range +
 //!   offset + white Gaussian noise of σ = `raw_to_filtered_sigma` ×
 //!   σ_filtered, the factor derived so that the recursive filter of eq. 4.5
 //!   leaves exactly the table's σ ([`white_noise_raw_to_filtered`]: 3 for
-//!   α = 0.2, not 4.6.3's measured "factor of four", see there).
-//! * **Notches (4.2, 8.4).** 4.2 calls them "protruding features"; 8.4
+//!   α = 0.2, not §4.6.3's measured "factor of four", see there).
+//! * **Notches (§4.2, §8.4).** §4.2 calls them "protruding features"; §8.4
 //!   describes the echo from the notch arriving before "the signal portion
 //!   from the back of the board ... because it is further away", so a
 //!   notch is a block standing `notch_depth_m` *proud of* the board face,
@@ -32,24 +32,24 @@
 //!   `agv_types::Board` has no face side, so notches protrude towards
 //!   whichever side the sensor is on (a board is only ever watched from
 //!   its face).
-//! * **Split echoes (8.4, figure 8.5).** The echo comes from a patch of the
+//! * **Split echoes (§8.4, figure 8.5).** The echo comes from a patch of the
 //!   face around the foot, of half-width `patch_half_width_per_m` × range.
 //!   Where the patch straddles a notch edge (or a board end) each surface
 //!   returns the fraction `a` of the full echo it covers. An echo weaker
 //!   than the detection threshold `a_min(range)` is not detected; a
-//!   detectable but weak one is detected late in its envelope (4.6.4), by
+//!   detectable but weak one is detected late in its envelope (§4.6.4), by
 //!   `spike_height(range) · w²` with `w = (1 − a)/(1 − a_min)`, and
 //!   fluctuates more (σ × (1 + `split_noise_gain`·w)). The first arrival
-//!   is measured (6.17: first echo only). This reproduces the spikes at
+//!   is measured (§6.17: first echo only). This reproduces the spikes at
 //!   both notch edges and the rounded notch of figure 8.4a, and the
 //!   threshold and spike height growing with range make the notch less
 //!   distinct far away (figure 8.5).
-//! * **Spurious low readings (8.3, 6.17).** With probability
+//! * **Spurious low readings (§8.3, §6.17).** With probability
 //!   `spurious_low_rate` per transmit (× `rear_spurious_factor` on the rear
 //!   sensors, whose long leads pick up more noise) the transmit couples
 //!   onto the receiver and a reading uniform in `[spurious_min_m,
 //!   reading)` is returned.
-//! * **Timing (4.4, 4.6.2).** The range becomes a time of flight at the
+//! * **Timing (eq. 4.4, §4.6.2).** The range becomes a time of flight at the
 //!   *true* air temperature (configured + `temperature_error_c`, eq. 4.4)
 //!   counted by the 0.8 MHz timer with a uniformly random clock phase; an
 //!   echo later than the next transmit is lost (`None`).
@@ -71,7 +71,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::rng::{SimRng, stream};
 
-/// The sensing system's characterisation (thesis 4.6.3, Tables 4.1/4.2):
+/// The sensing system's characterisation (thesis §4.6.3, Tables 4.1/4.2):
 /// mean offset and spread of *filtered* range measurements as functions of
 /// true perpendicular range and incidence angle (≥ 0).
 pub trait Characterisation: fmt::Debug {
@@ -81,7 +81,7 @@ pub trait Characterisation: fmt::Debug {
     fn sigma_filtered_m(&self, true_range_m: f64, incidence_rad: f64) -> Option<f64>;
 }
 
-/// Split-echo model parameters (8.4, figure 8.5); see the module docs.
+/// Split-echo model parameters (§8.4, figure 8.5); see the module docs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SplitEcho {
@@ -123,7 +123,7 @@ impl Validate for SplitEcho {
     }
 }
 
-/// The filter constant of the readings behind Tables 4.1 and 4.2 (4.6.3,
+/// The filter constant of the readings behind Tables 4.1 and 4.2 (§4.6.3,
 /// eq. 4.5: α = 0.2).
 pub const TABLE_FILTER_ALPHA: f64 = 0.2;
 
@@ -132,14 +132,14 @@ pub const TABLE_FILTER_ALPHA: f64 = 0.2;
 /// variance is `α/(2 − α)` of the input's, so the ratio is `√((2 − α)/α)`,
 /// 3 for α = 0.2.
 ///
-/// The thesis is inconsistent here: 4.6.3 reports the filter reducing the
+/// The thesis is inconsistent here: §4.6.3 reports the filter reducing the
 /// measured σ "by a factor of four" and eq. 8.2 writes it as
 /// `σ_f = α/(1 − α) σ`, which no first-order filter does to white noise.
 /// The rig's raw spread presumably included the late detections and
-/// spurious readings (4.6.4, 8.3) that the spike rule removes and that this
+/// spurious readings (§4.6.4, §8.3) that the spike rule removes and that this
 /// simulator models separately (split echoes, `spurious_low_rate`). Table
 /// 4.2 — the σ of *filtered* static readings, which the core's confidence
-/// intervals (8.9) are built from — is the primary datum, so the
+/// intervals (§8.9) are built from — is the primary datum, so the
 /// simulator's raw Gaussian σ is derived from it with this exact factor:
 /// with 4 the simulated filtered σ would be 4/3 of the table it claims to
 /// reproduce (checked in the tests below).
@@ -155,15 +155,15 @@ pub struct SonarNoise {
     /// [`white_noise_raw_to_filtered`]`(`[`TABLE_FILTER_ALPHA`]`)` = 3, so
     /// that the filtered σ equals Table 4.2's.
     pub raw_to_filtered_sigma: f64,
-    /// True air temperature − configured temperature (4.4, 4.6.2).
+    /// True air temperature − configured temperature (eq. 4.4, §4.6.2).
     pub temperature_error_c: f64,
     /// Probability per transmit of a spurious low reading, front sensors.
     pub spurious_low_rate: f64,
-    /// Multiplier of that rate on the rear sensors (8.3).
+    /// Multiplier of that rate on the rear sensors (§8.3).
     pub rear_spurious_factor: f64,
     /// Lowest spurious reading.
     pub spurious_min_m: f64,
-    /// Transmit pulse length (4.6.1: 1 ms), bounding the late-detection offset.
+    /// Transmit pulse length (§4.6.1: 1 ms), bounding the late-detection offset.
     pub pulse_length_s: f64,
     pub split: SplitEcho,
     /// Sensors that transmit; the others produce no echoes at all.
@@ -221,7 +221,7 @@ pub struct Face {
 }
 
 /// Where a sensor's beam meets a face: the foot of the perpendicular from
-/// the sensor (4.5.2, specular reflection).
+/// the sensor (§4.5.2, specular reflection).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Foot {
     /// Along the face from its origin (may lie beyond either end).
@@ -311,7 +311,7 @@ pub struct EchoSource {
     pub notch: Option<usize>,
 }
 
-/// Amplitudes below this count as a split echo (8.4).
+/// Amplitudes below this count as a split echo (§8.4).
 const FULL_ECHO: f64 = 1.0 - 1e-9;
 
 impl EchoSource {
@@ -456,7 +456,7 @@ impl EchoModel {
         out
     }
 
-    /// The first-arriving echo (6.17: only the first pulse is accepted).
+    /// The first-arriving echo (§6.17: only the first pulse is accepted).
     pub fn first_echo(
         &self,
         characterisation: &dyn Characterisation,
@@ -744,7 +744,7 @@ mod tests {
     #[test]
     fn filtered_spread_is_the_tables() {
         // Eq. 4.5 with α = 0.2 on the default readings leaves Table 4.2's σ
-        // (4.6.3: the table is of filtered readings).
+        // (§4.6.3: the table is of filtered readings).
         assert!((white_noise_raw_to_filtered(0.2) - 3.0).abs() < 1e-12);
         let noise = SonarNoise::default();
         let (range, incidence) = (0.5, 10f64.to_radians());
@@ -822,7 +822,7 @@ mod tests {
                 );
             }
         }
-        // Depth as the rig measures it lies in 8.6's 3–5 cm acceptance band.
+        // Depth as the rig measures it lies in §8.6's 3–5 cm acceptance band.
         let depth = board_level - notch_level;
         assert!((0.03..=0.05).contains(&depth), "measured depth {depth}");
         // The edges (first and last notch readings) lie within one patch
@@ -831,7 +831,7 @@ mod tests {
             p.iter().filter(|(_, e)| e.unwrap().true_range_m < 0.28).map(|(u, _)| *u).collect();
         let (front, back) = (in_notch[0], in_notch[in_notch.len() - 1]);
         assert!((front - 0.95).abs() <= half && (back - 1.05).abs() <= half, "{front} {back}");
-        // Spikes at both ends (8.4): readings above the board level.
+        // Spikes at both ends (§8.4): readings above the board level.
         let spike = |lo: f64, hi: f64| {
             p.iter()
                 .filter(|(u, _)| (lo..=hi).contains(u))

@@ -1,16 +1,16 @@
-//! True kinematics of the differential drive (thesis 3.2, 4.4.1, 5.6, 5.8,
-//! 6.16, 7.6).
+//! True kinematics of the differential drive (thesis §3.2, §4.4.1, §5.6, §5.8,
+//! §6.16, §7.6).
 //!
 //! The rig's two rear wheels are driven by 200-step stepper motors geared
-//! 7:36 (3.2); the commanded step rates (`WheelOutput`, signed steps/s) are
+//! 7:36 (§3.2); the commanded step rates (`WheelOutput`, signed steps/s) are
 //! constant over a control interval. This module turns them into the true
-//! motion of the reference point (midway between the drive wheels, 5.8),
-//! with the odometric error sources of 4.4.1:
+//! motion of the reference point (midway between the drive wheels, §5.8),
+//! with the odometric error sources of §4.4.1:
 //!
 //! 1. floor unevenness — a seeded, smooth, *repeatable* field over (X, Y)
 //!    that shortens the ground travel of each wheel relative to its
 //!    rotation ("an apparently random but monotonic increase in the
-//!    travelling distance compared with that over a flat surface", 4.4.1);
+//!    travelling distance compared with that over a flat surface", §4.4.1);
 //!    the same route gives the same error, as tables 8.1/8.2 show;
 //! 2. wheel slip on tight curvatures — a fraction of the wheel-speed
 //!    difference is lost, growing with |κ|;
@@ -18,7 +18,7 @@
 //! 4. quantisation is the encoders' business (`encoders.rs`);
 //!
 //! plus an optional per-interval random travel error and stepper stall
-//! (7.6): a wheel whose step rate changes by more than a limit in one
+//! (§7.6): a wheel whose step rate changes by more than a limit in one
 //! interval loses its steps for that interval.
 //!
 //! Invariants: the wheel *rotation* (what the encoders see) is the
@@ -39,7 +39,7 @@ use crate::rng::{SimRng, splitmix64, stream};
 /// Longest integration sub-step.
 const MAX_SUBSTEP_S: f64 = 1e-3;
 
-/// Seeded smooth floor-unevenness field (4.4.1 item 1, 8.10.1).
+/// Seeded smooth floor-unevenness field (§4.4.1 item 1, §8.10.1).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Unevenness {
@@ -47,7 +47,7 @@ pub struct Unevenness {
     /// to 1 % less floor than its rotation suggests).
     pub amplitude: f64,
     /// Correlation length of the field (lattice spacing of the value
-    /// noise). 0.5 m matches the laboratory's carpet tiles (8.10.1).
+    /// noise). 0.5 m matches the laboratory's carpet tiles (§8.10.1).
     pub cell_m: f64,
     /// Seed of the floor itself, independent of the run seed: the floor
     /// is a property of the laboratory, so re-runs with other run seeds
@@ -68,7 +68,7 @@ impl Validate for Unevenness {
     }
 }
 
-/// Stepper stall (7.6): a wheel whose commanded step rate changes by more
+/// Stepper stall (§7.6): a wheel whose commanded step rate changes by more
 /// than `max_step_rate_change_steps_per_s` from one interval to the next
 /// delivers only `delivered_fraction` of its steps in that interval.
 ///
@@ -161,7 +161,7 @@ impl Validate for OdometryErrors {
     }
 }
 
-/// Motor steps per wheel revolution: 200 × 36 / 7 on the rig (3.2).
+/// Motor steps per wheel revolution: 200 × 36 / 7 on the rig (§3.2).
 pub fn steps_per_wheel_rev(drive: &DriveConfig) -> f64 {
     f64::from(drive.steps_per_rev) * f64::from(drive.gear_wheel_teeth)
         / f64::from(drive.gear_motor_teeth)
@@ -206,7 +206,7 @@ impl UnevennessField {
 }
 
 /// Advance `pose` along the exact constant-curvature arc on which the left
-/// and right wheels cover `left_m` and `right_m` of floor (5.4–5.16 in
+/// and right wheels cover `left_m` and `right_m` of floor (eqs. 5.4–5.16 in
 /// closed form): Δθ = (d_l − d_r)/W_b (left wheel outside on a right turn,
 /// θ clockwise), chord length d̄·sinc(Δθ/2) along θ + Δθ/2.
 pub fn arc_step(pose: Pose, left_m: f64, right_m: f64, wheelbase_m: f64) -> Pose {
@@ -343,7 +343,7 @@ impl Drive {
             left_steps_per_s: finite(wheels.left_steps_per_s),
             right_steps_per_s: finite(wheels.right_steps_per_s),
         };
-        // 7.6: a stalled motor loses (1 − delivered_fraction) of its steps.
+        // §7.6: a stalled motor loses (1 − delivered_fraction) of its steps.
         let left_stalled = self.is_stalled(cmd.left_steps_per_s, self.previous.left_steps_per_s);
         let right_stalled = self.is_stalled(cmd.right_steps_per_s, self.previous.right_steps_per_s);
         self.previous = cmd;
@@ -355,7 +355,7 @@ impl Drive {
         let left_roll_m_s = left_rev_per_s * self.left_circumference_m;
         let right_roll_m_s = right_rev_per_s * self.right_circumference_m;
 
-        // Slip (4.4.1 item 2): part of the speed difference is lost.
+        // Slip (§4.4.1 item 2): part of the speed difference is lost.
         let keep = self.slip_keep(left_roll_m_s, right_roll_m_s);
         let mean = 0.5 * (left_roll_m_s + right_roll_m_s);
         let half_diff = 0.5 * (left_roll_m_s - right_roll_m_s) * keep;

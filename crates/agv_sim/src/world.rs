@@ -1,5 +1,5 @@
 //! The rig: true vehicle state plus the sensor models, advanced one
-//! control interval at a time (thesis 3.4.1, 6.2, 6.17).
+//! control interval at a time (thesis §3.4.1, §6.2, §6.17).
 //!
 //! Time: frame `k` is stamped `k · T_s` (`Timing::control_interval_s`);
 //! frame 0 ([`Rig::initial_frame`]) is the encoder latch at power-up.
@@ -86,7 +86,7 @@ pub struct Truth {
     /// Cumulative signed floor-plane travel of each wheel.
     pub left_ground_m: f64,
     pub right_ground_m: f64,
-    /// A motor stalled in the interval ending here (7.6).
+    /// A motor stalled in the interval ending here (§7.6).
     pub left_stalled: bool,
     pub right_stalled: bool,
     /// The wheel command was not finite; the wheel got no steps.

@@ -1,4 +1,4 @@
-//! Correction boards (thesis 4.2, 6.2, 6.9): straight wooden boards 2–5 m
+//! Correction boards (thesis §4.2, §6.2, §6.9): straight wooden boards 2–5 m
 //! long with 10 cm × 4 cm notches at regular 1 m intervals.
 //!
 //! # Board map files (TOML)
@@ -20,7 +20,7 @@
 //! ```
 //!
 //! The reflecting face runs from the start point along the heading for
-//! `length_m`. **Default notch placement** (4.2 says only "at regular (1m)
+//! `length_m`. **Default notch placement** (§4.2 says only "at regular (1m)
 //! intervals"): centres at `first_notch_m + k·notch_spacing_m` for every
 //! notch that lies wholly on the board, with the first notch half a
 //! spacing from the start. So an n-metre board carries n notches placed
@@ -42,11 +42,11 @@ use toml::Spanned;
 use crate::angle::wrap_two_pi;
 use crate::config::line_of;
 
-/// Notch length along the board (4.2, 8.4: 10 cm).
+/// Notch length along the board (§4.2, §8.4: 10 cm).
 pub const DEFAULT_NOTCH_LENGTH_M: f64 = 0.10;
-/// Notch depth (4.2, 8.4: 4 cm).
+/// Notch depth (§4.2, §8.4: 4 cm).
 pub const DEFAULT_NOTCH_DEPTH_M: f64 = 0.04;
-/// Notch spacing (4.2: regular 1 m intervals).
+/// Notch spacing (§4.2: regular 1 m intervals).
 pub const DEFAULT_NOTCH_SPACING_M: f64 = 1.0;
 /// Most notches generated for one board.
 pub const MAX_NOTCHES: usize = 10_000;
@@ -66,9 +66,9 @@ pub struct Board {
     pub length_m: f64,
     /// Distances of notch centres from the board start, along the board.
     pub notch_centres_m: Vec<f64>,
-    /// Notch length along the board (4.2: 10 cm).
+    /// Notch length along the board (§4.2: 10 cm).
     pub notch_length_m: f64,
-    /// Notch depth (4.2: 4 cm).
+    /// Notch depth (§4.2: 4 cm).
     pub notch_depth_m: f64,
 }
 
@@ -206,7 +206,7 @@ fn list(issues: &[BoardIssue]) -> String {
 }
 
 /// The environment's correction boards (the thesis' correction board
-/// array, 6.2).
+/// array, §6.2).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct BoardMap {
     pub boards: Vec<Board>,

@@ -2,14 +2,14 @@
 //! path segments), sensor samples, commands, boards, the per-step guidance
 //! state and the vehicle configuration.
 //!
-//! # Conventions (thesis 5.6, 5.7; written once, here)
+//! # Conventions (thesis §5.6, §5.7; written once, here)
 //!
 //! * **Global frame** `X, Y` in metres. Heading `θ` is measured **clockwise**
 //!   from `+X` *as the thesis draws it*, so heading 90° points along `+Y`.
 //!   Algebraically the direction of travel is `(cos θ, sin θ)`, and `θ`
 //!   grows for a right turn: a positive curvature (or radius) is a right
 //!   turn and `dθ/ds = κ`.
-//! * **Local path frame** (5.7): `x` along the path, `y` positive to the
+//! * **Local path frame** (§5.7): `x` along the path, `y` positive to the
 //!   *right* of the path (the unit vector `(−sin θ₀, cos θ₀)`), `θ'` the
 //!   heading relative to the path. Equation 4.3 maps local to global.
 //! * **Units** are SI and named in identifiers (`range_m`, `heading_rad`,

@@ -21,7 +21,7 @@ pub struct EncoderSample {
     pub right_counter: u32,
 }
 
-/// One ultrasonic transmit and its first echo (3.4.1): the raw time of
+/// One ultrasonic transmit and its first echo (§3.4.1): the raw time of
 /// flight in timer ticks (0.8 MHz on the rig), or `None` when no echo came
 /// back before the next transmit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
@@ -63,7 +63,7 @@ pub struct TruthSample {
 }
 
 /// What physically produced (or failed to produce) one transmit's reading
-/// in the simulator (thesis 4.5.2, 4.6.4, 8.3, 8.4): the ground truth a
+/// in the simulator (thesis §4.5.2, §4.6.4, §8.3, §8.4): the ground truth a
 /// validation scores the range filter and the notch detector against.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -72,18 +72,18 @@ pub enum EchoCause {
     /// reading, true range + offset + noise.
     Surface,
     /// A weakened echo where the beam's patch straddles a notch edge or a
-    /// board end (8.4, figure 8.5), detected late by up to a pulse length:
+    /// board end (§8.4, figure 8.5), detected late by up to a pulse length:
     /// the spikes of figure 8.4a.
     SplitEdge,
     /// An echo from something that is not a board (an obstacle, a person,
     /// a post).
     Obstacle,
-    /// The transmit coupled onto the receiver (8.3, 6.17): a spurious low
+    /// The transmit coupled onto the receiver (§8.3, §6.17): a spurious low
     /// reading unrelated to any surface.
     Spurious,
-    /// Nothing in the beam's characterised region (4.5.2): no echo.
+    /// Nothing in the beam's characterised region (§4.5.2): no echo.
     NoReflector,
-    /// The echo came back after the next transmit and was lost (4.4).
+    /// The echo came back after the next transmit and was lost (§4.4).
     Late,
     /// The sensor was silenced by an injected dropout.
     Dropout,

@@ -1,4 +1,4 @@
-//! Ultrasonic sensor identities (thesis 3.2, figure 3.1a): one transducer
+//! Ultrasonic sensor identities (thesis §3.2, figure 3.1a): one transducer
 //! pair at each corner for position measurement and one at the front for
 //! obstacles.
 
@@ -25,7 +25,7 @@ pub enum SensorId {
     FrontLeft,
     RearRight,
     FrontRight,
-    /// The forward-looking obstacle sensor (6.17).
+    /// The forward-looking obstacle sensor (§6.17).
     Obstacle,
 }
 

@@ -29,7 +29,7 @@ fn axes_are_the_printed_ones() {
 
 #[test]
 fn thesis_example_60cm_20deg() {
-    // 4.6.3: "at 60cm and 20 degrees, the measured range has an offset of
+    // §4.6.3: "at 60cm and 20 degrees, the measured range has an offset of
     // 7.5cm and a standard deviation of 0.1cm".
     let t = table();
     assert!(close(t.offset_m(0.60, deg(20.0)).unwrap(), 0.075, 1e-12));
@@ -52,7 +52,7 @@ fn printed_cells_and_gaps() {
     let present = (0..9).flat_map(|r| (0..12).map(move |c| (r, c)));
     let count = present.filter(|&(r, c)| t.mean_cell_m(r, c).is_some()).count();
     assert_eq!(count, 45);
-    // σ ≤ 0.2 cm up to 1 m and 20° (4.6.5), except the 100 cm row.
+    // σ ≤ 0.2 cm up to 1 m and 20° (§4.6.5), except the 100 cm row.
     for r in 0..8 {
         for c in 0..4 {
             if let Some(s) = t.std_cell_m(r, c) {

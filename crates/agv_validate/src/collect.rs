@@ -10,7 +10,7 @@
 //!   true frame, which is compared with the true notch centres.
 //! * A **passage** (`/sim/notch_passages`) is *eligible* — one a detector
 //!   should find — when it was visible, *datproc* was watching that
-//!   board with that sensor's pair in the frame that contains it (6.12),
+//!   board with that sensor's pair in the frame that contains it (§6.12),
 //!   and had been watching it, without a break, since its first fitted
 //!   line with the sensor's beam (on the true pose) at least
 //!   [`NOTCH_HISTORY_M`] short of the notch's near end. The detector of §8.6 compares the notch face with
@@ -28,14 +28,14 @@
 //!   vehicle's heading ... constant as a sensor passes a notch"; with the
 //!   corner sensors 0.4 m off the centre line, a turn of 0.025 rad over a
 //!   notch already shifts it by 1 cm — the ±1 cm the thesis claims for the
-//!   x measurement (8.7). Such passages occur at the start of a run with a
-//!   large initial misalignment (8.10.3), while the controller steers it
+//!   x measurement (§8.7). Such passages occur at the start of a run with a
+//!   large initial misalignment (§8.10.3), while the controller steers it
 //!   out at curvatures of 1–3 m⁻¹.
-//! * A **measurement** (8.8, 8.9) claims the true (y, θ') of the reference
+//! * A **measurement** (§8.8, §8.9) claims the true (y, θ') of the reference
 //!   point lies within ± its half-widths of the measured values
 //!   (eqs. 8.24–8.26, nominal 95 %).
-//! * The **bands** (4.4.2) claim the true pose lies inside them.
-//! * The **spike rule** (8.3) claims the readings it rejects are spikes:
+//! * The **bands** (§4.4.2) claim the true pose lies inside them.
+//! * The **spike rule** (§8.3) claims the readings it rejects are spikes:
 //!   each `SpikeRejected` is matched to the simulator's echo of the same
 //!   sensor with the same reading (within 1 mm, over the frame and the one
 //!   before, since a suspect last reading is decided an interval late), and
@@ -117,7 +117,7 @@ pub struct FixRecord {
     pub error_across_m: Option<f64>,
 }
 
-/// One (y, θ') measurement (8.8, 8.9) against truth.
+/// One (y, θ') measurement (§8.8, §8.9) against truth.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct IntervalRecord {
     pub stamp_ns: u64,
@@ -130,7 +130,7 @@ pub struct IntervalRecord {
     pub y_inside: bool,
     pub heading_inside: bool,
     /// Compensated perpendicular distance − true distance, per sensor
-    /// (the line fits' end points after offset compensation, 8.5, 8.8).
+    /// (the line fits' end points after offset compensation, §8.5, §8.8).
     pub rear_distance_error_m: f64,
     pub front_distance_error_m: f64,
     /// The claimed end-point half-widths (eq. 8.22) and whether the true
@@ -176,7 +176,7 @@ pub struct Observations {
     pub frames: u64,
     pub has_truth: bool,
     /// The claimed coverage of each sensor's end-point interval
-    /// (`correction.sensor_confidence`, 8.9: 0.975).
+    /// (`correction.sensor_confidence`, §8.9: 0.975).
     pub sensor_confidence: f64,
     pub frames_without_truth: u64,
     pub detections: Vec<Detection>,
@@ -190,11 +190,11 @@ pub struct Observations {
     pub refusals: BTreeMap<String, u64>,
     pub lost_events: u64,
     pub aborts: u64,
-    /// Notch detector: front edges seen (OUTNOTCH → INNOTCH, 8.6) and
+    /// Notch detector: front edges seen (OUTNOTCH → INNOTCH, §8.6) and
     /// returns to OUTNOTCH without a notch, by reason (fig. 8.9b).
     pub notch_front_edges: u64,
     pub notch_rejections: BTreeMap<String, u64>,
-    /// The spike rule (8.3) against the echoes' truth: true spikes it
+    /// The spike rule (§8.3) against the echoes' truth: true spikes it
     /// rejected / let through, genuine echoes it rejected / let through.
     pub spikes_rejected: u64,
     pub spikes_accepted: u64,
@@ -246,15 +246,15 @@ fn rank(kind: CorrectionKind) -> u8 {
 /// Board a sensor's beam must have covered, while *datproc* watched, in
 /// front of a notch's near end for the passage to be eligible: one line
 /// on the board outside the notch (one 100 ms interval, 2 cm at the
-/// thesis' 0.2 m/s, 6.12, 8.5) plus the reach of the beam's footprint,
-/// which meets the notch before the beam centre does (8.4, figure 8.4b
+/// thesis' 0.2 m/s, §6.12, §8.5) plus the reach of the beam's footprint,
+/// which meets the notch before the beam centre does (§8.4, figure 8.4b
 /// (1); about 3 cm at the 0.5 m ranges of the shipped scenarios).
 pub const NOTCH_HISTORY_M: f64 = 0.05;
 
 /// Largest along-board shift of a sensor relative to the reference point,
 /// caused by the vehicle turning while the beam crosses a notch, for the
 /// passage to be eligible: the thesis' ±1 cm accuracy of the local x
-/// measurement (8.7), which assumes a constant heading over the notch.
+/// measurement (§8.7), which assumes a constant heading over the notch.
 pub const NOTCH_ROTATION_SHIFT_M: f64 = 0.01;
 
 /// Frames within this time of a passage are searched for its crossing
@@ -333,7 +333,7 @@ impl Collector {
 
     /// A sensor's beam position along a board (from its start), on the
     /// true pose: the sensor's projection onto the board line (specular
-    /// reflection, 4.5.2).
+    /// reflection, §4.5.2).
     fn sensor_along_m(&self, sensor: SensorId, truth: Pose, board: usize) -> Option<f64> {
         let b = self.boards.boards.get(board)?;
         let at = SensorMount::of(sensor, &self.geometry).placed(truth);
@@ -354,7 +354,7 @@ impl Collector {
                 continue;
             };
             // The watch counts from the first line fitted (a vehicle at
-            // rest gives readings but no line, 6.12).
+            // rest gives readings but no line, §6.12).
             let along_now = truth
                 .filter(|_| report.line.is_some())
                 .and_then(|t| self.sensor_along_m(sensor, t, board));
@@ -579,7 +579,7 @@ impl Sink for Collector {
         }
         let obs = &mut self.observations;
         for ((e, spike, earlier), rejected) in candidates.into_iter().zip(matched) {
-            // A suspect reading is decided at most one interval late (8.3).
+            // A suspect reading is decided at most one interval late (§8.3).
             if !rejected && !earlier {
                 self.pending.push((e, spike));
                 continue;

@@ -1,8 +1,8 @@
 //! Validation of the guidance core's claims against ground truth, variant
 //! against variant (`agvtool validate`).
 //!
-//! The core asserts confidence intervals on its sonar measurements (8.9),
-//! odometric error bands (4.4.2) and notch fixes (8.7). A validation
+//! The core asserts confidence intervals on its sonar measurements (§8.9),
+//! odometric error bands (§4.4.2) and notch fixes (§8.7). A validation
 //! replays logs that carry the simulator's ground truth (`/sim/truth`,
 //! `/sim/echoes`, `/sim/notch_passages`) through the core — once with each
 //! log's own configuration (the baseline) and once per variant — pairs

@@ -10,7 +10,7 @@
 //! * Intervals: coverage of each sensor's end-point interval against the
 //!   claimed `sensor_confidence` (eq. 8.23: 97.5 %) — a calibration claim,
 //!   checked two-sided with the Clopper–Pearson interval — and of (y, θ')
-//!   against the `sensor_confidence²` (≈ 95 %) it claims at least (8.9,
+//!   against the `sensor_confidence²` (≈ 95 %) it claims at least (§8.9,
 //!   eqs. 8.24–8.26).
 //! * Bands: the share of frames whose true pose is inside the bands, and
 //!   tightness: median half-width ÷ median |true error| per coordinate, so
@@ -28,7 +28,7 @@ use crate::collect::{DetectionVerdict, Observations};
 use crate::stats::{ErrorSummary, Proportion, median};
 
 /// A detection may follow its passage by at most this long (the rear edge
-/// must pass and the mid-depth crossing be read, 8.7).
+/// must pass and the mid-depth crossing be read, §8.7).
 pub const MAX_DETECTION_DELAY_S: f64 = 5.0;
 /// ... and precede it by at most this (the passage is interpolated between
 /// transmits and the estimate drifts).
@@ -68,7 +68,7 @@ pub struct NotchMetrics {
     pub true_but_refused: u64,
 }
 
-/// (y, θ') measurements against truth (8.8, 8.9).
+/// (y, θ') measurements against truth (§8.8, §8.9).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct IntervalMetrics {
     /// The claimed coverage of one end-point interval (eq. 8.23:
@@ -80,10 +80,10 @@ pub struct IntervalMetrics {
     /// The nominal lies inside the end points' Clopper–Pearson interval:
     /// the intervals are calibrated (neither too narrow nor too wide).
     pub nominal_inside: Option<bool>,
-    /// Both sensors inside at once (claimed `nominal²`, 8.9).
+    /// Both sensors inside at once (claimed `nominal²`, §8.9).
     pub both_end_points: Proportion,
     /// (y, θ') inside the intervals of eqs. 8.25, 8.26, each and jointly.
-    /// These bound the end-point box (8.26 takes its corners), so they
+    /// These bound the end-point box (eq. 8.26 takes its corners), so they
     /// claim *at least* `nominal²`.
     pub y: Proportion,
     pub heading: Proportion,
@@ -102,7 +102,7 @@ pub struct IntervalMetrics {
     pub front_distance_error_m: Option<ErrorSummary>,
 }
 
-/// The spike rule (8.3) against the echoes' truth.
+/// The spike rule (§8.3) against the echoes' truth.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SpikeMetrics {
     /// Share of true spikes (spurious readings, split echoes beyond the
@@ -127,7 +127,7 @@ pub struct FixMetrics {
     pub lateral_error_across_m: Option<ErrorSummary>,
 }
 
-/// Odometric error bands against truth (4.4.2).
+/// Odometric error bands against truth (§4.4.2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BandMetrics {
     pub frames: u64,
@@ -163,7 +163,7 @@ pub struct OutcomeMetrics {
     pub notch_identified: u64,
     pub notch_spurious: u64,
     pub notch_ambiguous: u64,
-    /// Notch detector front edges and rejections by reason (8.6, 8.7).
+    /// Notch detector front edges and rejections by reason (§8.6, §8.7).
     pub notch_front_edges: u64,
     pub notch_rejections: BTreeMap<String, u64>,
     /// Share of detections matched to a board notch by the core.

@@ -1,4 +1,4 @@
-//! Save the closed-loop five-metre run (8.10.1) as an `.rrd`, to look at it:
+//! Save the closed-loop five-metre run (§8.10.1) as an `.rrd`, to look at it:
 //!
 //! ```text
 //! cargo run -p agv_viz --example save_five_metre -- /tmp/five_metre.rrd

@@ -70,7 +70,7 @@ pub fn sample_segment(command: &PreparedCommand, max_step_m: f64) -> Vec<Point> 
 }
 
 /// The board's face as a line strip with each notch drawn as a
-/// rectangular indentation `notch_depth_m` deep (4.2). The notches are cut
+/// rectangular indentation `notch_depth_m` deep (§4.2). The notches are cut
 /// *away* from `viewer_side`, a point on the side the vehicle drives (the
 /// map does not say which way a board faces; the queue's start pose is a
 /// good witness). With no usable witness they are cut to the board's left.

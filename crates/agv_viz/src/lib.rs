@@ -9,7 +9,7 @@
 //! rays, corrections), time series of the guidance state and the sonar
 //! data, and a text log of events, laid out by [`blueprint::layout`].
 //!
-//! `examples/save_five_metre.rs` writes the closed-loop 8.10.1 run to an
+//! `examples/save_five_metre.rs` writes the closed-loop §8.10.1 run to an
 //! `.rrd` to look at (`rerun FILE`); `benches/throughput.rs` measures the
 //! sink (`cargo bench -p agv_viz --bench throughput --profile dev`).
 //!

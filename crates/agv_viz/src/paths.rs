@@ -11,7 +11,7 @@ pub const ESTIMATE_OUTLINE: &str = "map/estimate/outline";
 pub const ESTIMATE_HEADING: &str = "map/estimate/heading";
 /// Heading error band: two arrows at θ_lo and θ_hi.
 pub const ESTIMATE_HEADING_BAND: &str = "map/estimate/heading_band";
-/// X/Y error-band rectangle (4.4.2).
+/// X/Y error-band rectangle (§4.4.2).
 pub const ESTIMATE_BAND: &str = "map/estimate/band";
 pub const ESTIMATE_TRACK: &str = "map/estimate/track";
 pub const TRUTH_OUTLINE: &str = "map/truth/outline";
@@ -19,7 +19,7 @@ pub const TRUTH_HEADING: &str = "map/truth/heading";
 pub const TRUTH_TRACK: &str = "map/truth/track";
 /// Rays from the corner sensors to the last raw range of the interval.
 pub const SENSOR_RAYS: &str = "map/sensors/rays";
-/// Fitted line end points ŷ(x_last) (8.5) out along the sensor rays.
+/// Fitted line end points ŷ(x_last) (§8.5) out along the sensor rays.
 pub const LINE_ENDS: &str = "map/sensors/line_ends";
 /// The latest correction (temporal) and all of them (static, at `end`).
 pub const CORRECTION: &str = "map/corrections/latest";
@@ -64,7 +64,7 @@ pub struct SensorPaths {
     pub raw: String,
     /// Fitted line ŷ at the interval's first and last reading.
     pub fit: String,
-    /// Perpendicular distance after offset compensation (8.8).
+    /// Perpendicular distance after offset compensation (§8.8).
     pub compensated: String,
     pub gradient: String,
     pub in_notch: String,

@@ -8,7 +8,7 @@
 //!   tracks and every correction point;
 //! * per frame on the map: the estimated pose (vehicle outline through the
 //!   corner sensors, heading arrow), its X/Y error-band rectangle and
-//!   heading-band arrows (4.4.2), the true pose when the log has truth,
+//!   heading-band arrows (§4.4.2), the true pose when the log has truth,
 //!   sensor rays to the last raw range of the interval and the fitted line
 //!   end points, the latest correction;
 //! * time series (columnar): y, θ', κ (segment, local position, demand,

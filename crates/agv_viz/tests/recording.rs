@@ -1,4 +1,4 @@
-//! The Rerun sink on a real closed-loop run (agv_sim, the 8.10.1 five-metre
+//! The Rerun sink on a real closed-loop run (agv_sim, the §8.10.1 five-metre
 //! run beside the x-axis board): an `.rrd` is written, the Rerun CLI of the
 //! matching version loads it, and connecting to a port where no viewer
 //! listens fails with a clear error instead of hanging.

@@ -51,15 +51,15 @@ enum Command {
     /// Throughput figures measured on this machine.
     #[command(subcommand)]
     Bench(cmd::bench::BenchCommand),
-    /// Command queues in the thesis' text format (5.2, 6.7).
+    /// Command queues in the thesis' text format (§5.2, §6.7).
     #[command(subcommand)]
     Queue(cmd::queue::QueueCommand),
     /// Vehicle configuration files (TOML).
     #[command(subcommand)]
     Config(cmd::config::ConfigCommand),
-    /// Fit sonar calibration tables from characterisation logs (4.6.3, 8.6).
+    /// Fit sonar calibration tables from characterisation logs (§4.6.3, §8.6).
     Calibrate(cmd::calibrate::CalibrateArgs),
-    /// Score the core's claims (notch fixes, 8.9 intervals, error bands)
+    /// Score the core's claims (notch fixes, §8.9 intervals, error bands)
     /// against ground truth, variant against variant.
     Validate(cmd::validate::ValidateArgs),
 }

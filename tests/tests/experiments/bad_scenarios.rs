@@ -60,7 +60,7 @@ fn a_board_on_the_path_is_refused() {
 
 /// A board standing across the path (the vehicle would drive into it):
 /// refused by the clearance check (board search alone would just ignore
-/// it, as it is not parallel, 6.9).
+/// it, as it is not parallel, §6.9).
 #[test]
 fn a_board_across_the_path_is_refused() {
     let e = error_of(|t| with_board(t, ACROSS));

@@ -1,5 +1,5 @@
-//! Chapter 7: the steering controller on uncorrected odometry (7.3.1,
-//! 7.4, 7.5, 7.6). Each figure is measured on the true pose from the
+//! Chapter 7: the steering controller on uncorrected odometry (§7.3.1,
+//! §7.4, §7.5, §7.6). Each figure is measured on the true pose from the
 //! simulator and on the core's estimate; the check is on the true pose,
 //! within 10 % of the thesis' value.
 
@@ -7,7 +7,7 @@ use agv_types::Pose;
 
 use crate::support::{Run, run_file};
 
-/// The 20 cm LF offset of the 7.3.1 queue.
+/// The 20 cm LF offset of the §7.3.1 queue.
 const STEP_M: f64 = 0.20;
 
 /// Distance error to the offset line of the step queues (second command:
@@ -23,13 +23,13 @@ fn step_errors(run: &Run, pose: impl Fn(&crate::support::Frame) -> Pose) -> (f64
     (t0, e)
 }
 
-/// First time after the step at which |error| ≤ 5 % of the step (7.19).
+/// First time after the step at which |error| ≤ 5 % of the step (eq. 7.19).
 fn rise_time_s(errors: &[(f64, f64)]) -> Option<f64> {
     errors.iter().find(|(_, e)| e.abs() <= 0.05 * STEP_M).map(|(t, _)| *t)
 }
 
 /// Peak overshoot past the demand line, as a fraction of the step, and
-/// its time after the step (7.20, 7.21).
+/// its time after the step (eqs. 7.20, 7.21).
 fn overshoot(errors: &[(f64, f64)]) -> (f64, f64) {
     errors
         .iter()
@@ -138,7 +138,7 @@ fn curve(name: &str) -> (f64, f64) {
     (y_true, y_est)
 }
 
-/// 7.31, the negative root.
+/// eq. 7.31, the negative root.
 fn y_ss_7_31(r: f64, k_p: f64, k_pd: f64) -> f64 {
     (r - (r * r + 4.0 / (k_p * k_pd)).sqrt()) / 2.0
 }
@@ -156,7 +156,7 @@ fn curve_without_segment_curvature_offset_7_31() {
 #[test]
 fn curve_with_segment_curvature_tracks_with_almost_zero_error_7_4() {
     let (y, _) = curve("section-7.4-curve-kp4-kpd1-kseg.toml");
-    // "almost zero": under the encoder quantisation band of 7.3.2 (8.7 mm
+    // "almost zero": under the encoder quantisation band of §7.3.2 (8.7 mm
     // at k_pd = 1) and an order below the 22 cm without κ_seg.
     assert!(y.abs() < 0.0087, "y_ss = {:.2} cm with κ_seg", y * 100.0);
 }

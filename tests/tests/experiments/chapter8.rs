@@ -59,7 +59,7 @@ fn corrected_five_metres_ends_within_table_8_3_across_the_path() {
 }
 
 /// Table 8.3, along the path: under 1.5 cm in X (the notch corrections
-/// of 8.7; what is left is the odometric drift after the last notch).
+/// of §8.7; what is left is the odometric drift after the last notch).
 #[test]
 fn corrected_five_metres_ends_within_table_8_3_along_the_path() {
     let t = corrected_five_metres();
@@ -92,7 +92,7 @@ fn uncorrected_five_metres_drift_like_tables_8_1_8_2() {
     assert!(worst_lateral_m > 0.03, "no run drifted laterally by centimetres");
 }
 
-/// 8.10.2: the first correction is large (the thesis: 22 cm after about
+/// §8.10.2: the first correction is large (the thesis: 22 cm after about
 /// 0.7 m), and the vehicle then recovers its demand path.
 #[test]
 fn large_initial_misalignment_is_recovered_8_10_2() {
@@ -113,12 +113,12 @@ fn large_initial_misalignment_is_recovered_8_10_2() {
     eprintln!("{name}: first correction {:.1} cm at true X {:.2} m", first.1 * 100.0, first.0);
     assert!(first.1 > 0.15, "first correction only {:.3} m", first.1);
     // Recovered: back on the demand path and at the goal (table 8.3's
-    // bounds; 8.10.2 quotes no final error of its own).
+    // bounds; §8.10.2 quotes no final error of its own).
     let (t, _) = final_errors(name, &run, FIVE_METRES);
     assert!(within_table_8_3(t), "true final error {t:?}");
 }
 
-/// 8.10.3: the complex path completes near the goal (thesis: 1.2 cm X,
+/// §8.10.3: the complex path completes near the goal (thesis: 1.2 cm X,
 /// 1.4 cm Y, 0.7°, i.e. within table 8.3's 1.5 cm / 1.5°).
 #[test]
 fn complex_path_finishes_near_the_goal_8_10_3() {
@@ -141,7 +141,7 @@ fn complex_path_finishes_near_the_goal_8_10_3() {
     assert!(within_table_8_3(t), "true final error {t:?}");
 }
 
-/// Error of each notch's measured local x (8.7): the measured notch x
+/// Error of each notch's measured local x (§8.7): the measured notch x
 /// less the board's, less the along-path error of the estimate before
 /// the correction (taken one frame earlier, along the estimated heading).
 fn notch_x_errors(run: &Run) -> Vec<(agv_types::SensorId, f64, f64)> {
@@ -162,8 +162,8 @@ fn notch_x_errors(run: &Run) -> Vec<(agv_types::SensorId, f64, f64)> {
         .collect()
 }
 
-/// 8.7: "the local x coordinate can be measured to about ±1 cm", on
-/// every notch of the three runs of 8.10.
+/// §8.7: "the local x coordinate can be measured to about ±1 cm", on
+/// every notch of the three runs of §8.10.
 #[test]
 fn notch_x_is_measured_to_about_a_centimetre_8_7() {
     let mut all = Vec::new();

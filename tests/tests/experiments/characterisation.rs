@@ -1,4 +1,4 @@
-//! 4.6.3: the static characterisation grid. The vehicle stands still
+//! §4.6.3: the static characterisation grid. The vehicle stands still
 //! beside a board at each of Table 4.1's distances and angles; the
 //! front-left sensor's raw ranges must average Table 4.1's mean. The
 //! shipped cells (`data/scenarios/characterisation/`) run as they are;
@@ -122,6 +122,6 @@ fn generated_grid_reproduces_table_4_1() {
     assert!(silent.is_empty(), "measured cells without an echo: {silent:?}");
     // Raw σ = √((2 − α)/α) = 3 × Table 4.2's filtered σ, so that eq. 4.5
     // leaves the table's σ (agv_sim::sonar::white_noise_raw_to_filtered;
-    // 4.6.3's "factor of four" would make the filtered σ 4/3 of the table).
+    // §4.6.3's "factor of four" would make the filtered σ 4/3 of the table).
     assert!((2.7..3.3).contains(&mean_ratio), "raw/filtered σ ratio {mean_ratio:.2}");
 }

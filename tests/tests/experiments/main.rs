@@ -1,4 +1,4 @@
-//! System tests: the thesis' experiments (chapters 7 and 8, 4.6.3) run
+//! System tests: the thesis' experiments (chapters 7 and 8, §4.6.3) run
 //! in closed loop on the simulated rig from the scenarios in
 //! `data/scenarios/`, checked against the thesis' own figures on the
 //! simulator's ground truth (and, where it differs, the core's estimate).

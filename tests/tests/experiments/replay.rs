@@ -108,7 +108,7 @@ fn frame_table_rows_match_the_summary() {
     assert_eq!(x.last().copied().flatten(), Some(s.final_estimate.x_m));
 }
 
-/// A queue that `stpchk` alters (§6.10: the 8.10.3 queue without its final
+/// A queue that `stpchk` alters (§6.10: the §8.10.3 queue without its final
 /// `ST,0`) simulates with the stop appended, and the log replays bit for
 /// bit: the log stores the commands the core ran, and replay prepares
 /// them through the same path.

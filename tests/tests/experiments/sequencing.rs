@@ -1,5 +1,5 @@
 //! Command sequencing and safety of the guidance step in closed loop
-//! (thesis 6.10, 6.13, 6.17, 4.4.2): short segments from rest, stops and
+//! (thesis §6.10, §6.13, §6.17, §4.4.2): short segments from rest, stops and
 //! their waits, corrections switched off, obstacles, reverse travel.
 
 use agv_guidance::guidance::GuidanceEvent;
@@ -64,9 +64,9 @@ queue = ["LF,F,0.2,0.0,2.0,0.0", "ST,3", "LF,F,0.2,0.0,3.0,0.0", "ST,0"]"#);
 
 #[test]
 fn with_corrections_off_a_board_searched_run_is_not_lost() {
-    // 8 m beside the 8.10.1 board, board search run, corrections switched
+    // 8 m beside the §8.10.1 board, board search run, corrections switched
     // off in the core, and wide α/β so the bands grow past ±0.5 m: the
-    // uncorrected run must still finish (4.4.2's "lost" concerns telling
+    // uncorrected run must still finish (§4.4.2's "lost" concerns telling
     // notches apart for a correction).
     let text = r#"seed = 4
 duration_s = 60.0

@@ -2,6 +2,10 @@
 //! ("Invariants") and issue #9, checked over `cargo metadata` and the
 //! sources. An invariant nothing enforces is a wish (issue #9).
 //!
+//! It also runs `scripts/cite-style.py --check`: thesis references in
+//! comments and docs are written "§6.12" (sections) and "eq. 8.19"
+//! (equations), never as a bare number that could mean either.
+//!
 //! The rules are data ([`RULES`]); [`violations`] is a pure function from
 //! a parsed [`Metadata`] and the heads of the source files to the list of
 //! broken rules. The real test runs `cargo metadata --format-version 1
@@ -722,14 +726,16 @@ fn cite_style_check(extra: &[&std::ffi::OsStr]) -> Option<std::process::Output> 
         .output()
     {
         Ok(out) => out,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            eprintln!("skipped: python3 not found ({e})");
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound && std::env::var_os("CI").is_none() => {
+            eprintln!("skipped: python3 not found ({e}); under CI this fails");
             return None;
         }
         Err(e) => panic!("running scripts/cite-style.py: {e}"),
     };
     if out.status.code() == Some(3) {
-        eprintln!("skipped: {}", String::from_utf8_lossy(&out.stderr).trim());
+        let why = String::from_utf8_lossy(&out.stderr);
+        assert!(std::env::var_os("CI").is_none(), "cite-style.py cannot run under CI: {why}");
+        eprintln!("skipped: {}", why.trim());
         return None;
     }
     Some(out)

@@ -1,27 +1,27 @@
-//! The linearised basic steering loop in the continuous domain (7.2–7.5).
+//! The linearised basic steering loop in the continuous domain (§7.2–§7.5).
 //!
-//! Control law (7.1–7.3, `y_lw = 0`): `θ'_r = −k_pd y`, `κ = k_p(θ'_r − θ')`.
-//! Small-angle kinematics (7.6, 7.7): `ẏ = V θ'`, `θ̇' = V κ`. Hence the
+//! Control law (eqs. 7.1–7.3, `y_lw = 0`): `θ'_r = −k_pd y`, `κ = k_p(θ'_r − θ')`.
+//! Small-angle kinematics (eqs. 7.6, 7.7): `ẏ = V θ'`, `θ̇' = V κ`. Hence the
 //! state equation 7.11 / 7.34, the characteristic equation 7.13
-//! `s² + k_p V s + k_p k_pd V² = 0` and the open loop 7.36
+//! `s² + k_p V s + k_p k_pd V² = 0` and the open loop eq. 7.36
 //! `G(s) = k_pd k_p V² / (s (s + k_p V))`.
 //!
 //! The step response here is the response to a step *output disturbance*
-//! of size 1 (a position correction, 7.3.1): `remaining_fraction(t)` is
+//! of size 1 (a position correction, §7.3.1): `remaining_fraction(t)` is
 //! `y(t)/y(0)` with `θ'(0) = 0`, and `step_response(t) = 1 − remaining`
 //! is the fraction of the step change attained, whose 95 % time is the
-//! thesis' rise time `t_r` (7.19). Reverse driving (negative `V`) is
-//! stable only with negative `k_p` and `k_pd` (the `d_n` of 7.2).
+//! thesis' rise time `t_r` (eq. 7.19). Reverse driving (negative `V`) is
+//! stable only with negative `k_p` and `k_pd` (the `d_n` of §7.2).
 
 use super::poly::{Complex, Poly, Rational, quadratic_roots};
 use super::response::{Overshoot, SETTLED_FRACTION};
 use super::{AnalysisError, finite, nonzero};
 
-/// Relative size of the discriminant of 7.14 below which the loop counts
+/// Relative size of the discriminant of eq. 7.14 below which the loop counts
 /// as critically damped.
 const CRITICAL_TOLERANCE: f64 = 1e-12;
 
-/// The three cases of 7.15.
+/// The three cases of eq. 7.15.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Damping {
     /// `k_p < 4 k_pd`: overshoots.
@@ -82,12 +82,12 @@ impl BasicLoop {
         quadratic_roots(1.0, self.k_p * v, self.k_p * self.k_pd * v * v)
     }
 
-    /// Both poles in the left half plane (Routh–Hurwitz on 7.13).
+    /// Both poles in the left half plane (Routh–Hurwitz on eq. 7.13).
     pub fn is_stable(&self) -> bool {
         self.k_p * self.speed_m_s > 0.0 && self.k_p * self.k_pd > 0.0
     }
 
-    /// Which case of 7.15 applies.
+    /// Which case of eq. 7.15 applies.
     pub fn damping(&self) -> Damping {
         let disc = self.k_p * self.k_p - 4.0 * self.k_p * self.k_pd;
         if disc.abs() <= CRITICAL_TOLERANCE * self.k_p * self.k_p {
@@ -99,12 +99,12 @@ impl BasicLoop {
         }
     }
 
-    /// Undamped natural frequency `ω = |V| √(k_p k_pd)` of 7.16.
+    /// Undamped natural frequency `ω = |V| √(k_p k_pd)` of eq. 7.16.
     pub fn natural_frequency_rad_s(&self) -> f64 {
         (self.k_p * self.k_pd).sqrt() * self.speed_m_s.abs()
     }
 
-    /// `T = 1/(k_pd V)` of 7.17.
+    /// `T = 1/(k_pd V)` of eq. 7.17.
     pub fn time_constant_s(&self) -> f64 {
         1.0 / (self.k_pd * self.speed_m_s)
     }
@@ -131,7 +131,7 @@ impl BasicLoop {
         let [p1, p2] = self.poles();
         Ok(match self.damping() {
             Damping::Critical => {
-                // Double pole −p: (1 + p t) e^{−p t} (the left side of 7.19).
+                // Double pole −p: (1 + p t) e^{−p t} (the left side of eq. 7.19).
                 let p = self.k_p * self.speed_m_s / 2.0;
                 (1.0 + p * t) * (-p * t).exp()
             }
@@ -152,12 +152,12 @@ impl BasicLoop {
         Ok(1.0 - self.remaining_fraction(t_s)?)
     }
 
-    /// Distance error `y(t)` after a step disturbance `step_m` (7.3.1).
+    /// Distance error `y(t)` after a step disturbance `step_m` (§7.3.1).
     pub fn distance_error_m(&self, step_m: f64, t_s: f64) -> Result<f64, AnalysisError> {
         Ok(finite("step_m", step_m)? * self.remaining_fraction(t_s)?)
     }
 
-    /// Rise time `t_r`: first time 95 % of the step is attained (7.19 and
+    /// Rise time `t_r`: first time 95 % of the step is attained (eq. 7.19 and
     /// its footnote), by bisection on a bracket where the closed form is
     /// monotone (up to `t_p` when underdamped).
     pub fn rise_time_95_s(&self) -> Result<f64, AnalysisError> {
@@ -203,13 +203,13 @@ impl BasicLoop {
 
 /// Steady-state offset `y_ss` when following a curve of signed radius
 /// `r_seg_m` (positive = right turn) with `feedforward_curvature_per_m`
-/// added to the controller output (7.26–7.31 generalised).
+/// added to the controller output (eqs. 7.26–7.31 generalised).
 ///
-/// In the steady state `θ'_ss = 0` (7.27) and the vehicle runs on the
-/// concentric circle of curvature `κ_ss = 1/(r_seg − y_ss)` (7.28); the
-/// controller supplies `κ_ss − κ_ff = −k_p k_pd y_ss` (7.26). With
-/// `κ_ff = 0` this is the quadratic 7.30, solved by 7.31; with
-/// `κ_ff = κ_seg = 1/r_seg` (7.32–7.34) the offset is zero. Of the two
+/// In the steady state `θ'_ss = 0` (eq. 7.27) and the vehicle runs on the
+/// concentric circle of curvature `κ_ss = 1/(r_seg − y_ss)` (eq. 7.28); the
+/// controller supplies `κ_ss − κ_ff = −k_p k_pd y_ss` (eq. 7.26). With
+/// `κ_ff = 0` this is the quadratic eq. 7.30, solved by eq. 7.31; with
+/// `κ_ff = κ_seg = 1/r_seg` (eqs. 7.32–7.34) the offset is zero. Of the two
 /// roots the one on the vehicle's side of the centre (`|y| < |r_seg|`) is
 /// returned.
 pub fn steady_curve_offset_m(

@@ -1,17 +1,17 @@
-//! The sampled loop of 7.7: zero-order-hold z-plane models and their
+//! The sampled loop of §7.7: zero-order-hold z-plane models and their
 //! w-plane critical gains.
 //!
-//! * Without limiting (7.44–7.46): `G(z) = (1 − z⁻¹) Z{K/(s²(s + a))}` with
+//! * Without limiting (eqs. 7.44–7.46): `G(z) = (1 − z⁻¹) Z{K/(s²(s + a))}` with
 //!   `K = k_p k_pd V²`, `a = k_p V`, which in closed form is
 //!   `K/a² · [(aT − 1 + e^{−aT}) z + (1 − e^{−aT} − aT e^{−aT})] /
 //!   ((z − 1)(z − e^{−aT}))`.
-//! * With the linear limiter (7.47–7.54): the limit block is
-//!   `G_lb(z) = k_l z/(z − (1 − k_l))` (7.51) in series.
+//! * With the linear limiter (eqs. 7.47–7.54): the limit block is
+//!   `G_lb(z) = k_l z/(z − (1 − k_l))` (eq. 7.51) in series.
 //!
-//!   **Choice:** eq. 7.54 as printed drops the `z` of 7.51's numerator
+//!   **Choice:** eq. 7.54 as printed drops the `z` of eq. 7.51's numerator
 //!   (its gain is 7.53 × k_l but the zero at the origin is missing). We
-//!   use 7.51 as derived; it reproduces table 7.2's w-plane gains 0.670 and
-//!   0.999, while the printed 7.54 gives 0.651 and 0.957.
+//!   use eq. 7.51 as derived; it reproduces table 7.2's w-plane gains 0.670 and
+//!   0.999, while the printed eq. 7.54 gives 0.651 and 0.957.
 //! * The w-plane is the bilinear map `z = (1 + wT/2)/(1 − wT/2)`. Because
 //!   it maps the real axis to the real axis and preserves the locus gain,
 //!   critical damping in the w-plane is a double real closed-loop pole in
@@ -28,7 +28,7 @@ use super::{AnalysisError, nonzero, positive};
 pub struct DiscreteLoop {
     pub k_p: f64,
     pub speed_m_s: f64,
-    /// `k_l` of 7.39, or `None` for the unlimited loop.
+    /// `k_l` of eq. 7.39, or `None` for the unlimited loop.
     pub k_l: Option<f64>,
     pub sample_time_s: f64,
 }

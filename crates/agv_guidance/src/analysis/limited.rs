@@ -1,12 +1,12 @@
-//! The loop with the linear curvature rate limit block (7.6).
+//! The loop with the linear curvature rate limit block (§7.6).
 //!
-//! The limiter `κ_i = κ_{i−1} + k_l(κ_dem,i − κ_{i−1})` (7.39) is, in the
+//! The limiter `κ_i = κ_{i−1} + k_l(κ_dem,i − κ_{i−1})` (eq. 7.39) is, in the
 //! continuous approximation, the first-order lag
-//! `G_lb(s) = (k_l/T_s)/(s + k_l/T_s)` (7.42, where the thesis' factor 10 is
-//! `1/T_s` for `T_s = 0.1 s`), giving the open loop 7.43
+//! `G_lb(s) = (k_l/T_s)/(s + k_l/T_s)` (eq. 7.42, where the thesis' factor 10 is
+//! `1/T_s` for `T_s = 0.1 s`), giving the open loop eq. 7.43
 //! `G(s) = (k_l/T_s) k_p k_pd V² / (s (s + k_p V)(s + k_l/T_s))`.
 //! Critical damping is the breakaway point of its root locus in `k_pd`
-//! (7.6, table 7.1).
+//! (§7.6, table 7.1).
 
 use super::locus::{CriticalPoint, dominant_breakaway};
 use super::poly::{Poly, Rational};
@@ -15,7 +15,7 @@ use super::{AnalysisError, nonzero, positive};
 
 /// Step disturbance `Δκ/(k_p k_pd k_l)` whose first control interval
 /// demands a curvature change `Δκ` (table 7.1, last column, with
-/// `Δκ = 0.8 m⁻¹`): the first output of 7.39 after a step `y₀` is
+/// `Δκ = 0.8 m⁻¹`): the first output of eq. 7.39 after a step `y₀` is
 /// `k_l k_p k_pd y₀`. Without a limiter pass `k_l = 1`.
 pub fn stall_step_m(
     curvature_change_per_m: f64,
@@ -33,7 +33,7 @@ pub struct LimitedLoop {
     pub k_p: f64,
     pub k_pd: f64,
     pub speed_m_s: f64,
-    /// `k_l` of 7.39, in (0, 1].
+    /// `k_l` of eq. 7.39, in (0, 1].
     pub k_l: f64,
     /// Control interval `T_s` (0.1 s on the rig).
     pub sample_time_s: f64,
@@ -64,7 +64,7 @@ impl LimitedLoop {
         })
     }
 
-    /// The limit block's pole `−k_l/T_s` (7.42; −2 for `k_l = 0.2`).
+    /// The limit block's pole `−k_l/T_s` (eq. 7.42; −2 for `k_l = 0.2`).
     pub fn limit_pole(&self) -> f64 {
         -self.k_l / self.sample_time_s
     }
@@ -85,12 +85,12 @@ impl LimitedLoop {
         plant.series(&self.limit_block())
     }
 
-    /// Open loop 7.43 with this loop's `k_pd`.
+    /// Open loop eq. 7.43 with this loop's `k_pd`.
     pub fn open_loop(&self) -> Rational {
         self.open_loop_per_k_pd().scale(self.k_pd)
     }
 
-    /// `k_pd` for critical damping and the double pole (7.6: `k_pd = 0.81`
+    /// `k_pd` for critical damping and the double pole (§7.6: `k_pd = 0.81`
     /// for `k_p = 4, V = 0.2, k_l = 0.2`).
     pub fn critical(&self) -> Result<CriticalPoint, AnalysisError> {
         dominant_breakaway(&self.open_loop_per_k_pd())
@@ -101,7 +101,7 @@ impl LimitedLoop {
         continuous_step(&self.open_loop_per_k_pd(), self.k_pd)
     }
 
-    /// Closed-loop poles (roots of `den + k_pd num` of 7.43).
+    /// Closed-loop poles (roots of `den + k_pd num` of eq. 7.43).
     pub fn poles(&self) -> Result<Vec<super::Complex>, AnalysisError> {
         self.open_loop_per_k_pd().characteristic(self.k_pd).roots()
     }

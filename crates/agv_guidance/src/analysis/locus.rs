@@ -5,7 +5,7 @@
 //! `D + K N`. On a real-axis segment of the locus `K(σ) = −D(σ)/N(σ)`; the
 //! breakaway point is its maximum between the two dominant (rightmost)
 //! real open-loop poles, where `D'N − DN' = 0`. The same construction is
-//! used in the s-plane (7.15, table 7.1) and in the w-plane (table 7.2):
+//! used in the s-plane (eq. 7.15, table 7.1) and in the w-plane (table 7.2):
 //! the variable is only a name.
 
 use super::AnalysisError;

@@ -1,12 +1,12 @@
 //! Analysis of the steering control (thesis chapter 7, appendix 4): pure
 //! functions from control constants to poles, gains and response figures.
 //!
-//! * [`continuous`] — the linearised basic loop of 7.2–7.5 (eqs. 7.1–7.38):
+//! * [`continuous`] — the linearised basic loop of §7.2–§7.5 (eqs. 7.1–7.38):
 //!   poles, damping, closed-form step response, `t_r`, `M_p`, `t_p`, and
-//!   the curve-following offset 7.26–7.31.
+//!   the curve-following offset eqs. 7.26–7.31.
 //! * [`limited`] — the loop with the linear curvature rate limit block of
-//!   7.6 (eqs. 7.39–7.43, table 7.1).
-//! * [`discrete`] — the zero-order-hold z-plane models of 7.7
+//!   §7.6 (eqs. 7.39–7.43, table 7.1).
+//! * [`discrete`] — the zero-order-hold z-plane models of eq. 7.7
 //!   (eqs. 7.44–7.54) and their w-plane critical gains (table 7.2).
 //! * [`locus`], [`response`], [`poly`] — the small algebra underneath.
 //!

@@ -1,8 +1,8 @@
 //! Responses of the closed loop to a step *output disturbance* (a position
-//! correction, 7.1), for any open loop `K · N/D`: the remaining fraction of
+//! correction, §7.1), for any open loop `K · N/D`: the remaining fraction of
 //! the disturbance is the step response of `S = D / (D + K N)`. Because
 //! `S + T = 1`, "95 % of a step change" (the thesis' rise time, footnote to
-//! 7.19) is the first time the remaining fraction falls to 5 %.
+//! eq. 7.19) is the first time the remaining fraction falls to 5 %.
 //!
 //! Continuous responses are sampled exactly: the state transition matrix
 //! of a controllable canonical realisation over a step `h` is summed as a

@@ -1,5 +1,5 @@
 //! What one step reports beyond the on-board [`StepState`]: the data
-//! processing of the interval (6.12, chapter 8) and typed events.
+//! processing of the interval (§6.12, chapter 8) and typed events.
 //!
 //! Everything here is plain serde data, so that replay can compare it and
 //! viewers can show it.
@@ -49,14 +49,14 @@ pub struct SensorReport {
     pub events: Vec<SonarEvent>,
 }
 
-/// A position measurement from both sensors (4.1, 4.2, 8.8, 8.9), in the
+/// A position measurement from both sensors (§4.1, §4.2, §8.8, §8.9), in the
 /// current command's local frame.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Measurement {
     /// Local y of the reference point and θ' relative to the path.
     pub y_m: f64,
     pub heading_rad: f64,
-    /// 95 % half-widths (8.24–8.26).
+    /// 95 % half-widths (eqs. 8.24–8.26).
     pub half_y_m: f64,
     pub half_heading_rad: f64,
     /// Perpendicular distances after offset compensation (rear, front)
@@ -65,7 +65,7 @@ pub struct Measurement {
     /// (`sonar::lag`): the fitted end point less the offset plus the lag.
     pub rear_m: f64,
     pub front_m: f64,
-    /// Offsets removed (8.17, 8.18), rear and front (measured end point −
+    /// Offsets removed (eqs. 8.17, 8.18), rear and front (measured end point −
     /// offset-compensated end point, before any lag compensation).
     pub rear_offset_m: f64,
     pub front_offset_m: f64,
@@ -73,7 +73,7 @@ pub struct Measurement {
     /// `correction.sensor_confidence`), rear and front.
     pub rear_half_width_m: f64,
     pub front_half_width_m: f64,
-    /// Offset-compensation passes (8.8).
+    /// Offset-compensation passes (§8.8).
     pub iterations: u32,
 }
 
@@ -94,7 +94,7 @@ impl DatprocReport {
     }
 }
 
-/// Which coordinates a correction changed (4.3, 6.12).
+/// Which coordinates a correction changed (§4.3, §6.12).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CorrectionKind {
@@ -127,7 +127,7 @@ impl std::fmt::Display for CorrectionKind {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "reason")]
 pub enum CorrectionRefusal {
-    /// A sensor is opposite a notch (6.12).
+    /// A sensor is opposite a notch (§6.12).
     InNotch,
     /// Not both sensors have a line this interval.
     MissingLine,
@@ -136,13 +136,13 @@ pub enum CorrectionRefusal {
     /// (y, θ') cannot be computed from the end points.
     Geometry { detail: String },
     /// The ranges lie outside the measured region of the characterisation
-    /// (8.8: refused, not extrapolated).
+    /// (§8.8: refused, not extrapolated).
     OutsideTable,
-    /// Offset compensation hit its iteration limit (8.8 fail-safe).
+    /// Offset compensation hit its iteration limit (§8.8 fail-safe).
     NotConverged { last_change_rad: f64 },
-    /// Confidence intervals could not be formed (8.9).
+    /// Confidence intervals could not be formed (§8.9).
     Confidence { detail: String },
-    /// The measurement lies outside the odometric error bands (6.12).
+    /// The measurement lies outside the odometric error bands (§6.12).
     OutsideBands { y_m: f64, heading_rad: f64 },
     /// Corrections are switched off.
     Disabled,
@@ -152,7 +152,7 @@ pub enum CorrectionRefusal {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case", tag = "event")]
 pub enum GuidanceEvent {
-    /// Execution moved to command `index` (6.10).
+    /// Execution moved to command `index` (§6.10).
     CommandStarted { index: usize, text: String },
     /// The encoder counters could not be differenced (odometry skipped).
     EncoderFault { detail: String },
@@ -165,13 +165,13 @@ pub enum GuidanceEvent {
     Corrected { kind: CorrectionKind, dx_m: f64, dy_m: f64, dheading_rad: f64 },
     /// A measurement was not used.
     CorrectionRefused { refusal: CorrectionRefusal },
-    /// A notch was matched to the board's notch list (8.7).
+    /// A notch was matched to the board's notch list (§8.7).
     NotchIdentified { sensor: SensorId, measured_x_m: f64, true_x_m: f64 },
-    /// A notch was detected with no board notch inside the x band (6.12).
+    /// A notch was detected with no board notch inside the x band (§6.12).
     SpuriousNotch { sensor: SensorId, measured_x_m: f64 },
-    /// More than one board notch lies inside the x band: lost (4.4.2 (2)).
+    /// More than one board notch lies inside the x band: lost (§4.4.2 (2)).
     AmbiguousNotch { sensor: SensorId, measured_x_m: f64, candidates: usize },
-    /// The front sensor's obstacle flag was raised or cleared (6.17).
+    /// The front sensor's obstacle flag was raised or cleared (§6.17).
     Obstacle { set: bool, range_m: Option<f64> },
     /// The run was aborted: the abort rule (§6.14) or a fault of a stage.
     Aborted { reason: AbortReason },

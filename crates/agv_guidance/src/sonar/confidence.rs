@@ -1,38 +1,38 @@
-//! Confidence intervals on the ultrasonic position measurement (8.9,
+//! Confidence intervals on the ultrasonic position measurement (§8.9,
 //! eqs. 8.21–8.26).
 //!
-//! Each sensor's regression line (8.5) predicts its end point `ŷ_kn` at
+//! Each sensor's regression line (§8.5) predicts its end point `ŷ_kn` at
 //! `x_n`. With Gaussian residuals of variance σ², estimated from the
 //! residuals on `n − 2` degrees of freedom,
 //!
-//! * `s.d.(ŷ_kn) = σ √(1/n + (x_n − x̄)²/Sxx)` (8.21),
-//! * `δŷ_kn = t(n − 2, 1 − α/2) · s.d.(ŷ_kn)` (8.22) with α = 0.025, i.e.
+//! * `s.d.(ŷ_kn) = σ √(1/n + (x_n − x̄)²/Sxx)` (eq. 8.21),
+//! * `δŷ_kn = t(n − 2, 1 − α/2) · s.d.(ŷ_kn)` (eq. 8.22) with α = 0.025, i.e.
 //!   a 97.5 % two-sided interval: the quantile is `t(n − 2, 0.9875)`,
-//! * the true distance lies in `ŷ_kn ± δŷ_kn` with 97.5 % confidence (8.23).
+//! * the true distance lies in `ŷ_kn ± δŷ_kn` with 97.5 % confidence (eq. 8.23).
 //!
 //! The two sensors are independent, so both lie in their intervals with
 //! probability 0.975² ≈ 0.95, and the (y, θ') computed from any pair of
 //! distances in the two intervals (eqs. 4.1, 4.2) bounds the true (y, θ')
-//! with (at least) that confidence (8.24–8.26). `δθ'` is the thesis'
-//! small-angle eq. 8.25; `δy` (8.26) is taken, as 8.9 says, from the
-//! minimum and maximum end points put through 4.1 and 4.2: the largest
+//! with (at least) that confidence (eqs. 8.24–8.26). `δθ'` is the thesis'
+//! small-angle eq. 8.25; `δy` (eq. 8.26) is taken, as §8.9 says, from the
+//! minimum and maximum end points put through eqs. 4.1 and 4.2: the largest
 //! deviation of y over the four corner combinations (y is monotone in
 //! each distance for |θ'| < 90°, so the corners bound the whole box). The
 //! exact corner ranges of both coordinates are reported as well.
 //!
-//! σ comes from one of two places ([`IntervalSigma`], 8.9 is
+//! σ comes from one of two places ([`IntervalSigma`], §8.9 is
 //! inconsistent about it):
 //!
 //! * `residual` — the residual estimate `s² = RSS/(n − 2)`, as the n − 2
 //!   degrees of freedom of eq. 8.22 imply ([`LineStats::end_point_half_width_m`]);
 //! * `characterisation` (default) — the σ of a filtered *static* reading
-//!   (Table 4.2, 4.6.3), as 8.9's text requires ("variance roughly equal
+//!   (Table 4.2, §4.6.3), as §8.9's text requires ("variance roughly equal
 //!   to that of measurements made by a static sensor"), with eq. 8.21's
 //!   factor inflated for the filter's serial correlation
 //!   ([`characterised_half_width_m`], [`ar1_inflation`]).
 //!
 //! Why the inflation: the readings behind a line are outputs of the
-//! recursive filter of 8.2, `f_k = (1 − α) f_{k−1} + α r_k`, an AR(1)
+//! recursive filter of §8.2, `f_k = (1 − α) f_{k−1} + α r_k`, an AR(1)
 //! sequence with coefficient φ = 1 − α. The variance of a least-squares
 //! prediction from n such readings is `k(n, φ)` times the
 //! independent-reading value ([`ar1_inflation`]: exact for equally
@@ -44,22 +44,22 @@
 //! Why this σ is the right one for the default: the claim of eq. 8.23 is
 //! about the *error* of ŷ_kn, which for a line through filtered readings
 //! is the OLS combination of their errors. With the readings' systematic
-//! parts removed — the characterised offsets (8.8) and the filter's lag
+//! parts removed — the characterised offsets (§8.8) and the filter's lag
 //! (eq. 8.10, [`super::lag`]) — what remains is (i) the filtered static
 //! noise, whose σ Table 4.2 gives directly (it is the σ of *filtered*
-//! readings, 4.6.3) and whose serial correlation the filter fixes
+//! readings, §4.6.3) and whose serial correlation the filter fixes
 //! (`φ = 1 − α`), so `σ² k(n, φ) (1/n + (x_n − x̄)²/Sxx)` is its exact
 //! variance; and (ii) model error that the static test cannot show
-//! (surface curvature, split echoes near notch edges, 8.4, 8.9), which
+//! (surface curvature, split echoes near notch edges, §8.4, §8.9), which
 //! the residual variance estimates. Both are independent, so their
 //! variances add; the quantile is normal because (i) is known and (ii) is
-//! small. Against simulator truth (100 seeds each of the 8.10.1 and
-//! 8.10.3 scenarios, whose readings reproduce Table 4.2 after the filter)
+//! small. Against simulator truth (100 seeds each of the §8.10.1 and
+//! §8.10.3 scenarios, whose readings reproduce Table 4.2 after the filter)
 //! the end points cover 97.1 % [96.9, 97.3] and 97.3 % [97.1, 97.5]
-//! against the nominal 97.5 %; without the lag compensation 8.10.3 gave
+//! against the nominal 97.5 %; without the lag compensation §8.10.3 gave
 //! 91.5 %. The remaining shortfall is not Gaussian noise but a heavy
 //! tail of single large errors (up to ~2 cm, near notch edges: split
-//! echoes the in-notch refusal of 8.6 does not all catch); in 8.10.3 the
+//! echoes the in-notch refusal of §8.6 does not all catch); in §8.10.3 the
 //! rear sensors cover a little above nominal (the residual term re-counts
 //! some of (i)) and the front sensors below.
 
@@ -69,7 +69,7 @@ use statrs::distribution::{ContinuousCDF, Normal, StudentsT};
 
 use super::offset::{PositionError, position_from_ranges};
 
-/// The statistics of one sensor's least-squares line (8.5, 8.14, 8.15)
+/// The statistics of one sensor's least-squares line (§8.5, eqs. 8.14, 8.15)
 /// needed for its end-point interval. Lengths in metres.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LineStats {
@@ -191,7 +191,7 @@ impl LineStats {
     }
 
     /// Half-width `δŷ_kn` of the two-sided interval of the given
-    /// confidence on the end point (eq. 8.22; 8.9 uses 0.975).
+    /// confidence on the end point (eq. 8.22; §8.9 uses 0.975).
     pub fn end_point_half_width_m(&self, confidence: f64) -> Result<f64, ConfidenceError> {
         if !(confidence > 0.0 && confidence < 1.0) {
             return Err(ConfidenceError::BadConfidence { confidence });
@@ -204,7 +204,7 @@ impl LineStats {
 
 /// How much serial correlation inflates the variance of a least-squares
 /// end-point prediction: `Var(ŷ_n)` for readings with AR(1) errors of
-/// coefficient φ (the recursive filter of 8.2 makes `φ = 1 − α`) over the
+/// coefficient φ (the recursive filter of §8.2 makes `φ = 1 − α`) over the
 /// variance for independent errors, for `n` readings equally spaced in x
 /// (one per 10 ms transmit at constant speed) and the prediction at the
 /// last one: `Σ_ij w_i w_j φ^|i−j| / Σ_i w_i²` with the OLS weights
@@ -231,10 +231,10 @@ pub fn ar1_inflation(n: usize, phi: f64) -> f64 {
 }
 
 /// Half-width `δŷ_kn` of the end-point interval with σ from the static
-/// characterisation (Table 4.2, 8.9): `z(1 − α_c/2) · σ_f(d, |θ'|) ·
+/// characterisation (Table 4.2, §8.9): `z(1 − α_c/2) · σ_f(d, |θ'|) ·
 /// √(k(n, 1 − α)) · √(1/n + (x_n − x̄)²/Sxx)` (eq. 8.21 with the filter's
 /// variance inflation [`ar1_inflation`] `k`, see the module docs), where `α_c = 1 − confidence`
-/// and `α` is the recursive filter's constant (8.2). The normal quantile
+/// and `α` is the recursive filter's constant (§8.2). The normal quantile
 /// is used because σ is known, not estimated from the line.
 pub fn characterised_half_width_m(
     line: &LineStats,
@@ -260,7 +260,7 @@ pub fn characterised_half_width_m(
     let inflation = ar1_inflation(line.n, 1.0 - filter_alpha);
     // Model error the line's own scatter shows (curvature, split echoes:
     // "the variance of residuals around the regression line exceeds that
-    // due to random errors", 8.9), independent of the static noise.
+    // due to random errors", §8.9), independent of the static noise.
     let residual_var_m2 = line.residual_ss_m2 / line.dof();
     let z = Normal::new(0.0, 1.0)
         .map_err(|_| ConfidenceError::BadConfidence { confidence })?
@@ -268,11 +268,11 @@ pub fn characterised_half_width_m(
     Ok(z * ((sigma_m * sigma_m * inflation + residual_var_m2) * leverage).sqrt())
 }
 
-/// The error bands on (y, θ') after a correction (8.24–8.26), in the
+/// The error bands on (y, θ') after a correction (eqs. 8.24–8.26), in the
 /// board-relative terms of [`super::offset::BoardRelativePose`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PositionInterval {
-    /// `δŷ_1n`, `δŷ_2n` (8.22).
+    /// `δŷ_1n`, `δŷ_2n` (eq. 8.22).
     pub rear_half_width_m: f64,
     pub front_half_width_m: f64,
     /// `δθ'` of eq. 8.25 (small angles).
@@ -284,8 +284,8 @@ pub struct PositionInterval {
     pub distance_range_m: (f64, f64),
 }
 
-/// Intervals on (y, θ') from the two end points (compensated, 8.8) and
-/// their half-widths (8.22). Every corner must be a valid sensor pair for
+/// Intervals on (y, θ') from the two end points (compensated, §8.8) and
+/// their half-widths (eq. 8.22). Every corner must be a valid sensor pair for
 /// eq. 4.1.
 pub fn position_interval(
     geometry: &Geometry,
@@ -318,8 +318,8 @@ pub fn position_interval(
         rear_half_width_m,
         front_half_width_m,
         angle_half_width_rad: (rear_half_width_m + front_half_width_m)
-            / geometry.sensor_baseline_m(), // 8.25
-        distance_half_width_m, // 8.26
+            / geometry.sensor_baseline_m(), // eq. 8.25
+        distance_half_width_m, // eq. 8.26
         angle_range_rad: angle_range,
         distance_range_m: distance_range,
     })

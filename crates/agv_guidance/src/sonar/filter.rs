@@ -1,8 +1,8 @@
-//! Recursive range filter with spike rejection (thesis 8.2, 8.3, figure 8.3).
+//! Recursive range filter with spike rejection (thesis §8.2, §8.3, figure 8.3).
 //!
 //! Each sensor's readings pass through the first-order filter
 //! `y_i = (1 − α) y_{i−1} + α γ_i` (eq. 8.1, α = 0.2). A reading is
-//! *suspect* when `|γ_i − y_{i−1}| > 3 cm` (8.3). The next reading
+//! *suspect* when `|γ_i − y_{i−1}| > 3 cm` (§8.3). The next reading
 //! `γ_{i+1}` decides, with `d = γ_i − y_{i−1}` and the fraction
 //! `p = (γ_{i+1} − y_{i−1}) / d` of the way from `y_{i−1}` to `γ_i`:
 //!
@@ -208,7 +208,7 @@ impl MedianFilter {
 /// The range filter a sensor track runs (`sonar.filter`).
 #[derive(Debug, Clone, PartialEq)]
 pub enum RangeFilter {
-    /// The thesis' recursive filter with the spike rule (8.2, 8.3).
+    /// The thesis' recursive filter with the spike rule (§8.2, §8.3).
     Recursive(SpikeFilter),
     /// A causal running median.
     Median(MedianFilter),

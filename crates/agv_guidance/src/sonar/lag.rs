@@ -1,7 +1,7 @@
 //! Compensation of the recursive filter's lag in the line end points
-//! (8.2, eq. 8.10; 8.5, 8.9).
+//! (§8.2, eq. 8.10; §8.5, §8.9).
 //!
-//! The regression lines of 8.5 are fitted to *filtered* readings (eq.
+//! The regression lines of §8.5 are fitted to *filtered* readings (eq.
 //! 8.1). On a ramp — the sensor's perpendicular distance changing by
 //! `Δr` per reading — the filter's output trails its input by the
 //! steady-state following error of eq. 8.10, `(1 − α)/α · Δr` (with
@@ -10,13 +10,13 @@
 //! therefore the line of the true distances shifted back by that much,
 //! and its end point `ŷ_kn` is the distance `(1 − α)/α` spacings behind
 //! the last reading. The position measurement is applied to the estimate
-//! at the end of the control interval (8.5: "the best estimate of the
+//! at the end of the control interval (§8.5: "the best estimate of the
 //! sensor's position at the end of the interval"; 6.12 *correct*), one
-//! more gap (last transmit → tick) further on. 8.2 quantifies the lag
+//! more gap (last transmit → tick) further on. §8.2 quantifies the lag
 //! (2.7 mm at 20° and 0.2 m/s) but leaves it in, arguing θ' is small after
 //! corrections; `agvtool validate` measures it as the largest systematic
 //! error of the end points (a mean of −0.4 mm on the rear sensors of
-//! 8.10.3, correlating with the true range rate), so it is removed here:
+//! §8.10.3, correlating with the true range rate), so it is removed here:
 //!
 //! `r_k(tick) = ŷ_kn(compensated) + (dr_k/dx) · lead_k`, with
 //! `lead_k = (1 − α)/α · s_k + (x_tick − x_n)` ([`lead_m`]), `s_k` the
@@ -27,7 +27,7 @@
 //! readings is noisier than the lag it would correct (extrapolating the
 //! line five spacings more than doubles the end point's variance), while
 //! θ' from the sensor pair is known to a few mrad. Differentiating the
-//! inverse of 4.1/4.2 ([`super::offset::ranges_at`]) along the path, with
+//! inverse of eqs. 4.1/4.2 ([`super::offset::ranges_at`]) along the path, with
 //! `dy/dx = tan θ'` and `ω = dθ'/dx` the turn per metre the wheel speeds
 //! commanded over the interval (the encoders' 0.5° count is too coarse for
 //! one interval; see `guidance::commanded_turn_per_m`) ([`range_rates`]):

@@ -1,18 +1,18 @@
-//! Notch detection and the notch's local x (thesis 8.4, 8.6, 8.7, figures
+//! Notch detection and the notch's local x (thesis §8.4, §8.6, §8.7, figures
 //! 8.4–8.9).
 //!
 //! **What a notch looks like.** The "notches" are *protruding* features,
-//! 10 cm long and 4 cm deep, on the board face (4.2: "protruding features,
+//! 10 cm long and 4 cm deep, on the board face (§4.2: "protruding features,
 //! which have been labelled notches"), so opposite a notch the range
-//! *decreases* by about 4 cm. 8.4 explains the rounded shape with a spike
+//! *decreases* by about 4 cm. §8.4 explains the rounded shape with a spike
 //! at each end: where the beam footprint is split between board and notch
 //! the echo amplitude falls and the measured range *increases* (figure
 //! 8.4b, 2 and 6–10); the first readings off the notch face carry an
 //! offset that decays (3–5). The edges are therefore local *maxima* of
-//! range (8.6), which is why the refit splits at the data maximum.
+//! range (§8.6), which is why the refit splits at the data maximum.
 //! Depth is measured as `range outside − range on the face` (≈ +4 cm).
 //!
-//! **State machine** (8.6, figure 8.6), one step per fitted line, on the
+//! **State machine** (§8.6, figure 8.6), one step per fitted line, on the
 //! gradient change `Δb = b1_{i−1} − b1_i` between consecutive lines with
 //! the threshold `T(range)` looked up in a [`GradientThresholdTable`]:
 //!
@@ -22,7 +22,7 @@
 //! * INNOTCH: travel from the front edge to the current junction > 12 cm
 //!   → reject, OUTNOTCH.
 //!   Otherwise, *before* the depth is accepted: a gradient change from
-//!   negative to positive means the sensor is on the notch face (8.6);
+//!   negative to positive means the sensor is on the notch face (§8.6);
 //!   the depth is checked (3–5 cm): accepted, or reject → OUTNOTCH (this
 //!   is what removes front edges caused by oscillation before a notch,
 //!   figure 8.5b, 8.9b). *After* the depth is accepted: `|Δb| > T` is the
@@ -33,10 +33,10 @@
 //! (the inside of the front spike) are not rear-edge candidates; the
 //! order front edge → depth → rear edge is the one figure 8.9b shows.
 //!
-//! **The level outside** (8.6: the current reading "compared with that
+//! **The level outside** (§8.6: the current reading "compared with that
 //! recorded outside the notch") is the least-squares line (eqs. 8.14,
 //! 8.15) through the filtered readings kept before the front edge (up to
-//! the rig's 0.5 s, 8.1), carried to the current x along *its measured
+//! the rig's 0.5 s, §8.1), carried to the current x along *its measured
 //! gradient*. The range trend a corner sensor sees is not the heading's
 //! `±tan θ'` alone: a sensor `a` ahead of the reference point swings by
 //! `a Δθ'` when the vehicle turns (eq. 4.3), `a κ` per metre — 0.08 m/m
@@ -50,14 +50,14 @@
 //! (2 cm) left before the edge, the level of line i−1 at its first
 //! reading and the heading's gradient
 //! (see [`SensorMount`]) are used. The face level compared with it is
-//! the current line's mean reading ȳ (8.6: "the current level"; the
+//! the current line's mean reading ȳ (§8.6: "the current level"; the
 //! regression's least-variance value, eq. 8.21 at x̄) — the previous
 //! line's when the current one departs from the outside trend by more
 //! than `T`, i.e. already rises off the face as the rear edge — not the
 //! junction's end points, which are extrapolated into the V that the
 //! negative → positive change makes and so read the face too low.
 //!
-//! **Rear edge on a gradual rise.** The rear spike of 8.4 (6–10) starts
+//! **Rear edge on a gradual rise.** The rear spike of §8.4 (6–10) starts
 //! as a rise of the notch echo's range as its amplitude fails, which may
 //! take two lines or more; then no *consecutive* change exceeds `T` until
 //! the rise ends, 3–4 cm past the notch end, and the 12 cm travel check
@@ -74,10 +74,10 @@
 //! slack on either side, so that a vehicle 2 % fast (6 intervals =
 //! 12.3 cm) does not lose every notch to the travel check.
 //!
-//! **Local x** (8.7): the vehicle x at the notch centre is the mean of the
-//! vehicle x at the two edges, "symmetrical around the true centre" (8.7)
+//! **Local x** (§8.7): the vehicle x at the notch centre is the mean of the
+//! vehicle x at the two edges, "symmetrical around the true centre" (§8.7)
 //! so that the apparent shifts of the two edges cancel. *Choice*: the
-//! line junctions of 8.6 decide *whether* there is a notch (gradient
+//! line junctions of §8.6 decide *whether* there is a notch (gradient
 //! changes, the 8–12 cm length), but they are not symmetric about the
 //! centre: both are taken where a spike *starts* to rise, i.e. at the
 //! outer end of the front spike and the inner end of the rear one, and
@@ -85,7 +85,7 @@
 //! therefore measured on the same filtered readings at the two
 //! **mid-depth crossings** (the level half-way between the level outside
 //! and the accepted depth, carried along the board gradient), each
-//! interpolated between its two readings. The raw notch shape of 8.4 is
+//! interpolated between its two readings. The raw notch shape of §8.4 is
 //! symmetric, so these crossings are too, up to the filter: eq. 8.1 lags
 //! slowly varying input by its group delay of `(1 − α)/α` readings (eq.
 //! 8.10 divided by the per-reading ramp step), 4 readings = 8 mm at
@@ -117,7 +117,7 @@
 //! plus the sensor's offset rotated by θ' at the front edge:
 //! `x_notch = x̄_edges + a cos θ' − b sin θ'` with `a` the sensor's
 //! offset ahead of the reference point and `b` its offset to the right.
-//! (Specular reflection (4.5.2) makes every range the perpendicular from
+//! (Specular reflection (§4.5.2) makes every range the perpendicular from
 //! the sensor to the board, so the reflecting point has the sensor's x.)
 
 pub mod events;
@@ -133,7 +133,7 @@ use events::{NotchRejection, SonarEvent};
 /// §8.6 board gradient and §8.7 x offset).
 pub use agv_types::geometry::SensorMount;
 
-/// The notch limits of 8.6 (from [`SonarConfig`]).
+/// The notch limits of §8.6 (from [`SonarConfig`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct NotchLimits {
     pub max_travel_m: f64,
@@ -141,7 +141,7 @@ pub struct NotchLimits {
     pub length_max_m: f64,
     pub depth_min_m: f64,
     pub depth_max_m: f64,
-    /// The recursive filter's constant α (8.1), for its group delay.
+    /// The recursive filter's constant α (eq. 8.1), for its group delay.
     pub filter_alpha: f64,
     /// The range filter in use and its median window (`sonar.filter`).
     pub filter: agv_types::config::RangeFilterKind,
@@ -173,11 +173,11 @@ impl NotchLimits {
     }
 }
 
-/// An accepted notch (8.7).
+/// An accepted notch (§8.7).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct NotchObservation {
     /// Vehicle reference x when the sensor was at the front / rear edge,
-    /// as the line junctions of 8.6 give them (used for the length test).
+    /// as the line junctions of §8.6 give them (used for the length test).
     pub front_edge_x_m: f64,
     pub rear_edge_x_m: f64,
     /// |rear − front|.
@@ -214,11 +214,11 @@ struct InNotch {
     rear: Option<(f64, f64)>,
 }
 
-/// Filtered readings kept while OUTNOTCH (8.1: the rig keeps 0.5 s, 50
+/// Filtered readings kept while OUTNOTCH (§8.1: the rig keeps 0.5 s, 50
 /// readings, per sensor); the front edge lies within the last interval.
 const KEEP_OUTSIDE: usize = 50;
 /// The outside trend needs this many readings before the front edge
-/// (one control interval's at 100 Hz, 6.12) …
+/// (one control interval's at 100 Hz, §6.12) …
 const MIN_OUTSIDE_READINGS: usize = 10;
 /// … spanning at least this much travel (one interval at the thesis'
 /// 0.2 m/s); otherwise the level of the line before the edge and the
@@ -296,7 +296,7 @@ impl NotchDetector {
         let Some(mut s) = self.state else {
             let dir = if line.x_last_m >= line.x_first_m { 1.0 } else { -1.0 };
             let measured = self.outside_trend(edge_x_m, dir);
-            // Front edge (8.6): a large change from the previous line, or
+            // Front edge (§8.6): a large change from the previous line, or
             // from the range trend before it (module doc).
             let departs = measured.is_some_and(|o| (line.b1 - o.gradient).abs() > threshold);
             if big || departs {
@@ -323,7 +323,7 @@ impl NotchDetector {
         if let (Some(depth_m), Some((rear_x_m, length_m))) = (s.depth_m, s.rear) {
             return self.try_accept(&s, depth_m, rear_x_m, length_m, edge_x_m, events);
         }
-        // 8.6's 12 cm and 8–12 cm with half an interval of slack (module
+        // §8.6's 12 cm and 8–12 cm with half an interval of slack (module
         // doc, junction quantisation).
         let slack_m = 0.5 * (line.x_last_m - prev.x_last_m).abs();
         let travel_m = (edge_x_m - s.front_x_m).abs();
@@ -337,7 +337,7 @@ impl NotchDetector {
                 // the x-gradients change sign.
                 let dir = if line.x_last_m >= line.x_first_m { 1.0 } else { -1.0 };
                 if dir * prev.b1 < 0.0 && dir * line.b1 > 0.0 {
-                    // 8.6's "current level": the current line's mean
+                    // §8.6's "current level": the current line's mean
                     // reading, or the previous line's when the current one
                     // already rises off the face as a rear edge (module doc).
                     let rising = (line.b1 - s.outside.gradient).abs() > threshold;
@@ -357,7 +357,7 @@ impl NotchDetector {
                 }
                 None
             }
-            // Rear edge (8.6): a large change from the previous line, or,
+            // Rear edge (§8.6): a large change from the previous line, or,
             // on a gradual rise, from the outside trend (module doc).
             Some(depth_m) if big || (line.b1 - s.outside.gradient).abs() > threshold => {
                 let length_m = (edge_x_m - s.front_x_m).abs();

@@ -1,27 +1,27 @@
 //! Position relative to a correction board from the two sensors of one
-//! side (4.3, eqs. 4.1, 4.2) and compensation of the characterised range
-//! offsets (8.8, eqs. 8.16–8.20).
+//! side (§4.3, eqs. 4.1, 4.2) and compensation of the characterised range
+//! offsets (§8.8, eqs. 8.16–8.20).
 //!
-//! # Geometry (4.3, figure 4.1)
+//! # Geometry (§4.3, figure 4.1)
 //!
 //! The rear sensor is `s_r` *behind* the reference point and the front
 //! sensor `s_f` ahead of it, both `w/2` out to the side that sees the
 //! board; the sensor baseline is `s_r + s_f` (eq. 4.1). Reflection off
-//! the board is specular (4.5.2), so each sensor measures its
+//! the board is specular (§4.5.2), so each sensor measures its
 //! perpendicular distance to the board face, `y₁` (rear) and `y₂` (front).
 //! In the board's own terms ([`BoardRelativePose`]) the reference point is
 //! `y` from the board face and `θ'` is positive when the vehicle heads
 //! *away* from the board; then
 //!
-//! * `θ' = asin((y₂ − y₁)/(s_r + s_f))` (4.1),
-//! * `y = y₁ + (w/2) cos θ' + s_r sin θ'` (4.2).
+//! * `θ' = asin((y₂ − y₁)/(s_r + s_f))` (eq. 4.1),
+//! * `y = y₁ + (w/2) cos θ' + s_r sin θ'` (eq. 4.2).
 //!
 //! Both sides use the same formulas with their own pair
 //! ([`SensorId::pair`](agv_types::SensorId::pair)); only the mapping to the
 //! local path frame (y right of the path, θ' clockwise) differs, see
 //! [`BoardRelativePose::to_path_frame`].
 //!
-//! # Offset compensation (8.8)
+//! # Offset compensation (§8.8)
 //!
 //! The table is indexed by *true* distance, the sensors give *measured*
 //! ranges. Eq. 8.19/8.20 read literally (`y_{i+1} = y_i − f(y_i, θ'_i)`)
@@ -30,9 +30,9 @@
 //! distance whose characterised mean equals the measured range at the
 //! current angle estimate, which
 //! [`SonarCharacterisation::true_distance_m`] solves exactly in the
-//! piecewise-linear table. Only θ' is then iterated (8.16): at most
+//! piecewise-linear table. Only θ' is then iterated (eq. 8.16): at most
 //! `max_offset_iterations` passes, converged when θ' changes by less than
-//! `offset_convergence_rad` (8.8: five passes, 0.1°). Outside the measured
+//! `offset_convergence_rad` (§8.8: five passes, 0.1°). Outside the measured
 //! region (beyond the effective beam, outside 20–100 cm) the correction
 //! is refused, never extrapolated. We evaluate the inverse sine exactly;
 //! the rig used `sin θ' ≈ θ'` (8.8, 0.4° at 20°).
@@ -63,7 +63,7 @@ pub struct PathLateral {
 impl BoardRelativePose {
     /// Map into the local frame of a path parallel to the board.
     /// `board_y_m` is the board face's local y (the perpendicular
-    /// separation `y_lw` of 6.9, signed: positive to the right of the
+    /// separation `y_lw` of §6.9, signed: positive to the right of the
     /// path). A board seen by the right sensors lies to the right of the
     /// vehicle, so the vehicle is at `board_y − y` and heading away from it
     /// is turning left (θ' < 0); for the left sensors both signs flip.
@@ -125,7 +125,7 @@ pub fn position_from_ranges(
 ) -> Result<BoardRelativePose, PositionError> {
     let angle_rad = angle_from_ranges(geometry, rear_m, front_m)?;
     let (s, c) = angle_rad.sin_cos();
-    let distance_m = rear_m + 0.5 * geometry.width_m * c + geometry.rear_sensor_offset_m * s; // 4.2
+    let distance_m = rear_m + 0.5 * geometry.width_m * c + geometry.rear_sensor_offset_m * s; // eq. 4.2
     Ok(BoardRelativePose { distance_m, angle_rad })
 }
 
@@ -151,12 +151,12 @@ pub struct CompensatedPosition {
     /// Compensated (true) perpendicular distances.
     pub rear_m: f64,
     pub front_m: f64,
-    /// The offsets removed, `measured − compensated` (8.17, 8.18).
+    /// The offsets removed, `measured − compensated` (eqs. 8.17, 8.18).
     pub rear_offset_m: f64,
     pub front_offset_m: f64,
 }
 
-/// Outcome of offset compensation (8.8).
+/// Outcome of offset compensation (§8.8).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum OffsetCompensation {
     /// θ' changed by less than the tolerance at pass `iterations`.
@@ -181,7 +181,7 @@ impl OffsetCompensation {
 }
 
 /// Remove the characterised offsets from the measured rear and front
-/// ranges (the end points ŷ_kn of the fitted lines, 8.8) and compute
+/// ranges (the end points ŷ_kn of the fitted lines, §8.8) and compute
 /// (y, θ') from the compensated distances.
 pub fn compensate_offsets(
     table: &SonarCharacterisation,
@@ -190,12 +190,12 @@ pub fn compensate_offsets(
     rear_measured_m: f64,
     front_measured_m: f64,
 ) -> Result<OffsetCompensation, PositionError> {
-    // i = 0: the measured ranges are the initial estimates (8.16).
+    // i = 0: the measured ranges are the initial estimates (eq. 8.16).
     let mut angle_rad = angle_from_ranges(geometry, rear_measured_m, front_measured_m)?;
     let max_iterations = settings.max_offset_iterations.max(1);
     let mut iteration = 1;
     loop {
-        // 8.17–8.20: the true distance whose mean range is the measured one.
+        // eqs. 8.17–8.20: the true distance whose mean range is the measured one.
         let outside = |sensor| OffsetCompensation::OutsideTable { sensor, iteration, angle_rad };
         let Some(rear_m) = table.true_distance_m(rear_measured_m, angle_rad) else {
             return Ok(outside(PairSensor::Rear));
@@ -203,7 +203,7 @@ pub fn compensate_offsets(
         let Some(front_m) = table.true_distance_m(front_measured_m, angle_rad) else {
             return Ok(outside(PairSensor::Front));
         };
-        let pose = position_from_ranges(geometry, rear_m, front_m)?; // 8.16, 4.2
+        let pose = position_from_ranges(geometry, rear_m, front_m)?; // eqs. 8.16, 4.2
         let change_rad = (pose.angle_rad - angle_rad).abs();
         let position = CompensatedPosition {
             pose,

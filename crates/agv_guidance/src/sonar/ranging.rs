@@ -1,13 +1,13 @@
-//! Time of flight → range (thesis 3.4.1, 4.6.1, 6.17, 8.3).
+//! Time of flight → range (thesis §3.4.1, §4.6.1, §6.17, §8.3).
 //!
 //! The rig starts a timer at each transmit and reads it at the *first*
-//! echo only (6.17: later reflections are ignored, so [`SonarEcho`] holds
+//! echo only (§6.17: later reflections are ignored, so [`SonarEcho`] holds
 //! at most one time of flight). Range is half the out-and-back path:
 //! `r = (ticks / f_timer) · V_s / 2` ([`crate::sound`], the one
-//! conversion). Readings below 10 cm are ignored (6.17 (1), 8.3: transmit
+//! conversion). Readings below 10 cm are ignored (§6.17 (1), §8.3: transmit
 //! noise coupled onto the receive line) and readings beyond the usable
-//! range (4.6.1: ≈ 2 m) are rejected. The forward sensor is a "soft
-//! bumper": below 50 cm it flags an obstacle (6.17 (3)).
+//! range (§4.6.1: ≈ 2 m) are rejected. The forward sensor is a "soft
+//! bumper": below 50 cm it flags an obstacle (§6.17 (3)).
 //!
 //! Invariant: every function returns a finite, positive range or a typed
 //! [`RangeRejection`]; nothing panics on any input.
@@ -83,7 +83,7 @@ impl Ranger {
         Ok(range_m)
     }
 
-    /// The obstacle flag of the front sensor (6.17 (3)): true when a valid
+    /// The obstacle flag of the front sensor (§6.17 (3)): true when a valid
     /// reading lies below the obstacle range. Rejected readings (no echo,
     /// transmit noise below 10 cm) never raise it.
     pub fn is_obstacle(&self, range: Result<f64, RangeRejection>) -> bool {

@@ -1,27 +1,27 @@
-//! Least-squares lines per sensor per control interval (thesis 6.12, 8.5,
-//! 8.6, figures 6.7, 6.8, 8.7, 8.8).
+//! Least-squares lines per sensor per control interval (thesis §6.12, §8.5,
+//! §8.6, figures 6.7, 6.8, 8.7, 8.8).
 //!
 //! [`fit_line`] fits `ŷ = b0 + b1 x` (eqs. 8.13–8.15) and returns the sums
-//! the confidence intervals of 8.9 need (n, Σx, Σx², x̄, S_xx, residual sum
+//! the confidence intervals of §8.9 need (n, Σx, Σx², x̄, S_xx, residual sum
 //! of squares, end point ŷ_kn). The thesis subtracts the data minima before
-//! summing to protect its integer arithmetic (6.12); in f64 we centre on
+//! summing to protect its integer arithmetic (§6.12); in f64 we centre on
 //! the means instead, which is the same algebra and better conditioned.
 //!
 //! [`fit_interval`] is the per-interval procedure of *datproc*:
-//! 1. the guard `2 < n < 20` (6.12: overflow / divide by zero);
-//! 2. a fit; if `max |residual| > 1 cm` the line is a *bad fit* (8.6);
-//! 3. a bad fit is refitted **once** (6.12: one level of recursion), split
-//!    at the data maximum `y_k,max` (8.6: notch edges are local maxima):
+//! 1. the guard `2 < n < 20` (§6.12: overflow / divide by zero);
+//! 2. a fit; if `max |residual| > 1 cm` the line is a *bad fit* (§8.6);
+//! 3. a bad fit is refitted **once** (§6.12: one level of recursion), split
+//!    at the data maximum `y_k,max` (§8.6: notch edges are local maxima):
 //!    the line is refitted to the readings up to and including the
 //!    maximum, and the readings after it are *carried* into the next
-//!    interval's set (8.6: "values beyond this point … are included in the
+//!    interval's set (§8.6: "values beyond this point … are included in the
 //!    line fitting procedure at the following control interrupt");
-//! 4. no refit when the maximum is at either end of the data (6.12's
+//! 4. no refit when the maximum is at either end of the data (§6.12's
 //!    second precaution: a large residual with the maximum at the end of
 //!    the line is a steep but good fit), or when the head would hold too
 //!    few readings for the guard.
 //!
-//! *Choice*: 8.6 says the refit uses "the ten values previous [to the]
+//! *Choice*: §8.6 says the refit uses "the ten values previous [to the]
 //! point at which the data is split"; ten is the per-interval count at
 //! 100 Hz / 100 ms, and we fit all readings before the split (at most 19)
 //! rather than drop any.
@@ -62,7 +62,7 @@ impl LineFit {
         self.b0_m + self.b1 * x_m
     }
 
-    /// The end point ŷ_kn at the last reading (8.5: the best estimate of
+    /// The end point ŷ_kn at the last reading (§8.5: the best estimate of
     /// the sensor's position at the end of the interval).
     pub fn end_y_m(&self) -> f64 {
         self.predict_m(self.x_last_m)
@@ -169,7 +169,7 @@ impl FitLimits {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RefitSkip {
-    /// The data maximum is the first or last reading (6.12).
+    /// The data maximum is the first or last reading (§6.12).
     MaxAtEnd,
     /// Splitting would leave the head too few readings for the guard.
     HeadTooShort,
@@ -216,7 +216,7 @@ pub fn fit_interval(points: &[(f64, f64)], limits: &FitLimits) -> Result<Interva
         refit: RefitOutcome::Skipped(why),
         carried: Vec::new(),
     };
-    // Split at the data maximum y_k,max (8.6); the first maximum on ties.
+    // Split at the data maximum y_k,max (§8.6); the first maximum on ties.
     let mut i_max = 0;
     for (i, p) in points.iter().enumerate() {
         if p.1 > points[i_max].1 {

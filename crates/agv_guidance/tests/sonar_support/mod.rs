@@ -34,7 +34,7 @@ impl Rng {
     }
 }
 
-/// A board parallel to the path with protruding notches (4.2, 8.4).
+/// A board parallel to the path with protruding notches (§4.2, §8.4).
 #[derive(Clone, Debug)]
 pub struct BoardModel {
     /// Range to the board face at sensor x = 0.
@@ -44,14 +44,14 @@ pub struct BoardModel {
     pub notch_centres_m: Vec<f64>,
     pub notch_length_m: f64,
     pub notch_depth_m: f64,
-    /// Height of the edge spikes (8.4: range increase where the beam splits).
+    /// Height of the edge spikes (§8.4: range increase where the beam splits).
     pub spike_height_m: f64,
     /// Width of each spike on either side of an edge.
     pub spike_width_m: f64,
 }
 
 impl BoardModel {
-    /// Defaults growing with range (8.4, 8.5: spikes and fluctuation grow
+    /// Defaults growing with range (§8.4, §8.5: spikes and fluctuation grow
     /// with distance).
     pub fn at(distance_m: f64, notch_centres_m: Vec<f64>) -> Self {
         Self {
@@ -66,7 +66,7 @@ impl BoardModel {
     }
 
     /// Noise-free range at sensor x: the notch shape of figure 8.4a,
-    /// mirror-symmetric about the notch centre (8.7).
+    /// mirror-symmetric about the notch centre (§8.7).
     pub fn range_m(&self, x_m: f64) -> f64 {
         let base = self.distance_m + self.gradient * x_m;
         let half = self.notch_length_m / 2.0;
@@ -87,7 +87,7 @@ impl BoardModel {
     }
 }
 
-/// Raw σ about four times the filtered σ of table 4.2 (4.6.3), 0°.
+/// Raw σ about four times the filtered σ of table 4.2 (§4.6.3), 0°.
 pub fn raw_sigma_m(distance_m: f64) -> f64 {
     let table = [(0.2, 0.023), (0.3, 0.05), (0.5, 0.06), (0.8, 0.1), (1.0, 0.17)];
     let mut prev = table[0];

@@ -29,7 +29,7 @@ pub struct CalibrationRecord {
     /// `mean_range_cm.csv` and `std_range_cm.csv` (Tables 4.1, 4.2 format).
     pub mean_range_cm_csv: String,
     pub std_range_cm_csv: String,
-    /// The notch gradient-threshold table (8.6), CSV.
+    /// The notch gradient-threshold table (§8.6), CSV.
     pub notch_threshold_csv: String,
 }
 

@@ -6,7 +6,7 @@
 //! mean and standard deviation of the filtered range a transducer pair
 //! measures at a true perpendicular distance and incidence angle to a
 //! correction board, and the offset `mean − true` that offset
-//! compensation (8.8) removes.
+//! compensation (§8.8) removes.
 //!
 //! # Invariants of [`SonarCharacterisation`]
 //!
@@ -19,7 +19,7 @@
 //!   rows as below, increases strictly with distance over the rows that
 //!   have data there, so measured range → true distance is single-valued.
 //!
-//! # Interpolation (8.8: "a two dimensional interpolation")
+//! # Interpolation (§8.8: "a two dimensional interpolation")
 //!
 //! A query at `(d, θ)` is answered from the two rows bracketing `d` (one
 //! row when `d` is on a row). In each row the value at `θ` is linear
@@ -28,11 +28,11 @@
 //! exactly bilinear interpolation. A `-` between two measured angles of a
 //! row (e.g. 15° at 20–90 cm in table 4.1, which was not measured there)
 //! is bridged, never given a value; a query beyond a row's last measured
-//! angle (the edge of the effective beam, 4.5.2), outside the distance
+//! angle (the edge of the effective beam, §4.5.2), outside the distance
 //! axis, or NaN gets `None`: nothing is extrapolated.
 //!
 //! The incidence angle's sign is ignored (`|θ|`): the thesis measured
-//! positive angles only and the reflection is specular (4.5.2, 4.6.4).
+//! positive angles only and the reflection is specular (§4.5.2, §4.6.4).
 
 mod bundle;
 mod csv;
@@ -48,9 +48,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::{ConfigError, Issues, Validate};
 
-/// Conventional file name of the mean table (4.1).
+/// Conventional file name of the mean table (§4.1).
 pub const MEAN_FILE: &str = "mean_range_cm.csv";
-/// Conventional file name of the standard-deviation table (4.2).
+/// Conventional file name of the standard-deviation table (§4.2).
 pub const STD_FILE: &str = "std_range_cm.csv";
 /// Conventional file name of the manifest.
 pub const MANIFEST_FILE: &str = "manifest.toml";
@@ -219,12 +219,12 @@ impl SonarCharacterisation {
     }
 
     /// The systematic offset `measured − true` at a true distance and
-    /// incidence angle (8.17, 8.18). `None` outside the measured region.
+    /// incidence angle (eqs. 8.17, 8.18). `None` outside the measured region.
     pub fn offset_m(&self, true_distance_m: f64, angle_rad: f64) -> Option<f64> {
         Some(self.mean_range_m(true_distance_m, angle_rad)? - true_distance_m)
     }
 
-    /// The inverse needed by 8.8: the true distance whose interpolated mean
+    /// The inverse needed by §8.8: the true distance whose interpolated mean
     /// range at `angle_rad` equals `measured_range_m`. Unique because the
     /// mean increases strictly with distance (checked on load). `None`
     /// when the measured range lies outside what the table covers at that

@@ -10,7 +10,7 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-/// The gradient-change threshold vs perpendicular distance (8.6: "an
+/// The gradient-change threshold vs perpendicular distance (§8.6: "an
 /// empirically defined table"). Linear interpolation between rows,
 /// clamped to the end rows outside the table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

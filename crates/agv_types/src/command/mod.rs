@@ -1,4 +1,4 @@
-//! AGV commands (thesis 5.2, 6.2, 6.7) and their text format ([`text`]).
+//! AGV commands (thesis §5.2, §6.2, §6.7) and their text format ([`text`]).
 //!
 //! The four command types and their parameters as the thesis prints them:
 //!
@@ -16,7 +16,7 @@
 //!
 //! Invariant: a `Command` is what was written; it is not validated here
 //! (the guidance core's `queue::validate` checks limits and the
-//! congruity of consecutive commands, thesis 6.7).
+//! congruity of consecutive commands, thesis §6.7).
 
 pub mod text;
 
@@ -30,7 +30,7 @@ pub use text::{
     parse_queue,
 };
 
-/// Direction of travel, `d_n` in 5.17–5.19 (+1 forward, −1 reverse).
+/// Direction of travel, `d_n` in eqs. 5.17–5.19 (+1 forward, −1 reverse).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum Direction {
@@ -63,7 +63,7 @@ pub enum Command {
         end_y_m: f64,
         /// `y_lw`, the separation of the path from the board, printed in
         /// centimetres. Signed as the sixth entry of the command queue
-        /// array (6.10): positive when the board is on the vehicle's left
+        /// array (§6.10): positive when the board is on the vehicle's left
         /// (the path lies to the right of the board), negative on the
         /// right. The thesis' only example, `WF,F,L,…,100`, is a left board.
         y_lw_m: f64,
@@ -78,7 +78,7 @@ pub enum Command {
         end_y_m: f64,
         /// Optional "distance offset" (figure 6.2, column 9), printed in
         /// centimetres as a seventh field: the demand path is displaced by
-        /// this much to the right (local +y) of the line, which is how 7.3.1
+        /// this much to the right (local +y) of the line, which is how §7.3.1
         /// applies a 20 cm step disturbance (`LF,F,0.2,0.0,5.0,0.0,20`, after
         /// which the vehicle turns right first, figure 7.3d). `None` when
         /// the field is not printed (same as zero).
@@ -92,7 +92,7 @@ pub enum Command {
         radius_m: f64,
         /// Angle turned through, positive.
         angle_rad: f64,
-        /// Terminating point `(X, Y)`. Strictly redundant (6.2, 6.7): it
+        /// Terminating point `(X, Y)`. Strictly redundant (§6.2, §6.7): it
         /// follows from the start, radius and angle; `None` when omitted
         /// from the text, to be derived by validation.
         end_xy_m: Option<(f64, f64)>,
@@ -102,7 +102,7 @@ pub enum Command {
 }
 
 impl Command {
-    /// The two-letter abbreviation of the thesis (5.2).
+    /// The two-letter abbreviation of the thesis (§5.2).
     pub fn mnemonic(&self) -> &'static str {
         match self {
             Command::WallFollow { .. } => "WF",

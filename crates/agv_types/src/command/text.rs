@@ -1,5 +1,5 @@
 //! The command-queue text format, exactly as the thesis prints commands
-//! (5.2, 7.3.1, 7.4, 8.10.1, 8.10.3).
+//! (§5.2, §7.3.1, §7.4, §8.10.1, §8.10.3).
 //!
 //! One command per line, fields separated by commas:
 //!
@@ -330,8 +330,8 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    /// Every command line the thesis prints (5.2, 7.3.1, 7.4, 8.10.1,
-    /// 8.10.3).
+    /// Every command line the thesis prints (§5.2, §7.3.1, §7.4, §8.10.1,
+    /// §8.10.3).
     const THESIS_LINES: &[&str] = &[
         "WF,F,L,0.2,2.0,0.0,100",
         "CF,F,0.1,1.0,90.0,3.0,1.0",

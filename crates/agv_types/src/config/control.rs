@@ -1,4 +1,4 @@
-//! Steering controller settings (thesis 6.14, 6.15, 7.1–7.6).
+//! Steering controller settings (thesis §6.14, §6.15, §7.1–§7.6).
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -9,29 +9,29 @@ use super::{Issues, Validate};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "mode", rename_all = "snake_case", deny_unknown_fields)]
 pub enum GainSchedule {
-    /// Fixed gains (7.3, 7.4 experiments).
+    /// Fixed gains (§7.3, §7.4 experiments).
     Fixed { k_p: f64, k_pd: f64 },
-    /// Velocity dependent (7.5, 7.37–7.38): k_p = c / V, k_pd = ρ·k_p,
+    /// Velocity dependent (§7.5, eqs. 7.37–7.38): k_p = c / V, k_pd = ρ·k_p,
     /// held at their values at `min_speed_m_s` below it. The thesis: c =
-    /// 0.8 m/s (7.37 is printed "5/4V", but k_p = 4 at 0.2 m/s and 8 at
-    /// 0.1 m/s make it 4/(5V)), ρ = 1/4 (7.38, critical damping without a
+    /// 0.8 m/s (eq. 7.37 is printed "5/4V", but k_p = 4 at 0.2 m/s and 8 at
+    /// 0.1 m/s make it 4/(5V)), ρ = 1/4 (eq. 7.38, critical damping without a
     /// limiter), min speed 0.1 m/s. With the linear limiter k_l = 0.2 the
     /// critical ratio is 0.823/4 = 0.2058 (table 7.2, w-plane).
     VelocityDependent { k_p_times_speed: f64, k_pd_ratio: f64, min_speed_m_s: f64 },
 }
 
-/// Curvature-rate limiting mode (6.15, 7.6).
+/// Curvature-rate limiting mode (§6.15, §7.6).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "mode", rename_all = "snake_case", deny_unknown_fields)]
 pub enum CurvatureLimiter {
     None,
-    /// Non-linear (6.15, first method): `V_rel = V·W_b·κ/2` (6.10), one
+    /// Non-linear (§6.15, first method): `V_rel = V·W_b·κ/2` (eq. 6.10), one
     /// wheel's speed relative to the base speed, changes by at most
     /// `max_delta_steps_per_s` per interval (thesis: typically 10 steps/s).
     MaxDeltaWheelSpeed {
         max_delta_steps_per_s: f64,
     },
-    /// Non-linear (7.6): curvature changes by at most `max_delta_per_m` per
+    /// Non-linear (§7.6): curvature changes by at most `max_delta_per_m` per
     /// interval (figure 7.12: 0.009 m⁻¹; 0.8 m⁻¹ is "set high").
     MaxDeltaCurvature {
         max_delta_per_m: f64,
@@ -41,10 +41,10 @@ pub enum CurvatureLimiter {
     Linear {
         k_l: f64,
     },
-    /// Linear, as the thesis *analyses* it (7.43, 7.54, tables 7.1, 7.2):
-    /// the first-order block in series with the open loop G(s) of 7.36,
-    /// i.e. outside the θ' loop. Coded as the same recursive filter (7.41)
-    /// on the demand heading θ'_r of 7.1. Tables 7.1/7.2 and the 14 s of
+    /// Linear, as the thesis *analyses* it (eqs. 7.43, 7.54, tables 7.1, 7.2):
+    /// the first-order block in series with the open loop G(s) of eq. 7.36,
+    /// i.e. outside the θ' loop. Coded as the same recursive filter (eq. 7.41)
+    /// on the demand heading θ'_r of §7.1. Tables 7.1/7.2 and the 14 s of
     /// figure 7.15a are reproduced by this form, not by `Linear`.
     LinearDemandHeading {
         k_l: f64,
@@ -56,12 +56,12 @@ pub enum CurvatureLimiter {
 pub struct ControlConfig {
     pub gains: GainSchedule,
     pub limiter: CurvatureLimiter,
-    /// Feed the segment curvature κ_seg forward (7.4, 7.40); off
-    /// reproduces the steady curve offset of 7.31.
+    /// Feed the segment curvature κ_seg forward (§7.4, eq. 7.40); off
+    /// reproduces the steady curve offset of eq. 7.31.
     pub use_segment_curvature: bool,
-    /// Abort when the distance error |y − y_lw| exceeds this (6.14: 1 m).
+    /// Abort when the distance error |y − y_lw| exceeds this (§6.14: 1 m).
     pub abort_y_m: f64,
-    /// Abort when |θ'| exceeds this (6.14: 45°).
+    /// Abort when |θ'| exceeds this (§6.14: 45°).
     pub abort_heading_rad: f64,
 }
 

@@ -1,4 +1,4 @@
-//! Position correction settings (thesis 4.3, 6.12, 8.8, 8.9).
+//! Position correction settings (thesis §4.3, §6.12, §8.8, §8.9).
 
 use serde::{Deserialize, Serialize};
 
@@ -8,39 +8,39 @@ use super::{Issues, Validate};
 #[serde(default, deny_unknown_fields)]
 pub struct CorrectionConfig {
     /// Make position corrections at all (off reproduces the uncorrected
-    /// runs of 8.10.1).
+    /// runs of §8.10.1).
     pub enabled: bool,
     /// Remove the characterised range offsets before measuring (y, θ')
-    /// (8.8). Off uses the fitted end points as they are.
+    /// (§8.8). Off uses the fitted end points as they are.
     pub compensate_offsets: bool,
-    /// Offset-compensation iteration limit, the fail-safe exit of 8.8 (5).
+    /// Offset-compensation iteration limit, the fail-safe exit of §8.8 (5).
     pub max_offset_iterations: u32,
     /// Offset compensation has converged when θ' changes by less than
-    /// this over an iteration (8.8: 0.1°).
+    /// this over an iteration (§8.8: 0.1°).
     pub offset_convergence_rad: f64,
     /// Confidence of the interval on each sensor's fitted end point ŷ_kn
-    /// (8.9: 97.5 %, so that both sensors together give 95 % on (y, θ')).
+    /// (§8.9: 97.5 %, so that both sensors together give 95 % on (y, θ')).
     pub sensor_confidence: f64,
     /// A correction larger than this means the vehicle is lost (1 m).
     pub max_correction_m: f64,
     /// Where the σ of the end-point intervals (eqs. 8.21, 8.22) comes
     /// from; see [`IntervalSigma`].
     pub interval_sigma: IntervalSigma,
-    /// Remove the recursive filter's steady-state lag (8.2, eq. 8.10) from
+    /// Remove the recursive filter's steady-state lag (§8.2, eq. 8.10) from
     /// the fitted end points before measuring, and refer them to the end
-    /// of the control interval (8.5); see `agv_guidance::sonar::lag`. Off
+    /// of the control interval (§8.5); see `agv_guidance::sonar::lag`. Off
     /// measures with the end points as fitted (format-version-1 logs).
     pub compensate_filter_lag: bool,
 }
 
-/// The σ of eq. 8.21 behind the confidence intervals of 8.9.
+/// The σ of eq. 8.21 behind the confidence intervals of §8.9.
 ///
-/// 8.9 is inconsistent: eq. 8.22's `t(n − 2)` implies σ estimated from
+/// §8.9 is inconsistent: eq. 8.22's `t(n − 2)` implies σ estimated from
 /// the line's own residuals, while the text requires the residual
 /// variance to be "roughly equal to that of measurements made by a static
-/// sensor", i.e. the static characterisation's σ (4.6.3, Table 4.2). The
+/// sensor", i.e. the static characterisation's σ (§4.6.3, Table 4.2). The
 /// residual estimate is also biased low: the readings behind the line are
-/// outputs of the recursive filter of 8.2, serially correlated with
+/// outputs of the recursive filter of §8.2, serially correlated with
 /// coefficient 1 − α, so the scatter about a ten-point line says little
 /// about how far the whole line is off (`agvtool validate` measures ~45 %
 /// coverage for a claimed 95 %).
@@ -55,7 +55,7 @@ pub enum IntervalSigma {
     /// σ of a filtered static reading from the characterisation (Table
     /// 4.2) at the compensated distance and |θ'|, with eq. 8.21's factor
     /// inflated by `(2 − α)/α`, the long-run variance of the AR(1)
-    /// sequence the filter of 8.2 makes, and the normal quantile (σ is
+    /// sequence the filter of §8.2 makes, and the normal quantile (σ is
     /// known, not estimated).
     #[default]
     Characterisation,

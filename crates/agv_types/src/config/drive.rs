@@ -1,4 +1,4 @@
-//! Stepper drives (thesis 3.2, 5.8, equations 5.31–5.32).
+//! Stepper drives (thesis §3.2, §5.8, equations 5.31–5.32).
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -10,16 +10,16 @@ use super::{Issues, Validate};
 pub struct DriveConfig {
     /// Motor steps per motor revolution (Slo-Syn: 200).
     pub steps_per_rev: u32,
-    /// Gear ratio motor:wheel numerator and denominator (3.2: 7:36, i.e.
+    /// Gear ratio motor:wheel numerator and denominator (§3.2: 7:36, i.e.
     /// the wheel turns 7/36 of a motor revolution).
     pub gear_motor_teeth: u32,
     pub gear_wheel_teeth: u32,
-    /// Step rate from the latched divisor n: V = clock / n steps/s (5.32:
+    /// Step rate from the latched divisor n: V = clock / n steps/s (eq. 5.32:
     /// 400000 / n).
     pub step_clock_hz: f64,
     /// Largest divisor the 16-bit timer can latch (slowest non-zero speed).
     pub max_divisor: u32,
-    /// Maximum vehicle speed (6.7 sensible limit: 0.5 m/s).
+    /// Maximum vehicle speed (§6.7 sensible limit: 0.5 m/s).
     pub max_speed_m_s: f64,
 }
 

@@ -1,4 +1,4 @@
-//! Vehicle geometry and odometric constants (thesis 3.2, 4.4.1, 5.6, 7.3.2,
+//! Vehicle geometry and odometric constants (thesis §3.2, §4.4.1, §5.6, §7.3.2,
 //! figure 3.1a).
 
 use schemars::JsonSchema;
@@ -9,16 +9,16 @@ use super::{Issues, Validate};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct Geometry {
-    /// Encoder pulses per drive-wheel revolution (3.2: one hundred).
+    /// Encoder pulses per drive-wheel revolution (§3.2: one hundred).
     pub counts_per_rev: u32,
-    /// `k_dr`, wheel travel per encoder count (4.4.1: ±1 count = ±6.31 mm;
-    /// 5.3: k_dr = π d_wheel / 100).
+    /// `k_dr`, wheel travel per encoder count (§4.4.1: ±1 count = ±6.31 mm;
+    /// eq. 5.3: k_dr = π d_wheel / 100).
     pub metres_per_count: f64,
-    /// `W_b`, effective wheelbase. 7.3.2: one count of difference turns
+    /// `W_b`, effective wheelbase. §7.3.2: one count of difference turns
     /// the heading by 0.5° (0.00872 rad), so W_b = 6.31 mm / 0.00872.
     pub wheelbase_m: f64,
     /// `s_r`, distance of the rear corner sensors *behind* the reference
-    /// point (the drive axle centre): 6.9 gives 10 cm; eqs. 4.1 and 4.2 put
+    /// point (the drive axle centre): §6.9 gives 10 cm; eqs. 4.1 and 4.2 put
     /// the rear and front sensors on opposite sides of it (baseline
     /// `s_r + s_f`).
     pub rear_sensor_offset_m: f64,
@@ -26,7 +26,7 @@ pub struct Geometry {
     /// the thesis; 0.80 m is our documented choice (figure 3.1a scale).
     pub front_sensor_offset_m: f64,
     /// `w`, vehicle width, i.e. the lateral spacing of the left and right
-    /// sensors (4.2). Not printed; 0.80 m is our documented choice.
+    /// sensors (eq. 4.2). Not printed; 0.80 m is our documented choice.
     pub width_m: f64,
     /// Width of the hardware encoder counters; the cumulative values in a
     /// log wrap at 2^bits.
@@ -48,7 +48,7 @@ impl Default for Geometry {
 }
 
 impl Geometry {
-    /// Wheel diameter implied by `k_dr` (5.3).
+    /// Wheel diameter implied by `k_dr` (§5.3).
     pub fn wheel_diameter_m(&self) -> f64 {
         self.metres_per_count * f64::from(self.counts_per_rev) / std::f64::consts::PI
     }

@@ -1,5 +1,5 @@
-//! Ultrasonic ranging and data processing settings (thesis 3.4.1, 4.4,
-//! 6.12, 6.17, 8.1–8.7).
+//! Ultrasonic ranging and data processing settings (thesis §3.4.1, eq. 4.4,
+//! §6.12, §6.17, §8.1–§8.7).
 //!
 //! Every value defaults to the thesis' figure; where the thesis prints no
 //! number the default is our documented choice (marked *choice*).
@@ -13,7 +13,7 @@ use super::{Issues, Validate};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
 pub enum RangeFilterKind {
-    /// The thesis' recursive filter with the spike rule (8.2, 8.3, eq. 8.1).
+    /// The thesis' recursive filter with the spike rule (§8.2, §8.3, eq. 8.1).
     #[default]
     Recursive,
     /// A causal running median of the last `median_window` readings (Tukey
@@ -65,48 +65,48 @@ pub struct SonarConfig {
     pub notch_detector: NotchDetectorKind,
     /// Readings in the running median of `filter = "median"` (odd, 3–15).
     pub median_window: usize,
-    /// Factor on the notch gradient-change threshold (8.6, the calibrated
+    /// Factor on the notch gradient-change threshold (§8.6, the calibrated
     /// threshold table): below 1 the detector is more eager, above 1 more
     /// reluctant. `agvtool validate --sweep` traces precision–recall with it.
     pub notch_threshold_scale: f64,
-    /// Ambient temperature for the speed of sound (4.4).
+    /// Ambient temperature for the speed of sound (eq. 4.4).
     pub temperature_c: f64,
-    /// Rate of the time-of-flight timer (3.4.1: 0.8 MHz).
+    /// Rate of the time-of-flight timer (§3.4.1: 0.8 MHz).
     pub timer_tick_hz: f64,
-    /// Recursive filter constant α (8.1, 8.2: 0.2).
+    /// Recursive filter constant α (eq. 8.1, §8.2: 0.2).
     pub filter_alpha: f64,
     /// A reading further than this from the filtered value is suspect
-    /// (8.3: 3 cm).
+    /// (§8.3: 3 cm).
     pub spike_threshold_m: f64,
-    /// Readings below this are ignored (6.17, 8.3: 10 cm).
+    /// Readings below this are ignored (§6.17, §8.3: 10 cm).
     pub min_range_m: f64,
-    /// Readings above this are rejected (4.6.1: the echo falls into the
+    /// Readings above this are rejected (§4.6.1: the echo falls into the
     /// noise at about 2 m).
     pub max_range_m: f64,
-    /// The front sensor flags an obstacle below this range (6.17: 50 cm).
+    /// The front sensor flags an obstacle below this range (§6.17: 50 cm).
     pub obstacle_range_m: f64,
     /// A fitted line whose largest residual exceeds this is a bad fit
-    /// (6.12, 8.6: 1 cm).
+    /// (§6.12, §8.6: 1 cm).
     pub max_residual_m: f64,
-    /// A line needs more than this many readings (6.12: 2 < n).
+    /// A line needs more than this many readings (§6.12: 2 < n).
     pub min_line_points_exclusive: usize,
-    /// A line needs fewer than this many readings (6.12: n < 20).
+    /// A line needs fewer than this many readings (§6.12: n < 20).
     pub max_line_points_exclusive: usize,
     /// Travel along the board in one interval below which the gradient is
-    /// unreliable and the interval is skipped (6.12 prints no value;
+    /// unreliable and the interval is skipped (§6.12 prints no value;
     /// *choice*: 2 mm, i.e. 0.02 m/s at 100 ms).
     pub min_interval_travel_m: f64,
     /// Travel in one interval above which the data are non-contiguous
-    /// (6.12: e.g. the first call after a curve; *choice*: 10 cm, twice the
+    /// (§6.12: e.g. the first call after a curve; *choice*: 10 cm, twice the
     /// 0.5 m/s top speed times 100 ms).
     pub max_interval_travel_m: f64,
-    /// Largest travel from a notch's front edge while INNOTCH (8.6: 12 cm).
+    /// Largest travel from a notch's front edge while INNOTCH (§8.6: 12 cm).
     pub notch_max_travel_m: f64,
-    /// Accepted distance between the two edges of a notch (8.6: 8–12 cm).
+    /// Accepted distance between the two edges of a notch (§8.6: 8–12 cm).
     pub notch_length_min_m: f64,
     pub notch_length_max_m: f64,
     /// Accepted notch depth, range outside minus range on the notch face
-    /// (8.6: 3–5 cm).
+    /// (§8.6: 3–5 cm).
     pub notch_depth_min_m: f64,
     pub notch_depth_max_m: f64,
 }

@@ -1,4 +1,4 @@
-//! Base speed control (thesis 6.10.1, 6.13, 6.17).
+//! Base speed control (thesis §6.10.1, §6.13, §6.17).
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -9,20 +9,20 @@ use super::{Issues, Validate};
 #[serde(default, deny_unknown_fields)]
 pub struct SpeedConfig {
     /// `r_0`, nominal acceleration, also used for the ramp-down distance
-    /// x_r (6.6). Entered per run on the rig, value not printed; 0.1 m/s²
-    /// is our choice (it reaches 0.2 m/s within the 0.5 m run-up of 7.3.1).
+    /// x_r (eq. 6.6). Entered per run on the rig, value not printed; 0.1 m/s²
+    /// is our choice (it reaches 0.2 m/s within the 0.5 m run-up of §7.3.1).
     pub ramp_m_s2: f64,
-    /// Lower and upper limits of the dynamic deceleration `r_d` (6.7,
+    /// Lower and upper limits of the dynamic deceleration `r_d` (eq. 6.7,
     /// figure 6.10; values not printed, our choice).
     pub min_decel_m_s2: f64,
     pub max_decel_m_s2: f64,
-    /// Obstacle flag when the front sensor reads below this (6.17: 50 cm).
+    /// Obstacle flag when the front sensor reads below this (§6.17: 50 cm).
     pub obstacle_stop_m: f64,
-    /// Where the obstacle stop aims to halt, short of the obstacle (6.17:
+    /// Where the obstacle stop aims to halt, short of the obstacle (§6.17:
     /// "approximately 10 cm from the obstacle").
     pub obstacle_standoff_m: f64,
     /// The obstacle flag clears this long after the obstacle has gone
-    /// (6.17: one second).
+    /// (§6.17: one second).
     pub obstacle_clear_s: f64,
 }
 

@@ -1,4 +1,4 @@
-//! Control and sonar timing (thesis 3.4.1, 4.4.1, 6.2).
+//! Control and sonar timing (thesis §3.4.1, §4.4.1, §6.2).
 
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
@@ -8,9 +8,9 @@ use super::{Issues, Validate};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct Timing {
-    /// `T_s`, the control (odometry) interval (4.4.1: 100 ms).
+    /// `T_s`, the control (odometry) interval (§4.4.1: 100 ms).
     pub control_interval_s: f64,
-    /// Sonar transmit interval (3.4.1: typically 10 ms).
+    /// Sonar transmit interval (§3.4.1: typically 10 ms).
     pub sonar_interval_s: f64,
     /// Sonar timer frequency (0.8 MHz).
     pub sonar_timer_hz: f64,

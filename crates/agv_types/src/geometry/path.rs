@@ -61,7 +61,7 @@ pub struct CurvePath {
     pub start_y_m: f64,
     /// Vehicle heading θ_s at the start.
     pub start_heading_rad: f64,
-    /// Signed radius: positive = centre on the vehicle's right (5.26, 5.27).
+    /// Signed radius: positive = centre on the vehicle's right (eqs. 5.26, 5.27).
     pub radius_m: f64,
     /// Angle turned through, ≥ 0 (may exceed 2π).
     pub angle_rad: f64,
@@ -94,7 +94,7 @@ pub struct SegmentLocal {
 }
 
 impl SegmentLocal {
-    /// The thesis' `L` (5.22, 5.29): the magnitude of the remaining distance.
+    /// The thesis' `L` (eqs. 5.22, 5.29): the magnitude of the remaining distance.
     pub fn remaining_magnitude_m(&self) -> f64 {
         self.remaining_m.abs()
     }
@@ -105,7 +105,7 @@ fn finite(values: &[f64]) -> bool {
 }
 
 impl LinePath {
-    /// Segment curvature κ_seg (7.40): zero.
+    /// Segment curvature κ_seg (eq. 7.40): zero.
     pub fn curvature_per_m(&self) -> f64 {
         0.0
     }
@@ -136,9 +136,9 @@ impl LinePath {
         }
     }
 
-    /// Equation 5.25 (inverse of 4.3) with the frame at the segment start;
+    /// Equation 5.25 (inverse of eq. 4.3) with the frame at the segment start;
     /// remaining distance `length − d_n·x` (the "segment length minus local
-    /// x" variant the thesis describes after 5.25).
+    /// x" variant the thesis describes after eq. 5.25).
     pub fn to_local(&self, pose: Pose) -> Result<SegmentLocal, LocalFrameError> {
         self.check()?;
         if !pose.is_finite() {
@@ -159,7 +159,7 @@ impl LinePath {
 }
 
 impl CurvePath {
-    /// Segment curvature κ_seg = 1/r (7.23, 7.40).
+    /// Segment curvature κ_seg = 1/r (eqs. 7.23, 7.40).
     pub fn curvature_per_m(&self) -> f64 {
         1.0 / self.radius_m
     }
@@ -199,16 +199,16 @@ impl CurvePath {
     /// Section 5.7.2. The local frame sits on the curve where the ray from
     /// the centre through the vehicle meets it, x-axis along the tangent.
     ///
-    /// `swept_hint_rad` resolves the 2π ambiguity of the frame angle (5.29's
+    /// `swept_hint_rad` resolves the 2π ambiguity of the frame angle (eq. 5.29's
     /// "passing through the discontinuity between 0 and 2π"): the swept
     /// angle returned is the branch nearest the hint. Pass 0 on entry to
     /// the curve and the previous interval's `swept_rad` afterwards.
     ///
-    /// * θ₀ from the centre-to-vehicle vector (5.28 with its quadrant
+    /// * θ₀ from the centre-to-vehicle vector (eq. 5.28 with its quadrant
     ///   adjustment and the +π for left turns, written as one `atan2`);
-    /// * `y = r − sgn(r)·|P − C|` (5.30);
+    /// * `y = r − sgn(r)·|P − C|` (eq. 5.30);
     /// * `x = r·(θ₀ − θ_s)`, the signed arc length along θ₀;
-    /// * remaining `= |r|·angle − d_n·x`. (5.29 prints `L = |r(θ₀ − θ_s)|`,
+    /// * remaining `= |r|·angle − d_n·x`. (eq. 5.29 prints `L = |r(θ₀ − θ_s)|`,
     ///   which with θ_s the *start* heading is the arc travelled; we read it
     ///   as measured from the terminating heading.)
     pub fn to_local(
@@ -393,7 +393,7 @@ mod tests {
             assert!((back.local.x_m - s).abs() < 1e-9 && back.local.y_m.abs() < 1e-12);
         }
         // Reversed along a left-hand radius: the same arc driven backwards
-        // ends where 5.26/5.27 put it.
+        // ends where eqs. 5.26/5.27 put it.
         let rev = CurvePath { radius_m: -0.9, direction: Direction::Reverse, ..curve };
         let seg = PathSegment::Curve(rev);
         let (xc, yc) = rev.centre();

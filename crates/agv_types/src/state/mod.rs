@@ -10,7 +10,7 @@ use crate::samples::WheelOutput;
 mod reasons;
 pub use reasons::{AbortReason, AbortRule, FaultStage, LostReason};
 
-/// Odometric error bands (4.4.2): lower and upper bounds of each global
+/// Odometric error bands (§4.4.2): lower and upper bounds of each global
 /// coordinate. Heading bounds are unwrapped around the estimate (the lower
 /// bound may be below 0 or the upper above 2π).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
@@ -73,13 +73,13 @@ pub enum Status {
     Stopped,
     /// The queue is done.
     Finished,
-    /// Stopped by the abort rule (6.14) or a guidance fault.
+    /// Stopped by the abort rule (§6.14) or a guidance fault.
     Aborted {
         #[schemars(with = "String")]
         reason: AbortReason,
     },
     /// Stopped because the error bands or a correction say the vehicle is
-    /// lost (4.4.2, 6.12).
+    /// lost (§4.4.2, §6.12).
     Lost {
         #[schemars(with = "String")]
         reason: LostReason,
@@ -93,7 +93,7 @@ impl Status {
     }
 }
 
-/// Curvatures of one interval (7.1, 7.2, 6.15).
+/// Curvatures of one interval (§7.1, §7.2, §6.15).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 pub struct Curvatures {
     /// κ_seg of the current segment.
@@ -120,9 +120,9 @@ pub struct StepState {
     pub bands: PoseBands,
     /// Pose in the current segment's local frame.
     pub local: LocalPose,
-    /// Distance remaining in the segment, L (5.22).
+    /// Distance remaining in the segment, L (eq. 5.22).
     pub remaining_m: f64,
-    /// Demand speed of the segment and base speed V after ramping (6.13).
+    /// Demand speed of the segment and base speed V after ramping (§6.13).
     pub demand_speed_m_s: f64,
     pub base_speed_m_s: f64,
     /// Gains in force this interval.
@@ -131,6 +131,6 @@ pub struct StepState {
     pub curvature: Curvatures,
     /// Wheel speed outputs after stepper quantisation.
     pub wheels: WheelOutput,
-    /// Front obstacle flag (6.17).
+    /// Front obstacle flag (§6.17).
     pub obstacle: bool,
 }

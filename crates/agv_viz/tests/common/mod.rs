@@ -33,7 +33,7 @@ impl Sink for Outputs {
     }
 }
 
-/// The 8.10.1 five-metre run beside the x-axis board, with corrections.
+/// The §8.10.1 five-metre run beside the x-axis board, with corrections.
 pub fn five_metre_run() -> Run {
     let scenario = Scenario::from_toml_str(
         r#"

@@ -119,7 +119,7 @@ pub fn run(cmd: BenchCommand) -> Result<Outcome> {
     let tables = Tables::shipped().context("shipped calibration")?;
     // The bench measures throughput, not guidance: on laps of an hour the
     // odometric bands along a board eventually pass ±0.5 m (the thesis saw
-    // long runs "deem itself to be lost", 8.11), so the lost threshold is
+    // long runs "deem itself to be lost", §8.11), so the lost threshold is
     // widened to drive the whole hour.
     let mut vehicle = VehicleConfig::default();
     vehicle.bands.lost_half_width_m = 1e3;

@@ -1,6 +1,6 @@
-//! `agvtool calibrate`: fit the sonar characterisation (thesis 4.6.3,
-//! tables 4.1/4.2), its noise statistics (4.6.5, 8.2) and the notch
-//! gradient-threshold table (8.6) from static tests and board passes,
+//! `agvtool calibrate`: fit the sonar characterisation (thesis §4.6.3,
+//! tables 4.1/4.2), its noise statistics (§4.6.5, §8.2) and the notch
+//! gradient-threshold table (§8.6) from static tests and board passes,
 //! and write them as a calibration set the core loads (see
 //! `agv_calibrate::output`).
 //!

@@ -1,5 +1,5 @@
-//! `agvtool queue`: check and print command queues (thesis 5.2, 6.7, 6.9,
-//! 6.10).
+//! `agvtool queue`: check and print command queues (thesis §5.2, §6.7, §6.9,
+//! §6.10).
 
 use std::path::PathBuf;
 
@@ -18,9 +18,9 @@ use crate::load;
 
 #[derive(Debug, Subcommand)]
 pub enum QueueCommand {
-    /// Validate a queue file (6.7), append the final stop if missing
-    /// (stpchk, 6.10) and print it in the thesis' format; with --boards,
-    /// also the board search (6.9): y_lw, x0, x1 and observable notches.
+    /// Validate a queue file (§6.7), append the final stop if missing
+    /// (stpchk, §6.10) and print it in the thesis' format; with --boards,
+    /// also the board search (§6.9): y_lw, x0, x1 and observable notches.
     Check {
         /// Queue file: one command per line (`LF,F,0.2,0.0,5.0,0.0`), `#` comments.
         file: PathBuf,

@@ -1,11 +1,11 @@
-//! The per-sensor, per-interval pipeline of *datproc* (thesis 6.12):
-//! filter (8.2, 8.3) → travel check (6.12) → regression with one refit
-//! and carry-over (8.5, 8.6) → notch detection (8.6, 8.7), every stage
+//! The per-sensor, per-interval pipeline of *datproc* (thesis §6.12):
+//! filter (§8.2, §8.3) → travel check (§6.12) → regression with one refit
+//! and carry-over (§8.5, §8.6) → notch detection (§8.6, §8.7), every stage
 //! reporting [`SonarEvent`]s.
 //!
 //! Input per interval: the sensor's valid ranges of the interval in time
 //! order, each with the local x of the vehicle's reference point at that
-//! reading (6.12: the interval's change in x divided evenly among its
+//! reading (§6.12: the interval's change in x divided evenly among its
 //! readings; the caller interpolates), and θ' at the interval's end.
 //!
 //! Invariants: deterministic, no panics on any input; a skipped interval
@@ -35,7 +35,7 @@ pub struct IntervalResult {
     /// A notch accepted in this interval.
     pub notch: Option<NotchObservation>,
     /// The sensor is opposite a notch (INNOTCH) after this interval: no
-    /// angle correction may use it (6.12, 8.6).
+    /// angle correction may use it (§6.12, §8.6).
     pub in_notch: bool,
     pub events: Vec<SonarEvent>,
 }
@@ -129,7 +129,7 @@ impl SensorTrack {
             events: Vec::new(),
         };
 
-        // Travel check (6.12): too slow or non-contiguous → no line.
+        // Travel check (§6.12): too slow or non-contiguous → no line.
         let new_last_x = finite.last().map(|p| p.0);
         if let (Some(prev_x), Some(x)) = (self.last_x_m, new_last_x) {
             let travel_m = (x - prev_x).abs();
