@@ -5,8 +5,9 @@
 //! `RerunSink::save` to a temporary file. Run with
 //!
 //! ```text
-//! cargo bench -p agv_viz --bench throughput --profile dev      # no release build
-//! AGV_VIZ_BENCH_REPEAT=200 cargo bench -p agv_viz --bench throughput --profile dev
+//! # --workspace: the features of the test build, so nothing is rebuilt
+//! cargo bench --workspace --bench throughput --profile dev      # no release build
+//! AGV_VIZ_BENCH_REPEAT=200 cargo bench --workspace --bench throughput --profile dev
 //! ```
 
 #[path = "../tests/common/mod.rs"]
