@@ -15,7 +15,8 @@
 //!   checked, dependency panics are contained); recoverable damage is skipped
 //!   and listed in a [`ReadReport`]; unrecoverable damage is a [`ReadError`]
 //!   naming the file and byte offset. Records come back in log-time order
-//!   (ties broken by channel order, then sequence).
+//!   (ties broken by channel order, then sequence), with the file's named
+//!   metadata records ([`LogContents::metadata`]).
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 mod frames;
@@ -50,3 +51,7 @@ pub const METADATA_FORMAT: &str = "agvtool.format";
 
 /// Name of the MCAP metadata record holding the vehicle configuration.
 pub const METADATA_VEHICLE: &str = "agvtool.vehicle";
+
+/// Name of the MCAP metadata record holding the provenance of an imported
+/// log (`agvtool import`: the raw directory and the import report).
+pub const METADATA_IMPORT: &str = "agvtool.import";

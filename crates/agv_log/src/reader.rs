@@ -65,6 +65,9 @@ pub struct LogContents {
     /// Sorted by (log time, channel order, sequence).
     pub records: Vec<TimedRecord>,
     pub report: ReadReport,
+    /// The file's MCAP metadata records by name (the first of a name wins),
+    /// e.g. [`crate::METADATA_IMPORT`]; empty for a file that has none.
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
 }
 
 /// Reads agvtool logs; see the module docs.
@@ -168,7 +171,12 @@ impl LogReader {
                 reason: format!("no message readable; first damage: {first}"),
             });
         }
+        let mut metadata = BTreeMap::new();
+        for (name, entries) in &scan.metadata {
+            metadata.entry(name.clone()).or_insert_with(|| entries.clone());
+        }
         Ok(LogContents {
+            metadata,
             report: ReadReport {
                 source: name.to_string(),
                 read_path: path,

@@ -119,6 +119,8 @@ pub(crate) struct Scan {
     pub(crate) channels: BTreeMap<u16, ChannelInfo>,
     /// (offset, value) of `format_version` metadata entries.
     pub(crate) versions: Vec<(u64, String)>,
+    /// Every metadata record, in file order: (name, entries).
+    pub(crate) metadata: Vec<(String, BTreeMap<String, String>)>,
     pub(crate) issues: Vec<ReadIssue>,
     /// Message count from the summary statistics (indexed path only).
     pub(crate) expected_messages: Option<u64>,
@@ -458,6 +460,7 @@ fn top_level(offset: u64, opcode: u8, body: &[u8], scan: &mut Scan) {
             {
                 scan.versions.push((offset, v.clone()));
             }
+            scan.metadata.push((m.name, m.metadata));
         }
         Parsed::Ok(_) => {}
         Parsed::Bad(e) => scan.issues.push(ReadIssue::BadRecord { offset, reason: e.to_string() }),

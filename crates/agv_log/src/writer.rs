@@ -44,6 +44,9 @@ pub enum WriteError {
     /// A stamped record written at a log time other than its stamp.
     #[error("{path}: {topic} record stamped {stamp_ns} ns written at log time {log_time_ns} ns")]
     StampMismatch { path: PathBuf, topic: &'static str, log_time_ns: u64, stamp_ns: u64 },
+    /// [`LogWriter::write_metadata`] was given a name the writer keeps.
+    #[error("{path}: metadata name {name:?} is reserved for the writer")]
+    ReservedMetadata { path: PathBuf, name: String },
     /// Log time went backwards within a channel.
     #[error("{path}: {topic}: log time {log_time_ns} ns is before the previous {previous_ns} ns")]
     OutOfOrder { path: PathBuf, topic: &'static str, log_time_ns: u64, previous_ns: u64 },
@@ -201,6 +204,29 @@ impl LogWriter {
         self.next_sequence[topic.index()] = header.sequence.wrapping_add(1);
         self.last_time_ns[topic.index()] = Some(log_time_ns);
         Ok(())
+    }
+
+    /// Write a named MCAP metadata record (e.g. [`crate::METADATA_IMPORT`]).
+    /// The names the writer keeps for itself (`agvtool.format`,
+    /// `agvtool.vehicle`) are refused.
+    pub fn write_metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), WriteError> {
+        if name == METADATA_FORMAT || name == METADATA_VEHICLE {
+            return Err(WriteError::ReservedMetadata {
+                path: self.path.clone(),
+                name: name.into(),
+            });
+        }
+        let partial = self.partial_path.clone();
+        let Some(writer) = self.inner.as_mut() else {
+            return Err(WriteError::Closed { path: self.path.clone() });
+        };
+        writer
+            .write_metadata(&Metadata { name: name.to_string(), metadata: entries })
+            .map_err(|source| WriteError::Mcap { path: partial, source })
     }
 
     /// Write the summary and footer, sync, and rename the file into place.

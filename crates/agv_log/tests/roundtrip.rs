@@ -172,3 +172,34 @@ fn every_message_validates_against_the_schema_stored_with_it() {
     }
     assert_eq!(topics.len(), agv_log::Topic::ALL.len(), "{topics:?}");
 }
+
+#[test]
+fn named_metadata_reads_back_on_both_paths_and_reserved_names_are_refused() {
+    let input = sample_records();
+    let path = unique("meta.mcap");
+    let mut w = LogWriter::create_with_chunk_size(&path, 4096).unwrap();
+    for r in &input {
+        w.write_at(r.log_time_ns, &r.record).unwrap();
+    }
+    let entries = std::collections::BTreeMap::from([("k".to_string(), "v".to_string())]);
+    let reserved = w.write_metadata(agv_log::METADATA_VEHICLE, entries.clone()).unwrap_err();
+    assert!(matches!(reserved, WriteError::ReservedMetadata { .. }), "{reserved}");
+    w.write_metadata(agv_log::METADATA_IMPORT, entries.clone()).unwrap();
+    w.finish().unwrap();
+    for mode in [ReadMode::IndexedOnly, ReadMode::LinearOnly] {
+        let got = reader(mode).read_path(&path).unwrap();
+        assert!(got.report.is_clean(), "{:?}", got.report.issues);
+        assert_eq!(got.metadata.get(agv_log::METADATA_IMPORT), Some(&entries), "{mode:?}");
+        assert!(got.metadata.contains_key(agv_log::METADATA_FORMAT));
+        assert_same(&got.records, &sorted(&input));
+    }
+}
+
+#[test]
+fn a_log_without_named_metadata_reads_with_only_the_writers_own() {
+    let path =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/sample-8.10.3.mcap");
+    let got = LogReader::default().read_path(path).unwrap();
+    let names: Vec<&str> = got.metadata.keys().map(String::as_str).collect();
+    assert_eq!(names, vec![agv_log::METADATA_FORMAT, agv_log::METADATA_VEHICLE]);
+}

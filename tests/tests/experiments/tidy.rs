@@ -161,6 +161,18 @@ const RULES: &[Rule] = &[
         why: "validation scores logs against the truth they carry, not against the simulator",
     },
     Rule::NoDeps {
+        who: Who::Crates(&["agv_import"]),
+        deps: Deps::Named(&["polars", "rerun", "agv_table", "agv_viz", "agv_sim", "agv_replay"]),
+        reach: Reach::Transitive,
+        why: "the importer stays light: no polars, no Rerun, no simulator, no replay driver",
+    },
+    Rule::NoDeps {
+        who: Who::Crates(&["agv_import"]),
+        deps: Deps::WorkspaceExcept(&["agv_types", "agv_guidance", "agv_log", "agv_fs"]),
+        reach: Reach::Transitive,
+        why: "the importer depends on the types, the core's prepare, the log and agv_fs only",
+    },
+    Rule::NoDeps {
         who: Who::AllExcept(&[BINARY]),
         deps: Deps::Named(&["anyhow", "clap"]),
         reach: Reach::Direct,
