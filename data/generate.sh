@@ -18,3 +18,6 @@ for entry in "${samples[@]}"; do
   read -r log scenario <<<"$entry"
   "$agvtool" simulate "$scenario" -o "$log"
 done
+# raw run directory (docs/raw-format.md)  <- scenario
+mkdir -p data/raw
+"$agvtool" simulate data/scenarios/section-8.10.1-corrected.toml --raw data/raw/section-8.10.1

@@ -97,10 +97,10 @@ pub enum ImportError {
 }
 
 impl ImportError {
-    /// True for failures of the machine (reading or writing files) rather
-    /// than of the input's content.
+    /// True for failures to read or write files (a missing file included,
+    /// as for a missing log) rather than of the input's content.
     pub fn is_io(&self) -> bool {
-        matches!(self, ImportError::Io { .. } | ImportError::Write(_))
+        matches!(self, ImportError::Io { .. } | ImportError::Missing { .. } | ImportError::Write(_))
     }
 }
 

@@ -7,9 +7,9 @@
 //! | code | meaning | error types |
 //! |---|---|---|
 //! | 0 | success | — |
-//! | 1 | error: unreadable or corrupt input, I/O failure | `ReadError`, `WriteError`, `AtomicError`, `TableError`, `io::Error`, `VizError`, `SinkError`, calibrate's `OutputError`, `ReportError`, `CalibrateError`, a manifest that cannot be read; any type not listed |
+//! | 1 | error: unreadable or corrupt input, I/O failure | `ReadError`, `WriteError`, `AtomicError`, `TableError`, `io::Error`, `VizError`, `SinkError`, calibrate's `OutputError`, `ReportError`, `CalibrateError`, a manifest that cannot be read, `RawWriteError`, `ImportError` of I/O (`Io`, `Missing`, `Write`); any type not listed |
 //! | 2 | usage error | `clap::Error` (clap itself exits with 2 on bad arguments) |
-//! | 3 | invalid input: a queue, configuration, scenario, table or argument broke a rule | `ConfigError`, `QueueError`, `BoardMapError`, `CalibrationError`, `CalibrationSetError`, `ValidationError`, `BoardSearchError`, `ThresholdTableError`, `SetupError`, `OverrideError`, `VariantError`, `GateError`, `ReplayError` (but a sink failure), `PrepareError` (core and simulator), `ManifestError`, `DateError`, [`ArgError`] |
+//! | 3 | invalid input: a queue, configuration, scenario, table or argument broke a rule | `ConfigError`, `QueueError`, `BoardMapError`, `CalibrationError`, `CalibrationSetError`, `ValidationError`, `BoardSearchError`, `ThresholdTableError`, `SetupError`, `OverrideError`, `VariantError`, `GateError`, `ReplayError` (but a sink failure), `PrepareError` (core and simulator), `ManifestError`, `DateError`, `ImportError` (but I/O: a raw file's content, its header, run.toml), [`ArgError`] |
 //! | 4 | replay differs from the on-board state recorded in the log | [`Outcome::Differs`] |
 //! | 5 | a validation gate failed | [`Outcome::GateFailed`] |
 //!
@@ -77,6 +77,9 @@ fn class_of(e: &(dyn Error + 'static)) -> Option<u8> {
             _ => INVALID,
         });
     }
+    if let Some(i) = e.downcast_ref::<agv_import::ImportError>() {
+        return Some(if i.is_io() { ERROR } else { INVALID });
+    }
     if let Some(l) = e.downcast_ref::<LoadError>() {
         return Some(match l {
             LoadError::Io { .. } => ERROR,
@@ -118,6 +121,7 @@ fn class_of(e: &(dyn Error + 'static)) -> Option<u8> {
         agv_calibrate::CalibrateError,
         agv_calibrate::output::OutputError,
         agv_calibrate::report::ReportError,
+        agv_import::RawWriteError,
     ) {
         return Some(ERROR);
     }

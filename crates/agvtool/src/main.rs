@@ -20,6 +20,7 @@ Examples:
   agvtool simulate data/scenarios/section-8.10.1-corrected.toml --seeds 1..100 -o runs/
   agvtool validate runs/ --gate data/validation/gate.toml --json report.json
   agvtool info run.mcap
+  agvtool import data/raw/section-8.10.1 -o rig.mcap --json report.json
   agvtool queue check data/queues/section-8.10.3-complex.txt --boards data/boards/section-8.10.3.toml
   agvtool config show > vehicle.toml
 
@@ -48,6 +49,8 @@ enum Command {
     Simulate(cmd::simulate::SimulateArgs),
     /// Show what a log holds.
     Info(cmd::info::InfoArgs),
+    /// Import a raw run directory from a rig (docs/raw-format.md) into a log.
+    Import(cmd::import::ImportArgs),
     /// Throughput figures measured on this machine.
     #[command(subcommand)]
     Bench(cmd::bench::BenchCommand),
@@ -70,6 +73,7 @@ fn main() -> std::process::ExitCode {
         Command::Replay(a) => cmd::replay::run(a),
         Command::Simulate(a) => cmd::simulate::run(a),
         Command::Info(a) => cmd::info::run(a),
+        Command::Import(a) => cmd::import::run(a),
         Command::Bench(c) => cmd::bench::run(c),
         Command::Queue(c) => cmd::queue::run(c),
         Command::Config(c) => cmd::config::run(c),

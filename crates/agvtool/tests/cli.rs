@@ -440,3 +440,144 @@ fn validate_scores_a_log_without_truth_on_truth_free_metrics_only() {
     }
     assert!(agg["outcomes"]["corrections"]["heading_and_lateral"].as_u64().unwrap() > 0);
 }
+
+// ---- import (docs/raw-format.md) ----
+
+fn summary_without_provenance(json: &str) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_str(json).unwrap();
+    let s = v["summary"].as_object_mut().unwrap();
+    for key in ["source", "determinism", "read_issues"] {
+        s.remove(key);
+    }
+    v
+}
+
+/// simulate → raw → import → replay gives the replay (summary and every
+/// frame row) of simulate → MCAP → replay; info shows the provenance.
+#[test]
+fn simulate_raw_then_import_replays_as_the_simulated_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name).display().to_string();
+    let s = scenario(dir.path());
+    let o = agvtool(&["simulate", s.to_str().unwrap(), "-o", &p("sim.mcap"), "--raw", &p("raw")]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let o = agvtool(&["import", &p("raw"), "-o", &p("imp.mcap"), "--json", &p("report.json")]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(out.contains("encoder gaps: none") && out.contains("wrote"), "{out}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(p("report.json")).unwrap()).unwrap();
+    assert_eq!(report["encoders"]["gaps"]["count"], 0);
+
+    let mut replays = Vec::new();
+    for log in ["sim.mcap", "imp.mcap"] {
+        let frames = p(&format!("{log}.csv"));
+        let o =
+            agvtool(&["replay", &p(log), "--json", &p(&format!("{log}.json")), "--out", &frames]);
+        let (out, err) = text(&o);
+        assert_eq!(code(&o), 0, "{err}");
+        let json = std::fs::read_to_string(p(&format!("{log}.json"))).unwrap();
+        replays.push((out, summary_without_provenance(&json), std::fs::read(frames).unwrap()));
+    }
+    assert!(replays[0].0.contains("identical to the log's on-board state"), "{}", replays[0].0);
+    assert!(replays[1].0.contains("no on-board state in the log"), "{}", replays[1].0);
+    assert_eq!(replays[0].1, replays[1].1);
+    assert!(replays[0].2 == replays[1].2, "frame tables differ");
+
+    let o = agvtool(&["info", &p("imp.mcap")]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(out.contains(&format!("imported from {}", p("raw"))), "{out}");
+    assert!(out.contains("0 gaps (0 ticks lost)"), "{out}");
+    let o = agvtool(&["info", &p("imp.mcap"), "--json"]);
+    let info: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(info["import"], report);
+}
+
+#[test]
+fn import_refuses_bad_input_naming_file_and_line_and_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("raw");
+    std::fs::create_dir(&raw).unwrap();
+    let out = dir.path().join("out.mcap");
+    let run = |extra: &[&str]| {
+        let mut args = vec!["import", raw.to_str().unwrap(), "-o", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        agvtool(&args)
+    };
+    std::fs::write(raw.join("queue.txt"), "LF,F,0.2,0.0,5.0,0.0\nST,0\n").unwrap();
+    // A missing file: exit 1, named.
+    let o = run(&[]);
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 1, "{err}");
+    assert!(err.contains("encoders.csv: missing"), "{err}");
+    // A malformed line: exit 3, file and line named; --lenient skips it.
+    let mut csv = String::from("time,left_counter,right_counter\n");
+    for k in 1..=30u64 {
+        csv.push_str(&format!("{},{k},{k}\n", k * 100_000_000));
+    }
+    std::fs::write(raw.join("encoders.csv"), format!("{csv}3100000000,x,31\n")).unwrap();
+    let o = run(&[]);
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 3, "{err}");
+    assert!(err.contains("encoders.csv:32 column left_counter: malformed"), "{err}");
+    assert!(!out.exists());
+    let o = run(&["--lenient"]);
+    let (stdout, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(stdout.contains("malformed lines skipped: 1"), "{stdout}");
+    std::fs::remove_file(&out).unwrap();
+    // Disorder beyond the window: exit 3, named.
+    std::fs::write(raw.join("encoders.csv"), format!("{csv}500000000,5,5\n")).unwrap();
+    let o = run(&["--reorder-window", "0.5"]);
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 3, "{err}");
+    assert!(err.contains("encoders.csv:32 column time: out of the reordering window"), "{err}");
+    assert!(!out.exists());
+    // A bad run.toml: exit 3, line and key named.
+    std::fs::write(raw.join("run.toml"), "[time]\nunit = \"s\"\n").unwrap();
+    let o = run(&[]);
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 3, "{err}");
+    assert!(err.contains("run.toml:2"), "{err}");
+    assert!(!out.exists());
+}
+
+#[test]
+fn the_raw_sample_imports_and_is_regenerated_by_data_generate_sh() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = dir.path().join("rig.mcap");
+    let o = agvtool(&["import", "data/raw/section-8.10.1", "-o", log.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(out.contains("encoder gaps: none"), "{out}");
+    let o = agvtool(&["replay", log.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(out.contains("final status Finished") && out.contains("no on-board state"), "{out}");
+    // data/generate.sh writes it exactly so.
+    let fresh = dir.path().join("raw");
+    let o = agvtool(&[
+        "simulate",
+        "data/scenarios/section-8.10.1-corrected.toml",
+        "--raw",
+        fresh.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    for f in [
+        "encoders.csv",
+        "sonar.csv",
+        "wheels.csv",
+        "truth.csv",
+        "queue.txt",
+        "vehicle.toml",
+        "boards.toml",
+        "run.toml",
+    ] {
+        let committed = std::fs::read(root().join("data/raw/section-8.10.1").join(f)).unwrap();
+        assert!(
+            std::fs::read(fresh.join(f)).unwrap() == committed,
+            "data/raw/section-8.10.1/{f} is stale: run data/generate.sh"
+        );
+    }
+}

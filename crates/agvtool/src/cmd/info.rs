@@ -1,5 +1,6 @@
 //! `agvtool info`: what a log holds — channels and counts, time span,
-//! queue, boards, run record, and any damage the reader recovered from.
+//! queue, boards, run record, the provenance of an imported log (its
+//! `agvtool.import` metadata), and any damage the reader recovered from.
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -42,6 +43,8 @@ pub fn run(args: InfoArgs) -> Result<Outcome> {
     }
     let span_s = if first <= last { (last - first) as f64 * 1e-9 } else { 0.0 };
     let issues: Vec<String> = contents.report.issues.iter().map(|i| i.to_string()).collect();
+    let import = contents.metadata.get(agv_import::METADATA_IMPORT);
+    let import_report = import.and_then(agv_import::report_from_metadata);
     if args.json {
         let v = serde_json::json!({
             "file": name,
@@ -55,6 +58,7 @@ pub fn run(args: InfoArgs) -> Result<Outcome> {
             "board_search": run.as_ref().map(|r| r.board_search),
             "calibration": run.as_ref().map(|r| r.calibration.name.clone()),
             "issues": issues,
+            "import": import_report,
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(Outcome::Ok);
@@ -80,6 +84,30 @@ pub fn run(args: InfoArgs) -> Result<Outcome> {
             if r.board_search { "on" } else { "off (uncorrected run)" },
             r.calibration.name
         );
+    }
+    if let Some(m) = import {
+        let get = |k: &str| m.get(k).map_or("?", String::as_str);
+        println!(
+            "  imported from {}: {}",
+            get(agv_import::KEY_RAW_DIR),
+            get(agv_import::KEY_SUMMARY)
+        );
+        if let Some(r) = &import_report {
+            for f in r.files.iter().filter(|f| !f.is_clean()) {
+                println!(
+                    "    {}: {} reordered, {} duplicates dropped, {} malformed and {} invalid lines skipped",
+                    f.file, f.reordered, f.duplicates_dropped, f.malformed.count, f.invalid.count
+                );
+            }
+            for g in &r.encoders.gaps.first {
+                println!(
+                    "    encoder gap after {:.3} s: {:.3} s ({} ticks lost)",
+                    g.after_ns as f64 * 1e-9,
+                    g.length_ns as f64 * 1e-9,
+                    g.ticks_lost
+                );
+            }
+        }
     }
     for i in &issues {
         println!("  issue: {i}");

@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod calibrate;
 pub mod config;
+pub mod import;
 pub mod info;
 pub mod queue;
 pub mod replay;

@@ -133,7 +133,7 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
     } else {
         Some(replay(&input, &Overrides::default(), window, &mut [], &mut |_, _| {})?)
     };
-    print_summary(&summary, baseline.as_ref());
+    print_summary(&summary, baseline.as_ref(), input.states.is_empty());
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&serde_json::json!({
             "summary": summary,
@@ -152,7 +152,8 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
     })
 }
 
-fn print_summary(s: &Summary, baseline: Option<&Summary>) {
+/// `no_state`: the log holds no on-board state (an imported rig log).
+fn print_summary(s: &Summary, baseline: Option<&Summary>, no_state: bool) {
     println!(
         "{}: {} frames, {:.1} s, final status {:?}",
         s.source, s.frames, s.duration_s, s.final_status
@@ -190,9 +191,10 @@ fn print_summary(s: &Summary, baseline: Option<&Summary>) {
         );
     }
     match &s.determinism {
-        Determinism::NotChecked => println!(
-            "  determinism: not checked (overrides given, or no on-board state in the log)"
+        Determinism::NotChecked if no_state => println!(
+            "  determinism: not checked: no on-board state in the log (/agv/state; e.g. a log imported from a rig)"
         ),
+        Determinism::NotChecked => println!("  determinism: not checked (overrides given)"),
         Determinism::Identical { frames_compared } => {
             println!(
                 "  determinism: identical to the log's on-board state ({frames_compared} frames)"

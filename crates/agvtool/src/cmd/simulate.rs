@@ -1,6 +1,10 @@
 //! `agvtool simulate`: run a scenario in closed loop on the simulated rig
 //! and write the log the rig would record, plus ground truth.
 //!
+//! With `--raw DIR` it (also) writes the raw run directory a rig would
+//! dump (docs/raw-format.md, with truth.csv), through the same
+//! `agv_import::RawWriter` format `agvtool import` reads.
+//!
 //! With `--seeds A..B` (or a list `1,5,9`) the scenario runs once per seed,
 //! in parallel on all cores (rayon), one log per seed in the output
 //! directory, `<scenario>-seed<N>.mcap`; each log is written atomically,
@@ -9,7 +13,8 @@
 
 use std::path::{Path, PathBuf};
 
-use agv_log::LogWriter;
+use agv_import::RawWriter;
+use agv_log::{LogWriter, TimedRecord};
 use agv_sim::Scenario;
 use agv_sim::Truth;
 use agv_sim::closed_loop::{ClosedLoop, Prepared, Tables, prepare};
@@ -32,8 +37,13 @@ pub struct SimulateArgs {
     pub scenario: PathBuf,
     /// Output log (MCAP), written atomically; with --seeds, the directory
     /// the logs go to (created if missing).
-    #[arg(short, long)]
-    pub output: PathBuf,
+    #[arg(short, long, required_unless_present = "raw")]
+    pub output: Option<PathBuf>,
+    /// Also (or only) write the run as a raw run directory (encoders.csv,
+    /// sonar.csv, wheels.csv, truth.csv, queue.txt, vehicle/boards/run
+    /// TOML; docs/raw-format.md), atomically.
+    #[arg(long, value_name = "DIR", conflicts_with = "seeds")]
+    pub raw: Option<PathBuf>,
     /// Override the scenario's seed.
     #[arg(long, conflicts_with = "seeds")]
     pub seed: Option<u64>,
@@ -112,20 +122,24 @@ pub fn run(args: SimulateArgs) -> Result<Outcome> {
             );
         }
         let bar = progress::bar(prepared.max_frames as u64, "simulating");
-        let run = simulate_to(&prepared, &tables, &args.output, &|| bar.inc(1))?;
+        let run =
+            simulate_to(&prepared, &tables, args.output.as_deref(), args.raw.as_deref(), &|| {
+                bar.inc(1)
+            })?;
         bar.finish_and_clear();
         run.print();
         return Ok(Outcome::Ok);
     };
-    std::fs::create_dir_all(&args.output)
-        .with_context(|| format!("cannot create the directory {}", args.output.display()))?;
+    let output = args.output.as_ref().context("--seeds needs --output DIR")?;
+    std::fs::create_dir_all(output)
+        .with_context(|| format!("cannot create the directory {}", output.display()))?;
     let stem = args.scenario.file_stem().map_or("run".into(), |s| s.to_string_lossy());
     let mut jobs = Vec::with_capacity(seeds.len());
     for &seed in seeds {
         let mut s = scenario.clone();
         s.seed = seed;
         let prepared = prepare(&s, &name, vehicle.clone(), boards.clone(), &tables)?;
-        jobs.push((prepared, args.output.join(format!("{stem}-seed{seed}.mcap"))));
+        jobs.push((prepared, output.join(format!("{stem}-seed{seed}.mcap"))));
     }
     if jobs.first().is_some_and(|(p, _)| p.appended_stop) {
         eprintln!("note: {name}: the queue did not end with a stop; appended ST,0 (stpchk, §6.10)");
@@ -134,7 +148,7 @@ pub fn run(args: SimulateArgs) -> Result<Outcome> {
     let runs: Vec<Result<Simulated>> = jobs
         .par_iter()
         .map(|(prepared, path)| {
-            let run = simulate_to(prepared, &tables, path, &|| {});
+            let run = simulate_to(prepared, &tables, Some(path), None, &|| {});
             bar.inc(1);
             run
         })
@@ -153,14 +167,15 @@ pub fn run(args: SimulateArgs) -> Result<Outcome> {
     if let Some(Err(first)) = runs.into_iter().find(Result::is_err) {
         return Err(first.context(format!("{failed} of {} runs failed", seeds.len())));
     }
-    println!("{} logs in {}", seeds.len(), args.output.display());
+    println!("{} logs in {}", seeds.len(), output.display());
     Ok(Outcome::Ok)
 }
 
 /// What one simulated run wrote.
 #[derive(Debug)]
 struct Simulated {
-    path: PathBuf,
+    path: Option<PathBuf>,
+    raw: Option<agv_import::RawWriteSummary>,
     frames: usize,
     messages: u64,
     /// The last on-board state and the truth at it.
@@ -168,20 +183,35 @@ struct Simulated {
     goal: Pose,
 }
 
-/// Run a prepared scenario and write its log to `path` (atomically);
-/// `tick` after every frame.
+/// Run a prepared scenario and write its log to `path` and/or its raw
+/// directory to `raw` (each atomically); `tick` after every frame.
 fn simulate_to(
     prepared: &Prepared,
     tables: &Tables,
-    path: &Path,
+    path: Option<&Path>,
+    raw: Option<&Path>,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Simulated> {
     let name = &prepared.guidance.queue.source_name;
     let mut loop_ = ClosedLoop::new(prepared, tables.truth.clone()).context(name.clone())?;
-    let mut writer =
-        LogWriter::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let mut writer = path
+        .map(|p| LogWriter::create(p).with_context(|| format!("cannot create {}", p.display())))
+        .transpose()?;
+    let mut raw_writer = raw
+        .map(|d| RawWriter::create(d).with_context(|| format!("cannot create {}", d.display())))
+        .transpose()?;
+    let mut write = |r: &TimedRecord| -> Result<()> {
+        if let (Some(w), Some(p)) = (writer.as_mut(), path) {
+            w.write_at(r.log_time_ns, &r.record)
+                .with_context(|| format!("writing {}", p.display()))?;
+        }
+        if let (Some(w), Some(d)) = (raw_writer.as_mut(), raw) {
+            w.write(&r.record).with_context(|| format!("writing {}", d.display()))?;
+        }
+        Ok(())
+    };
     for r in header_records(prepared) {
-        writer.write_at(r.log_time_ns, &r.record)?;
+        write(&r)?;
     }
     let mut write_error = None;
     let mut last = None;
@@ -191,7 +221,7 @@ fn simulate_to(
             return;
         }
         for r in frame_records(step.frame, step.output, step.truth, step.sonar_truth) {
-            if let Err(e) = writer.write_at(r.log_time_ns, &r.record) {
+            if let Err(e) = write(&r) {
                 write_error = Some(e);
                 return;
             }
@@ -199,13 +229,23 @@ fn simulate_to(
         last = Some((step.output.state.clone(), *step.truth));
     });
     if let Some(e) = write_error {
-        return Err(anyhow::Error::new(e).context(format!("writing {}", path.display())));
+        return Err(e);
     }
-    let written = writer.finish().with_context(|| format!("writing {}", path.display()))?;
+    let messages = match (writer, path) {
+        (Some(w), Some(p)) => {
+            w.finish().with_context(|| format!("writing {}", p.display()))?.message_count
+        }
+        _ => 0,
+    };
+    let raw = match (raw_writer, raw) {
+        (Some(w), Some(d)) => Some(w.finish().with_context(|| format!("writing {}", d.display()))?),
+        _ => None,
+    };
     Ok(Simulated {
-        path: path.to_path_buf(),
+        path: path.map(Path::to_path_buf),
+        raw,
         frames: summary.frames,
-        messages: written.message_count,
+        messages,
         last,
         goal: prepared.guidance.queue.goal(),
     })
@@ -213,7 +253,20 @@ fn simulate_to(
 
 impl Simulated {
     fn print(&self) {
-        println!("{}: {} frames, {} messages", self.path.display(), self.frames, self.messages);
+        if let Some(path) = &self.path {
+            println!("{}: {} frames, {} messages", path.display(), self.frames, self.messages);
+        }
+        if let Some(r) = &self.raw {
+            println!(
+                "{}: {} frames; raw rows: {} encoder, {} sonar, {} wheel, {} truth",
+                r.dir.display(),
+                self.frames,
+                r.encoder_rows,
+                r.sonar_rows,
+                r.wheel_rows,
+                r.truth_rows
+            );
+        }
         if let Some((state, truth)) = &self.last {
             let e = agv_replay::PoseError::between(truth.pose, self.goal);
             println!(
