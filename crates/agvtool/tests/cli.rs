@@ -581,3 +581,38 @@ fn the_raw_sample_imports_and_is_regenerated_by_data_generate_sh() {
         );
     }
 }
+
+/// A 2 s gap cut into the raw sample's encoder ticks: import reports it
+/// exactly, and replay names the frame that spans it.
+#[test]
+fn an_encoder_gap_is_reported_by_import_and_marked_by_replay() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = dir.path().join("raw");
+    std::fs::create_dir(&raw).unwrap();
+    let sample = root().join("data/raw/section-8.10.1");
+    for entry in std::fs::read_dir(&sample).unwrap() {
+        let entry = entry.unwrap();
+        std::fs::copy(entry.path(), raw.join(entry.file_name())).unwrap();
+    }
+    let encoders = std::fs::read_to_string(sample.join("encoders.csv")).unwrap();
+    let cut: String = encoders
+        .lines()
+        .filter(|l| match l.split(',').next().unwrap().parse::<u64>() {
+            Ok(t) => !(2_000_000_001..4_000_000_000).contains(&t),
+            Err(_) => true,
+        })
+        .map(|l| format!("{l}\n"))
+        .collect();
+    std::fs::write(raw.join("encoders.csv"), cut).unwrap();
+    let log = dir.path().join("gap.mcap");
+    let o = agvtool(&["import", raw.to_str().unwrap(), "-o", log.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(out.contains("encoder gaps: 1 (19 ticks lost, longest 2.000 s)"), "{out}");
+    assert!(out.contains("after 2.000 s: 2.000 s (19 ticks lost; encoders.csv:23)"), "{out}");
+    let o = agvtool(&["replay", log.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(out.contains("import: 1 encoder gap(s), 19 ticks lost"), "{out}");
+    assert!(out.contains("frame 21 at 4.000 s spans 2.000 s (19 ticks lost)"), "{out}");
+}

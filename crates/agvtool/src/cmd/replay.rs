@@ -134,6 +134,7 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
         Some(replay(&input, &Overrides::default(), window, &mut [], &mut |_, _| {})?)
     };
     print_summary(&summary, baseline.as_ref(), input.states.is_empty());
+    print_import_gaps(&contents.metadata, &input);
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&serde_json::json!({
             "summary": summary,
@@ -150,6 +151,42 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
         Determinism::Differs { .. } => Outcome::Differs,
         _ => Outcome::Ok,
     })
+}
+
+/// The encoder gaps `agvtool import` found (its `agvtool.import`
+/// metadata), each with the frame that spans it: that frame's odometry
+/// covers the lost ticks in one step.
+fn print_import_gaps(
+    metadata: &std::collections::BTreeMap<String, std::collections::BTreeMap<String, String>>,
+    input: &LogInput,
+) {
+    let Some(report) =
+        metadata.get(agv_import::METADATA_IMPORT).and_then(agv_import::report_from_metadata)
+    else {
+        return;
+    };
+    let gaps = &report.encoders.gaps;
+    if gaps.count == 0 {
+        return;
+    }
+    println!(
+        "  import: {} encoder gap(s), {} ticks lost (frames spanning them below)",
+        gaps.count, gaps.ticks_lost
+    );
+    for g in &gaps.first {
+        let end_ns = g.after_ns + g.length_ns;
+        let frame = input.frames.iter().position(|f| f.stamp_ns == end_ns);
+        println!(
+            "    frame {} at {:.3} s spans {:.3} s ({} ticks lost)",
+            frame.map_or("?".to_string(), |i| i.to_string()),
+            end_ns as f64 * 1e-9,
+            g.length_ns as f64 * 1e-9,
+            g.ticks_lost
+        );
+    }
+    if gaps.count > gaps.first.len() as u64 {
+        println!("    … and {} more", gaps.count - gaps.first.len() as u64);
+    }
 }
 
 /// `no_state`: the log holds no on-board state (an imported rig log).
