@@ -55,9 +55,11 @@ impl CsvFile {
             }
             self.line += 1;
             if self.buf.len() > MAX_LINE_BYTES {
-                return Err(ImportError::Header {
+                return Err(ImportError::Line {
                     path: self.path.clone(),
                     line: self.line,
+                    column: None,
+                    kind: crate::error::IssueKind::Malformed,
                     problem: format!("line longer than {MAX_LINE_BYTES} bytes"),
                 });
             }

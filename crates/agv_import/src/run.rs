@@ -308,9 +308,10 @@ impl Clock {
     }
 }
 
-/// A run of ASCII digits as a number (at most 30 digits).
+/// A run of ASCII digits as a number (at most 20 digits, so that times
+/// scaled to nanoseconds stay far inside `u128`).
 pub(crate) fn digits(s: &[u8]) -> Option<u128> {
-    if s.is_empty() || s.len() > 30 {
+    if s.is_empty() || s.len() > 20 {
         return None;
     }
     let mut v: u128 = 0;

@@ -356,7 +356,7 @@ impl Encoders {
 /// Most counts a wheel at `counts_per_s` can turn in `dt_ns`, plus one for
 /// the quantisation.
 fn max_counts(counts_per_s: f64, dt_ns: u64) -> u64 {
-    (counts_per_s * dt_ns as f64 * 1e-9).ceil() as u64 + 1
+    ((counts_per_s * dt_ns as f64 * 1e-9).ceil() as u64).saturating_add(1)
 }
 
 impl Kind for Encoders {

@@ -201,3 +201,66 @@ fn a_missing_file_or_column_is_named() {
     assert!(err.contains("no encoder tick"), "{err}");
     assert!(!out.exists());
 }
+
+/// Timer ticks at 1 kHz from a non-zero origin, a truth clock 50 ms
+/// behind, the rig's own sensor labels and column names: the records come
+/// out on the log's clock with agvtool's names.
+#[test]
+fn a_rigs_own_clock_labels_and_column_names_are_mapped() {
+    use agv_log::{LogReader, LogRecord};
+    use agv_types::SensorId;
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("queue.txt"), QUEUE).unwrap();
+    std::fs::write(
+        dir.path().join("run.toml"),
+        r#"[time]
+unit = "ticks"
+tick_hz = 1000
+origin = 5000
+truth_offset_ns = 50000000
+[columns.sonar]
+time = "ms"
+sensor = "ch"
+tof_ticks = "tof"
+[sensors]
+"2" = "front_right"
+"#,
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("encoders.csv"),
+        "time,left_counter,right_counter\n5100,1,2\n5200,4,5\n",
+    )
+    .unwrap();
+    std::fs::write(dir.path().join("sonar.csv"), "tof,ch,ms\n3000,2,5110\n,front_left,5120\n")
+        .unwrap();
+    std::fs::write(dir.path().join("truth.csv"), "time,x_m,y_m,heading_rad\n5050,0.5,-0.25,0.0\n")
+        .unwrap();
+    let out = dir.path().join("run.mcap");
+    let imported = import(dir.path(), &out, &ImportOptions::default()).unwrap();
+    assert_eq!(imported.report.time_unit, "ticks at 1000 Hz");
+    let records = LogReader::default().read_path(&out).unwrap().records;
+    let stamped: Vec<(u64, String)> = records
+        .iter()
+        .filter(|r| r.record.stamp_ns().is_some())
+        .map(|r| {
+            let what = match &r.record {
+                LogRecord::Encoders(e) => format!("enc {} {}", e.left_counter, e.right_counter),
+                LogRecord::Sonar(s) => format!("{} {:?}", s.sensor.name(), s.tof_ticks),
+                LogRecord::Truth(t) => format!("truth {} {}", t.pose.x_m, t.pose.y_m),
+                other => format!("{other:?}"),
+            };
+            (r.log_time_ns, what)
+        })
+        .collect();
+    assert_eq!(
+        stamped,
+        vec![
+            (100_000_000, "enc 1 2".to_string()),
+            (100_000_000, "truth 0.5 -0.25".to_string()),
+            (110_000_000, format!("{} Some(3000)", SensorId::FrontRight.name())),
+            (120_000_000, "front_left None".to_string()),
+            (200_000_000, "enc 4 5".to_string()),
+        ]
+    );
+}

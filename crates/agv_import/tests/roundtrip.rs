@@ -95,3 +95,33 @@ fn the_raw_writer_refuses_an_incomplete_run_and_leaves_nothing() {
     assert!(e.contains("no vehicle, commands, boards, run record"), "{e}");
     assert!(!target.exists());
 }
+
+#[test]
+fn a_calibration_other_than_the_shipped_one_travels_in_the_raw_directory() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut records = simulated();
+    for r in &mut records {
+        if let LogRecord::Run(run) = &mut r.record {
+            run.calibration.name = "rig-2026-03".into();
+        }
+    }
+    let raw_dir = dir.path().join("raw");
+    let mut raw = RawWriter::create(&raw_dir).unwrap();
+    for r in &records {
+        raw.write(&r.record).unwrap();
+    }
+    raw.finish().unwrap();
+    assert!(raw_dir.join("calibration/mean_range_cm.csv").exists());
+    let out = dir.path().join("imported.mcap");
+    import(&raw_dir, &out, &ImportOptions::default()).unwrap();
+    let got = LogReader::default().read_path(&out).unwrap().records;
+    let run_of = |rs: &[TimedRecord]| {
+        rs.iter()
+            .find_map(|r| match &r.record {
+                LogRecord::Run(x) => Some(x.clone()),
+                _ => None,
+            })
+            .unwrap()
+    };
+    assert_eq!(run_of(&got), run_of(&records));
+}
