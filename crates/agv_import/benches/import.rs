@@ -2,7 +2,8 @@
 //! `-- --lines N` to size it). A synthetic run directory — one encoder
 //! tick per 100 ms with wrapping counters and ten sonar transmits per tick
 //! — is read twice: parsing, reordering and checking only
-//! (`RawReader`), then the whole `import` into an MCAP log.
+//! (`RawReader`), then the whole `import` into an MCAP log; the log writer
+//! alone on the same records gives the breakdown.
 //!
 //! Invariant: the directory is a pure function of the line count, so
 //! figures from different builds compare the same work.
@@ -51,12 +52,22 @@ fn main() {
 
     let start = Instant::now();
     let mut reader = RawReader::open(dir.path(), &options).unwrap();
-    let mut records = 0u64;
-    while reader.next_record().unwrap().is_some() {
-        records += 1;
+    let mut records = Vec::with_capacity(total as usize);
+    while let Some(r) = reader.next_record().unwrap() {
+        records.push(r);
     }
     let read_s = start.elapsed().as_secs_f64();
-    assert_eq!(records, total, "{}", reader.report());
+    assert_eq!(records.len() as u64, total, "{}", reader.report());
+
+    // The log writer alone on the same records, for the breakdown.
+    let start = Instant::now();
+    let mut writer = agv_log::LogWriter::create(dir.path().join("write-only.mcap")).unwrap();
+    for r in reader.header_records().iter().chain(&records) {
+        writer.write_at(r.log_time_ns, &r.record).unwrap();
+    }
+    writer.finish().unwrap();
+    let write_s = start.elapsed().as_secs_f64();
+    drop(records);
 
     let start = Instant::now();
     let out = dir.path().join("run.mcap");
@@ -64,8 +75,9 @@ fn main() {
     let import_s = start.elapsed().as_secs_f64();
     assert!(imported.report.is_clean(), "{}", imported.report);
     println!(
-        "agv_import: {total} lines; read+check {:.2} M lines/s ({read_s:.2} s); import to MCAP {:.2} M lines/s ({import_s:.2} s, {} MB)",
+        "agv_import: {total} lines; read+check {:.2} M lines/s ({read_s:.2} s); LogWriter alone {:.2} M records/s ({write_s:.2} s); import to MCAP {:.2} M lines/s ({import_s:.2} s, {} MB)",
         total as f64 / read_s * 1e-6,
+        total as f64 / write_s * 1e-6,
         total as f64 / import_s * 1e-6,
         std::fs::metadata(&out).unwrap().len() / 1_000_000
     );
