@@ -175,6 +175,12 @@ pub struct Observations {
     pub source: String,
     pub frames: u64,
     pub has_truth: bool,
+    /// The log carries the simulator's sonar truth (`/sim/echoes` or
+    /// `/sim/notch_passages`). A rig's log with external pose truth only
+    /// (`agvtool import` of a `truth.csv`) has none: its notch detections
+    /// are not scored (there is no passage truth to score them against).
+    #[serde(default)]
+    pub has_sonar_truth: bool,
     /// The claimed coverage of each sensor's end-point interval
     /// (`correction.sensor_confidence`, §8.9: 0.975).
     pub sensor_confidence: f64,
@@ -306,6 +312,10 @@ impl Collector {
         passages.sort_by_key(|p| p.stamp_ns);
         let mut echoes = echoes.to_vec();
         echoes.sort_by_key(|e| e.stamp_ns);
+        let observations = Observations {
+            has_sonar_truth: !passages.is_empty() || !echoes.is_empty(),
+            ..Observations::default()
+        };
         Self {
             passages,
             echoes,
@@ -319,7 +329,7 @@ impl Collector {
             geometry: Geometry::default(),
             last_truth: None,
             truth_track: Vec::new(),
-            observations: Observations::default(),
+            observations,
         }
     }
 

@@ -244,6 +244,7 @@ pub fn match_notches(obs: &Observations, scoring: &Scoring) -> Vec<NotchMatch> {
 struct Pool {
     logs: u64,
     logs_with_truth: u64,
+    logs_with_sonar_truth: u64,
     frames: u64,
     distance_m: f64,
     corrections: BTreeMap<String, u64>,
@@ -300,6 +301,38 @@ fn verdict_index(v: DetectionVerdict) -> usize {
 }
 
 impl Pool {
+    /// The notch detections against the passages' truth (logs with sonar
+    /// truth only).
+    fn add_notches(&mut self, obs: &Observations, scoring: &Scoring) {
+        let matches = match_notches(obs, scoring);
+        let mut matched_d = vec![false; obs.detections.len()];
+        for m in &matches {
+            matched_d[m.detection] = true;
+            self.notch_err.push(m.error_m);
+            if obs.passages[m.passage].eligible {
+                self.matched_eligible += 1;
+            }
+            if obs.detections[m.detection].verdict != DetectionVerdict::Identified {
+                self.true_refused += 1;
+            }
+        }
+        for (d, matched) in obs.detections.iter().zip(&matched_d) {
+            if d.claimed_true_x_m.is_none() {
+                continue;
+            }
+            self.detections += 1;
+            if !matched {
+                self.false_verdicts[verdict_index(d.verdict)] += 1;
+            }
+        }
+        self.matched += matches.len() as u64;
+        let eligible = obs.passages.iter().filter(|p| p.eligible).count() as u64;
+        self.eligible += eligible;
+        self.ineligible += obs.passages.len() as u64 - eligible;
+    }
+}
+
+impl Pool {
     fn add(&mut self, obs: &Observations, scoring: &Scoring) {
         self.logs += 1;
         self.frames += obs.frames;
@@ -337,31 +370,10 @@ impl Pool {
             v.extend(e);
         }
 
-        let matches = match_notches(obs, scoring);
-        let mut matched_d = vec![false; obs.detections.len()];
-        for m in &matches {
-            matched_d[m.detection] = true;
-            self.notch_err.push(m.error_m);
-            if obs.passages[m.passage].eligible {
-                self.matched_eligible += 1;
-            }
-            if obs.detections[m.detection].verdict != DetectionVerdict::Identified {
-                self.true_refused += 1;
-            }
+        if obs.has_sonar_truth {
+            self.logs_with_sonar_truth += 1;
+            self.add_notches(obs, scoring);
         }
-        for (d, matched) in obs.detections.iter().zip(&matched_d) {
-            if d.claimed_true_x_m.is_none() {
-                continue;
-            }
-            self.detections += 1;
-            if !matched {
-                self.false_verdicts[verdict_index(d.verdict)] += 1;
-            }
-        }
-        self.matched += matches.len() as u64;
-        let eligible = obs.passages.iter().filter(|p| p.eligible).count() as u64;
-        self.eligible += eligible;
-        self.ineligible += obs.passages.len() as u64 - eligible;
 
         if !obs.intervals.is_empty() && !self.nominals.contains(&obs.sensor_confidence) {
             self.nominals.push(obs.sensor_confidence);
@@ -475,7 +487,7 @@ impl Pool {
         Metrics {
             logs_with_truth: self.logs_with_truth,
             outcomes,
-            notch: Some(NotchMetrics {
+            notch: (self.logs_with_sonar_truth > 0).then(|| NotchMetrics {
                 detections: self.detections,
                 eligible_passages: self.eligible,
                 ineligible_passages: self.ineligible,
@@ -596,6 +608,7 @@ mod tests {
     fn obs() -> Observations {
         Observations {
             has_truth: true,
+            has_sonar_truth: true,
             passages: vec![
                 passage(1.0, 0, 1.0, true),
                 passage(6.0, 1, 2.0, true),
@@ -641,6 +654,16 @@ mod tests {
         let f1 = n.f1.unwrap();
         assert!((f1 - 2.0 * 0.4 * (1.0 / 3.0) / (0.4 + 1.0 / 3.0)).abs() < 1e-12);
         assert_eq!(n.false_identified, 3);
+    }
+
+    #[test]
+    fn without_sonar_truth_notches_are_not_scored_but_the_rest_is() {
+        let imported = Observations { has_sonar_truth: false, ..obs() };
+        let m = log_metrics(&imported, &Scoring::default());
+        assert!(m.notch.is_none() && m.intervals.is_some() && m.bands.is_some());
+        let both = aggregate([&obs(), &imported], &Scoring::default());
+        let n = both.notch.unwrap();
+        assert_eq!((n.precision.hits, n.precision.trials), (2, 5));
     }
 
     #[test]

@@ -555,6 +555,14 @@ fn the_raw_sample_imports_and_is_regenerated_by_data_generate_sh() {
     let (out, err) = text(&o);
     assert_eq!(code(&o), 0, "{err}");
     assert!(out.contains("final status Finished") && out.contains("no on-board state"), "{out}");
+    // It validates on its pose truth; with no sonar truth the notches are
+    // not scored (rather than scored as all false).
+    let o = agvtool(&["validate", log.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{err}");
+    assert!(out.contains("logs (with truth)               1 (1)"), "{out}");
+    assert!(out.contains("notch precision                 n/a"), "{out}");
+    assert!(out.contains("end-point interval coverage"), "{out}");
     // data/generate.sh writes it exactly so.
     let fresh = dir.path().join("raw");
     let o = agvtool(&[
