@@ -136,6 +136,11 @@ pub struct BandMetrics {
     pub inside_x: Proportion,
     pub inside_y: Proportion,
     pub inside_heading: Proportion,
+    /// Stretches between full corrections (a notch fix resets all three
+    /// bands, so stretches are nearly independent checks, unlike
+    /// consecutive frames) with the truth inside all three bands at every
+    /// frame: the coverage α/β tuning quotes (see [`band_segments`]).
+    pub segments: Proportion,
     /// Median half-width ÷ median |true error|, per coordinate.
     pub tightness_x: Option<f64>,
     pub tightness_y: Option<f64>,
@@ -287,6 +292,8 @@ struct Pool {
     // bands
     b_n: u64,
     b_in: [u64; 4],
+    b_segments: u64,
+    b_segments_inside: u64,
     b_half: [Vec<f64>; 3],
     b_err: [Vec<f64>; 3],
 }
@@ -402,6 +409,10 @@ impl Pool {
                 }
                 agv_guidance::guidance::CorrectionKind::Heading => {}
             }
+        }
+        for segment in band_segments(obs) {
+            self.b_segments += 1;
+            self.b_segments_inside += u64::from(segment.inside);
         }
         for b in &obs.bands {
             self.b_n += 1;
@@ -530,6 +541,7 @@ impl Pool {
                 inside_x: Proportion::new(self.b_in[1], self.b_n),
                 inside_y: Proportion::new(self.b_in[2], self.b_n),
                 inside_heading: Proportion::new(self.b_in[3], self.b_n),
+                segments: Proportion::new(self.b_segments_inside, self.b_segments),
                 tightness_x: tight(0),
                 tightness_y: tight(1),
                 tightness_heading: tight(2),
@@ -540,6 +552,48 @@ impl Pool {
             }),
         }
     }
+}
+
+/// A stretch of frames from one full correction (or the start of the run)
+/// to the frame before the next.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct BandSegment {
+    pub start_stamp_ns: u64,
+    /// Frames with truth in the stretch (≥ 1).
+    pub frames: u64,
+    /// Truth inside all three bands at every one of them.
+    pub inside: bool,
+}
+
+/// The log's band records cut at its full corrections (§8.7: a notch fix
+/// resets x, y and θ; a lateral correction only θ and one coordinate): a
+/// frame with a full correction starts a stretch (its bands are the reset
+/// ones). Records and corrections are in stamp order, as the collector
+/// writes them.
+pub fn band_segments(obs: &Observations) -> Vec<BandSegment> {
+    let mut fixes = obs
+        .innovations
+        .iter()
+        .filter(|i| i.kind == agv_guidance::guidance::CorrectionKind::Full)
+        .map(|i| i.stamp_ns)
+        .peekable();
+    let mut out: Vec<BandSegment> = Vec::new();
+    for b in &obs.bands {
+        let mut starts = out.is_empty();
+        while fixes.peek().is_some_and(|&f| f <= b.stamp_ns) {
+            fixes.next();
+            starts = true;
+        }
+        let inside = b.inside_x && b.inside_y && b.inside_heading;
+        match out.last_mut() {
+            Some(last) if !starts => {
+                last.frames += 1;
+                last.inside &= inside;
+            }
+            _ => out.push(BandSegment { start_stamp_ns: b.stamp_ns, frames: 1, inside }),
+        }
+    }
+    out
 }
 
 /// The metrics of one log.
@@ -617,6 +671,56 @@ mod tests {
             ],
             ..Observations::default()
         }
+    }
+
+    #[test]
+    fn band_segments_cut_at_corrections_and_fail_on_any_frame_outside() {
+        use crate::collect::{BandRecord, Innovation};
+        let band = |stamp_ns: u64, inside: bool| BandRecord {
+            stamp_ns,
+            distance_m: 0.0,
+            inside_x: true,
+            inside_y: inside,
+            inside_heading: true,
+            half_x_m: 0.01,
+            half_y_m: 0.01,
+            half_heading_rad: 0.01,
+            error_x_m: 0.0,
+            error_y_m: 0.0,
+            error_heading_rad: 0.0,
+        };
+        let fix = |stamp_ns: u64| Innovation {
+            stamp_ns,
+            kind: agv_guidance::guidance::CorrectionKind::Full,
+            dx_m: 0.0,
+            dy_m: 0.0,
+            dheading_rad: 0.0,
+        };
+        let o = Observations {
+            has_truth: true,
+            // Two full corrections in frame 3 and one in frame 6 (none
+            // recorded at 9, which has no band record); a lateral one at 5
+            // does not cut.
+            bands: [(1, true), (2, true), (3, true), (4, false), (5, true), (6, true), (7, true)]
+                .map(|(t, inside)| band(t, inside))
+                .to_vec(),
+            innovations: vec![
+                fix(3),
+                fix(3),
+                Innovation { kind: agv_guidance::guidance::CorrectionKind::Heading, ..fix(5) },
+                fix(6),
+                fix(9),
+            ],
+            ..Observations::default()
+        };
+        let segments = band_segments(&o);
+        let summary: Vec<(u64, u64, bool)> =
+            segments.iter().map(|s| (s.start_stamp_ns, s.frames, s.inside)).collect();
+        assert_eq!(summary, vec![(1, 2, true), (3, 3, false), (6, 2, true)]);
+        let m = log_metrics(&o, &Scoring::default());
+        let bands = m.bands.unwrap();
+        assert_eq!((bands.segments.hits, bands.segments.trials), (2, 3));
+        assert_eq!((bands.inside.hits, bands.inside.trials), (6, 7));
     }
 
     #[test]

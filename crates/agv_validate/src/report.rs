@@ -219,6 +219,7 @@ impl Report {
             err(m.intervals.as_ref().and_then(|i| i.error_y_m), 1000.0, "mm")
         });
         row("truth inside bands", &|m| m.bands.as_ref().map_or_else(na, |b| pct(&b.inside)));
+        row("stretches inside bands", &|m| m.bands.as_ref().map_or_else(na, |b| pct(&b.segments)));
         row("band tightness x / y", &|m| {
             m.bands.as_ref().map_or_else(na, |b| {
                 let t = |x: Option<f64>| x.map_or_else(na, |x| format!("{x:.1}"));

@@ -59,6 +59,7 @@ fn rates(report: &Report, k: usize) -> Vec<(&'static str, Option<Proportion>, Op
         ("end points", iv.map(|i| i.end_points), iv.and_then(|i| i.nominal)),
         ("(y, θ')", iv.map(|i| i.joint), iv.and_then(|i| i.nominal.map(|n| n * n))),
         ("in bands", m.bands.as_ref().map(|b| b.inside), None),
+        ("stretches in bands", m.bands.as_ref().map(|b| b.segments), None),
         ("notch precision", m.notch.as_ref().map(|n| n.precision), None),
         ("notch recall", m.notch.as_ref().map(|n| n.recall), None),
     ]
