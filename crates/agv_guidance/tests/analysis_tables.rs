@@ -6,7 +6,7 @@
 //! regressions) and name the printed value and why it differs, in a
 //! [`Differs`] next to the row and in the failure message.
 
-use agv_guidance::analysis::{DiscreteLoop, LimitedLoop, stall_step_m};
+use agv_guidance::analysis::{DiscreteLoop, stall_step_m};
 
 const V: f64 = 0.2;
 const T_S: f64 = 0.1;
@@ -24,25 +24,13 @@ const T71_UNLIMITED_RISE_S: f64 = 11.8597;
 /// Table 7.2, k_l = 0.2, k_p = 4: the w-plane breakaway gain.
 const T72_K_L_0_2_W_GAIN: f64 = 0.8298;
 
-/// Table 7.1: *CC* predictions for curvature rate limited system.
-/// Columns: k_l (None = "-", no limiter), k_pd, t_r (s), 0.8/(k_p k_pd k_l) (m).
-const TABLE_7_1: [(Option<f64>, f64, f64, f64); 6] = [
-    (Some(0.1), 0.656, 17.05, 3.047),
-    (Some(0.2), 0.812, 13.99, 1.231),
-    (Some(0.5), 0.922, 12.60, 0.434),
-    (Some(0.8), 0.951, 12.30, 0.263),
-    (Some(1.0), 0.960, 12.22, 0.208),
-    (None, 1.000, 11.90, 0.200),
-];
-
-/// Table 7.2: A comparison of s-plane and w-plane analyses (V = 0.2 m/s).
-/// Columns: k_l (None = "-"), k_p, k_pd s-plane, k_pd w-plane.
-const TABLE_7_2: [(Option<f64>, f64, f64, f64); 4] = [
-    (None, 4.0, 1.000, 0.980),
-    (Some(0.1), 4.0, 0.656, 0.670),
-    (Some(0.2), 4.0, 0.812, 0.823),
-    (Some(0.1), 10.0, 0.962, 0.999),
-];
+// Tables 7.1 (*CC* predictions for curvature rate limited system) and 7.2
+// (a comparison of s-plane and w-plane analyses, V = 0.2 m/s) as printed,
+// transcribed once in `agv_guidance::analysis::design` (which `agvtool
+// analyze --tables` prints beside our values).
+use agv_guidance::analysis::design::{
+    TABLE_7_1, TABLE_7_2, s_plane_critical_k_pd, table_rise_time_s,
+};
 
 fn within(got: f64, printed: f64, half_unit: f64, what: &str) {
     assert!(
@@ -85,26 +73,15 @@ fn check_row(got: f64, printed: f64, half_unit: f64, what: &str, differs: Option
     }
 }
 
-/// s-plane critical `k_pd`: eq. 7.15 without a limiter, the breakaway of eq. 7.43
-/// with one.
+/// s-plane critical `k_pd`: eq. 7.15 without a limiter, the breakaway of
+/// eq. 7.43 with one.
 fn s_plane_k_pd(k_p: f64, k_l: Option<f64>) -> f64 {
-    match k_l {
-        None => k_p / 4.0,
-        Some(k_l) => LimitedLoop::new(k_p, 1.0, V, k_l, T_S).unwrap().critical().unwrap().gain,
-    }
+    s_plane_critical_k_pd(k_p, k_l).unwrap()
 }
 
-/// Rise time with the row's printed gain. The unlimited row is the
-/// limiter with `k_l = 1` and no delay, i.e. the basic loop.
+/// Rise time with the row's printed gain.
 fn rise_time(k_p: f64, k_pd: f64, k_l: Option<f64>) -> f64 {
-    match k_l {
-        None => {
-            agv_guidance::analysis::BasicLoop::new(k_p, k_pd, V).unwrap().rise_time_95_s().unwrap()
-        }
-        Some(k_l) => {
-            LimitedLoop::new(k_p, k_pd, V, k_l, T_S).unwrap().step().unwrap().rise_time_95_s
-        }
-    }
+    table_rise_time_s(k_p, k_pd, k_l).unwrap()
 }
 
 macro_rules! table_7_1_row {

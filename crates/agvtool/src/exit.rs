@@ -46,6 +46,8 @@ pub enum ArgError {
     RealtimeWithoutViewer,
     #[error("{flag} {value}: must be a non-negative number of seconds")]
     NotSeconds { flag: &'static str, value: f64 },
+    #[error("--speed must be a positive number of m/s, got {0}")]
+    Speed(f64),
     #[error("--alpha must lie in (0, 1), got {0}")]
     Alpha(f64),
     #[error("--snap-cm and --snap-deg must be positive")]

@@ -22,6 +22,7 @@ Examples:
   agvtool info run.mcap
   agvtool queue check data/queues/section-8.10.3-complex.txt --boards data/boards/section-8.10.3.toml
   agvtool config show > vehicle.toml
+  agvtool analyze --k-l 0.2 --k-pd 0.823 --tables
 
 Exit codes:
   0  success
@@ -62,6 +63,9 @@ enum Command {
     /// Score the core's claims (notch fixes, §8.9 intervals, error bands)
     /// against ground truth, variant against variant.
     Validate(cmd::validate::ValidateArgs),
+    /// The chapter-7 design figures of control constants (poles, rise
+    /// time, curve offset) and Tables 7.1 and 7.2, printed beside ours.
+    Analyze(cmd::analyze::AnalyzeArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -75,6 +79,7 @@ fn main() -> std::process::ExitCode {
         Command::Config(c) => cmd::config::run(c),
         Command::Calibrate(c) => cmd::calibrate::run(c),
         Command::Validate(a) => cmd::validate::run(a),
+        Command::Analyze(a) => cmd::analyze::run(a),
     };
     exit::report(result)
 }

@@ -440,3 +440,33 @@ fn validate_scores_a_log_without_truth_on_truth_free_metrics_only() {
     }
     assert!(agg["outcomes"]["corrections"]["heading_and_lateral"].as_u64().unwrap() > 0);
 }
+
+#[test]
+fn analyze_prints_the_design_figures_and_the_thesis_tables_beside_ours() {
+    let o = agvtool(&["analyze", "--k-l", "0.2", "--k-pd", "0.823", "--tables", "--json", "-"]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let json: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let design = &json["design"];
+    // §7.6's final design sits near the limited loop's critical gain.
+    let limited = design["critical_k_pd_limited"].as_f64().unwrap();
+    assert!((limited - 0.812).abs() < 0.0005, "{limited}");
+    assert_eq!(design["curve_offset_with_feedforward_m"].as_f64(), Some(0.0));
+    let t71 = json["table_7_1"].as_array().unwrap();
+    assert_eq!(t71.len(), 6);
+    assert_eq!(t71[1]["rise_time_s"]["printed"].as_f64(), Some(13.99));
+    let ours = t71[1]["rise_time_s"]["ours"].as_f64().unwrap();
+    assert!((ours - 13.99).abs() <= 0.005, "{ours}");
+    assert_eq!(json["table_7_2"].as_array().unwrap().len(), 4);
+
+    let o = agvtool(&["analyze", "--tables"]);
+    let (out, _) = text(&o);
+    assert!(
+        out.contains("Table 7.1") && out.contains("Table 7.2") && out.contains("11.86"),
+        "{out}"
+    );
+
+    let o = agvtool(&["analyze", "--speed=-1"]);
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 3, "{err}");
+    assert!(err.contains("--speed"), "{err}");
+}

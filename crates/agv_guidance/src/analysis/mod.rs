@@ -8,6 +8,8 @@
 //!   §7.6 (eqs. 7.39–7.43, table 7.1).
 //! * [`discrete`] — the zero-order-hold z-plane models of eq. 7.7
 //!   (eqs. 7.44–7.54) and their w-plane critical gains (table 7.2).
+//! * [`design`] — every figure of one set of constants, and Tables 7.1
+//!   and 7.2 beside the printed values (`agvtool analyze`).
 //! * [`locus`], [`response`], [`poly`] — the small algebra underneath.
 //!
 //! Invariants: nothing here reads a clock or does I/O; every function
@@ -17,6 +19,7 @@
 //! heading per metre of distance error, time in seconds.
 
 pub mod continuous;
+pub mod design;
 pub mod discrete;
 pub mod limited;
 pub mod locus;
