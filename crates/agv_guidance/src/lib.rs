@@ -19,6 +19,7 @@ pub mod odometry;
 pub mod planner;
 pub mod prepare;
 pub mod queue;
+pub mod route;
 pub mod sonar;
 pub mod sound;
 pub mod speed;

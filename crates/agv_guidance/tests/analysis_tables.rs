@@ -24,7 +24,7 @@ const T71_UNLIMITED_RISE_S: f64 = 11.8597;
 /// Table 7.2, k_l = 0.2, k_p = 4: the w-plane breakaway gain.
 const T72_K_L_0_2_W_GAIN: f64 = 0.8298;
 
-// Tables 7.1 (*CC* predictions for curvature rate limited system) and 7.2
+// Table 7.1 (*CC* predictions for curvature rate limited system) and Table 7.2
 // (a comparison of s-plane and w-plane analyses, V = 0.2 m/s) as printed,
 // transcribed once in `agv_guidance::analysis::design` (which `agvtool
 // analyze --tables` prints beside our values).

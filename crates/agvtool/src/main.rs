@@ -23,6 +23,7 @@ Examples:
   agvtool queue check data/queues/section-8.10.3-complex.txt --boards data/boards/section-8.10.3.toml
   agvtool config show > vehicle.toml
   agvtool analyze --k-l 0.2 --k-pd 0.823 --tables
+  agvtool plan data/routes/two-corners.toml -o route.txt
 
 Exit codes:
   0  success
@@ -66,6 +67,9 @@ enum Command {
     /// The chapter-7 design figures of control constants (poles, rise
     /// time, curve offset) and Tables 7.1 and 7.2, printed beside ours.
     Analyze(cmd::analyze::AnalyzeArgs),
+    /// Plan a route of right-angled corners into a command queue (§6.8,
+    /// appendix 3), checked like `queue check`.
+    Plan(cmd::plan::PlanArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -80,6 +84,7 @@ fn main() -> std::process::ExitCode {
         Command::Calibrate(c) => cmd::calibrate::run(c),
         Command::Validate(a) => cmd::validate::run(a),
         Command::Analyze(a) => cmd::analyze::run(a),
+        Command::Plan(a) => cmd::plan::run(a),
     };
     exit::report(result)
 }

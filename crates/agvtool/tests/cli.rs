@@ -470,3 +470,58 @@ fn analyze_prints_the_design_figures_and_the_thesis_tables_beside_ours() {
     assert_eq!(code(&o), 3, "{err}");
     assert!(err.contains("--speed"), "{err}");
 }
+
+#[test]
+fn plan_turns_a_route_into_a_queue_that_checks_and_the_simulator_drives() {
+    let dir = tempfile::tempdir().unwrap();
+    let queue = dir.path().join("route.txt");
+    let route = root().join("data/routes/two-corners.toml");
+    let o = agvtool(&["plan", route.to_str().unwrap(), "-o", queue.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let o = agvtool(&["queue", "check", queue.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{out}{err}");
+    assert!(out.contains("valid, 10 commands"), "{out}");
+    // Driven on the simulated rig, by odometry, to the end of the queue.
+    let lines: Vec<String> = std::fs::read_to_string(&queue)
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+        .map(|l| format!("{l:?}"))
+        .collect();
+    let scenario = dir.path().join("route.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "seed = 1\nduration_s = 150.0\ncorrections = false\nqueue = [{}]\n\n\
+             [initial_pose]\nx_m = 0.0\ny_m = 0.0\nheading_rad = 0.0\n",
+            lines.join(", ")
+        ),
+    )
+    .unwrap();
+    let log = dir.path().join("route.mcap");
+    let o = agvtool(&["simulate", scenario.to_str().unwrap(), "-o", log.to_str().unwrap()]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{out}{err}");
+    assert!(out.contains("status Finished"), "{out}");
+
+    // A corner behind the start and an unknown key are refused, naming them.
+    let bad = dir.path().join("bad.toml");
+    let text_of = std::fs::read_to_string(&route).unwrap();
+    std::fs::write(&bad, text_of.replace("x_m = 6.0", "x_m = -6.0")).unwrap();
+    let o = agvtool(&[
+        "plan",
+        bad.to_str().unwrap(),
+        "-o",
+        dir.path().join("no.txt").to_str().unwrap(),
+    ]);
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 3, "{err}");
+    assert!(err.contains("bad.toml") && err.contains("corner 0"), "{err}");
+    assert!(!dir.path().join("no.txt").exists());
+    std::fs::write(&bad, text_of.replace("aisle_m = 2.0", "aisle_width = 2.0")).unwrap();
+    let o = agvtool(&["plan", bad.to_str().unwrap()]);
+    let (_, err) = text(&o);
+    assert_eq!(code(&o), 3, "{err}");
+    assert!(err.contains("aisle_width"), "{err}");
+}

@@ -5,6 +5,7 @@ pub mod bench;
 pub mod calibrate;
 pub mod config;
 pub mod info;
+pub mod plan;
 pub mod queue;
 pub mod replay;
 pub mod simulate;

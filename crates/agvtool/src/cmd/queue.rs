@@ -53,6 +53,40 @@ fn parse_start(text: &str) -> Result<Pose, String> {
     Ok(Pose::new(num(x)?, num(y)?, agv_types::angle::wrap_two_pi(num(h)?.to_radians())))
 }
 
+/// A queue text checked as `queue check` checks it: parsed, `stpchk`ed
+/// (§6.10), validated (§6.7) from `start`, and with a board map cleared
+/// and board-searched (§6.9). Returns the prepared queue and what stpchk
+/// did.
+pub fn check_text(
+    text: &str,
+    name: &str,
+    cfg: &VehicleConfig,
+    start: Pose,
+    boards: Option<&std::path::Path>,
+) -> Result<(queue::PreparedQueue, Stpchk)> {
+    let mut q = parse_queue(text, name)?;
+    let appended = queue::stpchk(&mut q);
+    if appended == Stpchk::Empty {
+        return Err(ArgError::EmptyQueue { queue: name.to_string() }.into());
+    }
+    let mut prepared = queue::validate(&q, start, cfg)?;
+    if let Some(b) = boards {
+        let map = load::boards(b)?;
+        if let Some(o) = obstructions(&prepared, &map, &cfg.geometry).first() {
+            let obstruction = o.clone();
+            return Err(ArgError::Obstructed {
+                queue: name.to_string(),
+                boards: b.to_path_buf(),
+                obstruction,
+            }
+            .into());
+        }
+        board_search(&mut prepared, &map, &cfg.geometry)
+            .with_context(|| b.display().to_string())?;
+    }
+    Ok((prepared, appended))
+}
+
 pub fn run(cmd: QueueCommand) -> Result<Outcome> {
     let QueueCommand::Check { file, boards, config, start, json } = cmd;
     let cfg = match &config {
@@ -61,21 +95,7 @@ pub fn run(cmd: QueueCommand) -> Result<Outcome> {
     };
     let name = file.display().to_string();
     let text = read_text(&file)?;
-    let mut q = parse_queue(&text, &name)?;
-    let appended = queue::stpchk(&mut q);
-    if appended == Stpchk::Empty {
-        return Err(ArgError::EmptyQueue { queue: name }.into());
-    }
-    let mut prepared = queue::validate(&q, start, &cfg)?;
-    if let Some(b) = &boards {
-        let map = load::boards(b)?;
-        if let Some(o) = obstructions(&prepared, &map, &cfg.geometry).first() {
-            let obstruction = o.clone();
-            return Err(ArgError::Obstructed { queue: name, boards: b.clone(), obstruction }.into());
-        }
-        board_search(&mut prepared, &map, &cfg.geometry)
-            .with_context(|| b.display().to_string())?;
-    }
+    let (prepared, appended) = check_text(&text, &name, &cfg, start, boards.as_deref())?;
     if json {
         println!("{}", serde_json::to_string_pretty(&prepared)?);
         return Ok(Outcome::Ok);
@@ -83,6 +103,20 @@ pub fn run(cmd: QueueCommand) -> Result<Outcome> {
     if appended == Stpchk::AppendedStop {
         eprintln!("note: {name}: the last command was not a stop; appended ST,0 (stpchk, 6.10)");
     }
+    print_prepared(&prepared);
+    let end = prepared.commands.last().map_or(start, |c| c.end);
+    println!(
+        "{name}: valid, {} commands, ends at ({:.3}, {:.3}) heading {:.1}°",
+        prepared.commands.len(),
+        end.x_m,
+        end.y_m,
+        rad_to_deg(end.heading_rad)
+    );
+    Ok(Outcome::Ok)
+}
+
+/// The prepared rows, one per line, with their board-search columns.
+pub fn print_prepared(prepared: &queue::PreparedQueue) {
     for c in &prepared.commands {
         let line = c.line.map_or("  -".to_string(), |l| format!("{l:3}"));
         let mut text = format!("{line}  {}", c.text());
@@ -99,13 +133,4 @@ pub fn run(cmd: QueueCommand) -> Result<Outcome> {
         }
         println!("{text}");
     }
-    let end = prepared.commands.last().map_or(start, |c| c.end);
-    println!(
-        "{name}: valid, {} commands, ends at ({:.3}, {:.3}) heading {:.1}°",
-        prepared.commands.len(),
-        end.x_m,
-        end.y_m,
-        rad_to_deg(end.heading_rad)
-    );
-    Ok(Outcome::Ok)
 }
