@@ -6,6 +6,7 @@ mod cmd;
 mod exit;
 mod io;
 mod load;
+mod plots;
 mod progress;
 
 use clap::{Parser, Subcommand};

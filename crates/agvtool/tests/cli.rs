@@ -465,6 +465,15 @@ fn analyze_prints_the_design_figures_and_the_thesis_tables_beside_ours() {
         "{out}"
     );
 
+    let dir = tempfile::tempdir().unwrap();
+    let plots = dir.path().join("design");
+    let o = agvtool(&["analyze", "--k-l", "0.2", "--plot", plots.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    for png in ["step.png", "locus.png", "curve_offset.png"] {
+        let bytes = std::fs::read(plots.join(png)).unwrap();
+        assert!(bytes.starts_with(b"\x89PNG") && bytes.len() > 10_000, "{png}");
+    }
+
     let o = agvtool(&["analyze", "--speed=-1"]);
     let (_, err) = text(&o);
     assert_eq!(code(&o), 3, "{err}");

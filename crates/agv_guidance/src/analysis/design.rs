@@ -178,6 +178,58 @@ pub fn figures(input: &DesignInput) -> DesignFigures {
     }
 }
 
+/// One sample of a step-disturbance response: the fraction of a position
+/// correction still to be taken out (§7.1; 1 at the step, 0 on the path).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ResponseSample {
+    pub t_s: f64,
+    pub remaining: f64,
+}
+
+/// The step-disturbance responses over `duration_s`: the continuous basic
+/// loop (closed form, eqs. 7.16–7.21) and the sampled loop as the rig runs
+/// it (zero-order hold, eqs. 7.44–7.54, with the limiter when `k_l` is
+/// set), one sample per control interval.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Responses {
+    pub continuous: Vec<ResponseSample>,
+    pub sampled: Vec<ResponseSample>,
+}
+
+pub fn responses(input: &DesignInput, duration_s: f64) -> Result<Responses, AnalysisError> {
+    let t_s = input.sample_time_s;
+    let samples = (duration_s / t_s).ceil().max(1.0) as usize;
+    let basic = BasicLoop::new(input.k_p, input.k_pd, input.speed_m_s)?;
+    let continuous = (0..samples)
+        .map(|k| {
+            let t = k as f64 * t_s;
+            Ok(ResponseSample { t_s: t, remaining: basic.remaining_fraction(t)? })
+        })
+        .collect::<Result<_, AnalysisError>>()?;
+    let discrete = DiscreteLoop::new(input.k_p, input.speed_m_s, input.k_l, t_s)?;
+    let sampled = super::response::discrete_response(&discrete.open_loop_z(), input.k_pd, samples)?
+        .into_iter()
+        .enumerate()
+        .map(|(k, remaining)| ResponseSample { t_s: k as f64 * t_s, remaining })
+        .collect();
+    Ok(Responses { continuous, sampled })
+}
+
+/// The sampled loop's closed-loop z-plane poles for each gain: the root
+/// locus over `k_pd` (the thesis draws it in the w-plane, figure 7.12;
+/// the z-plane poles are the same points mapped by eq. 7.47's bilinear
+/// transform).
+pub fn root_locus_z(
+    input: &DesignInput,
+    k_pd_values: &[f64],
+) -> Result<Vec<(f64, Vec<Pole>)>, AnalysisError> {
+    let discrete = DiscreteLoop::new(input.k_p, input.speed_m_s, input.k_l, input.sample_time_s)?;
+    k_pd_values
+        .iter()
+        .map(|&k| Ok((k, discrete.poles_z(k)?.into_iter().map(pole).collect())))
+        .collect()
+}
+
 /// Speed, interval and stall curvature of Tables 7.1 and 7.2 (§7.6).
 pub const TABLE_SPEED_M_S: f64 = 0.2;
 pub const TABLE_SAMPLE_TIME_S: f64 = 0.1;
@@ -331,6 +383,22 @@ mod tests {
         assert!(without.abs() > 0.1, "{without}");
         let step = f.stall_free_step_m.value().unwrap();
         assert!((step - 0.8 / (4.0 * 0.823 * 0.2)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_sampled_response_follows_the_continuous_one_and_settles() {
+        let input = DesignInput { k_pd: 1.0, k_l: None, ..thesis_final_design() };
+        let r = responses(&input, 40.0).unwrap();
+        assert_eq!(r.continuous.len(), r.sampled.len());
+        assert_eq!(r.continuous[0].remaining, 1.0);
+        // Critically damped: the rise time of eq. 7.19 (11.86 s) in both.
+        let at = |v: &[ResponseSample], t: f64| v[(t / 0.1).round() as usize].remaining;
+        assert!((at(&r.continuous, 11.86) - 0.05).abs() < 0.002);
+        assert!((at(&r.sampled, 11.86) - 0.05).abs() < 0.01, "{}", at(&r.sampled, 11.86));
+        assert!(r.sampled.last().unwrap().remaining.abs() < 1e-3);
+        let locus = root_locus_z(&input, &[0.5, 1.0]).unwrap();
+        assert_eq!(locus.len(), 2);
+        assert!(locus.iter().all(|(_, p)| p.iter().all(|p| p.re.hypot(p.im) < 1.0)));
     }
 
     #[test]

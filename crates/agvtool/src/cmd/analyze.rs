@@ -4,7 +4,13 @@
 //! the curve offset with and without κ_seg, the stall-free step — and
 //! Tables 7.1 and 7.2 with the thesis' printed values beside ours.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+
+use agv_fs::AtomicDir;
+use agv_guidance::analysis::design::{responses, root_locus_z};
+use agv_guidance::analysis::steady_curve_offset_m;
+use agv_plot::plotters::prelude::*;
+use agv_plot::{SANS, colour};
 
 use agv_guidance::analysis::design::{
     Compared, DesignFigures, DesignInput, Figure, Pole, Response, figures, table_7_1, table_7_2,
@@ -12,13 +18,14 @@ use agv_guidance::analysis::design::{
 use agv_guidance::control::scheduled_gains;
 use agv_types::VehicleConfig;
 use agv_types::config::CurvatureLimiter;
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use serde::Serialize;
 
 use crate::exit::{ArgError, Outcome};
 use crate::io::write_atomic;
 use crate::load;
+use crate::plots::{legend, plot};
 
 const EXAMPLES: &str = "\
 Examples:
@@ -27,6 +34,7 @@ Examples:
   agvtool analyze --speed 0.1 --radius 2.0
   agvtool analyze --tables                      (Tables 7.1 and 7.2: printed and ours)
   agvtool analyze --tables --json design.json
+  agvtool analyze --k-l 0.2 --k-pd 0.823 --plot design/   (step, locus, curve offset PNGs)
 
 Exit codes: 0 success, 1 unwritable output, 2 usage, 3 invalid constants
 or configuration.";
@@ -60,6 +68,12 @@ pub struct AnalyzeArgs {
     /// Write the figures (and tables) as JSON to FILE (`-` for stdout).
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Write PNG plots to DIR (replaced atomically): the step-disturbance
+    /// response of the continuous and the sampled loop (`step.png`), the
+    /// sampled loop's root locus over k_pd (`locus.png`) and the steady
+    /// curve offset against radius (`curve_offset.png`).
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
 }
 
 #[derive(Debug, Serialize)]
@@ -226,8 +240,180 @@ fn tables_text() -> String {
     out
 }
 
+/// Step-disturbance responses over 40 s (three rise times of the basic
+/// loop at the thesis' constants).
+const RESPONSE_S: f64 = 40.0;
+
+fn step_plot(input: &DesignInput, path: &Path) -> Result<()> {
+    let err = plot("step.png");
+    let r = responses(input, RESPONSE_S).context("step.png")?;
+    let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let lo = r.continuous.iter().chain(&r.sampled).map(|s| s.remaining).fold(0.0, f64::min);
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Step disturbance: fraction of a correction remaining (§7.1)", (SANS, 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.0..RESPONSE_S, (lo - 0.05)..1.05)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_desc("time after the step (s)")
+        .y_desc("remaining")
+        .label_style((SANS, 12))
+        .draw()
+        .map_err(&err)?;
+    let series = [
+        ("continuous basic loop (eqs. 7.16–7.21)", &r.continuous, 0),
+        (
+            if input.k_l.is_some() {
+                "sampled loop with the limiter (eqs. 7.44–7.54)"
+            } else {
+                "sampled loop (eqs. 7.44–7.47)"
+            },
+            &r.sampled,
+            1,
+        ),
+    ];
+    for (label, samples, k) in series {
+        let c = colour(k);
+        chart
+            .draw_series(LineSeries::new(
+                samples.iter().map(|s| (s.t_s, s.remaining)),
+                c.stroke_width(2),
+            ))
+            .map_err(&err)?
+            .label(label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+    }
+    let five = RGBColor(150, 150, 150);
+    chart
+        .draw_series(LineSeries::new([(0.0, 0.05), (RESPONSE_S, 0.05)], five))
+        .map_err(&err)?
+        .label("5 % (rise time, eq. 7.19)")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], five));
+    legend!(chart, SeriesLabelPosition::UpperRight, err);
+    root.present().map_err(&err)?;
+    Ok(())
+}
+
+fn locus_plot(input: &DesignInput, path: &Path) -> Result<()> {
+    let err = plot("locus.png");
+    let gains: Vec<f64> = (1..=300).map(|i| i as f64 * 0.01 * input.k_pd.abs().max(0.1)).collect();
+    let locus = root_locus_z(input, &gains).context("locus.png")?;
+    let chosen = root_locus_z(input, &[input.k_pd]).context("locus.png")?;
+    let root = BitMapBackend::new(path, (700, 700)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Sampled loop: closed-loop poles in z over k_pd (0 to 3×)", (SANS, 16))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.6..1.05, -0.225..0.225)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_desc("Re z")
+        .y_desc("Im z")
+        .label_style((SANS, 12))
+        .draw()
+        .map_err(&err)?;
+    let circle = RGBColor(150, 150, 150);
+    chart
+        .draw_series(LineSeries::new(
+            (0..=200).map(|i| {
+                let a = -0.25 + 0.5 * i as f64 / 200.0;
+                (a.cos(), a.sin())
+            }),
+            circle,
+        ))
+        .map_err(&err)?
+        .label("unit circle (stability limit)")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], circle));
+    let c = colour(0);
+    chart
+        .draw_series(
+            locus.iter().flat_map(|(_, poles)| {
+                poles.iter().map(|p| Circle::new((p.re, p.im), 1, c.filled()))
+            }),
+        )
+        .map_err(&err)?
+        .label("poles for k_pd from 0 to 3× the given")
+        .legend(move |(x, y)| Circle::new((x + 10, y), 3, c.filled()));
+    let red = colour(1);
+    chart
+        .draw_series(chosen.iter().flat_map(|(_, poles)| {
+            poles.iter().map(|p| Cross::new((p.re, p.im), 6, red.stroke_width(2)))
+        }))
+        .map_err(&err)?
+        .label(format!("k_pd = {}", input.k_pd))
+        .legend(move |(x, y)| Cross::new((x + 10, y), 5, red.stroke_width(2)));
+    legend!(chart, SeriesLabelPosition::UpperLeft, err);
+    root.present().map_err(&err)?;
+    Ok(())
+}
+
+fn curve_offset_plot(input: &DesignInput, path: &Path) -> Result<()> {
+    let err = plot("curve_offset.png");
+    let points: Vec<(f64, f64)> = (10..=100)
+        .map(|i| i as f64 * 0.05)
+        .filter_map(|r| {
+            steady_curve_offset_m(r, input.k_p, input.k_pd, 0.0).ok().map(|y| (r, 100.0 * y))
+        })
+        .collect();
+    let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(&err)?;
+    let lo = points.iter().map(|p| p.1).fold(0.0, f64::min) * 1.1 - 1.0;
+    let hi = points.iter().map(|p| p.1).fold(0.0, f64::max) * 1.1 + 1.0;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(
+            "Steady offset on a right curve without κ_seg (eq. 7.31); with it, 0 (eq. 7.34)",
+            (SANS, 16),
+        )
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0.5..5.0, lo..hi)
+        .map_err(&err)?;
+    chart
+        .configure_mesh()
+        .x_desc("curve radius (m)")
+        .y_desc("y_ss (cm)")
+        .label_style((SANS, 12))
+        .draw()
+        .map_err(&err)?;
+    chart.draw_series(LineSeries::new(points, colour(0).stroke_width(2))).map_err(&err)?;
+    root.present().map_err(&err)?;
+    Ok(())
+}
+
+/// Write the three plots into `dir`, replacing it atomically.
+fn write_plots(input: &DesignInput, dir: &Path) -> Result<()> {
+    agv_plot::register_font()?;
+    if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+    }
+    let set = AtomicDir::create(dir)?;
+    let tmp = set.path();
+    step_plot(input, &tmp.join("step.png"))?;
+    locus_plot(input, &tmp.join("locus.png"))?;
+    curve_offset_plot(input, &tmp.join("curve_offset.png"))?;
+    for png in ["step.png", "locus.png", "curve_offset.png"] {
+        std::fs::File::open(tmp.join(png))?.sync_all()?;
+    }
+    set.commit()?;
+    Ok(())
+}
+
 pub fn run(args: AnalyzeArgs) -> Result<Outcome> {
-    let design = figures(&input(&args)?);
+    let design_input = input(&args)?;
+    if let Some(dir) = &args.plot {
+        write_plots(&design_input, dir)
+            .with_context(|| format!("writing the plots to {}", dir.display()))?;
+    }
+    let design = figures(&design_input);
     let mut text = design_text(&design);
     if args.tables {
         text.push_str(&tables_text());

@@ -26,30 +26,14 @@ use std::path::Path;
 
 use agv_fs::AtomicDir;
 use agv_plot::plotters::prelude::*;
-use agv_plot::{PlotError, SANS, colour};
+use agv_plot::{SANS, colour};
 use agv_validate::Observations;
 use agv_validate::Report;
 use agv_validate::metrics::match_notches;
 use agv_validate::stats::Proportion;
-use anyhow::{Context, Result, anyhow};
+use anyhow::{Context, Result};
 
-/// The legend every chart of the report draws (one style).
-macro_rules! legend {
-    ($chart:expr, $position:expr, $err:expr) => {
-        $chart
-            .configure_series_labels()
-            .position($position)
-            .label_font((SANS, 13))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .draw()
-            .map_err(&$err)?
-    };
-}
-
-fn plot(file: &str) -> impl Fn(PlotError) -> anyhow::Error + '_ {
-    move |e| anyhow!("{file}: plotting failed: {e}")
-}
+use crate::plots::{legend, plot};
 
 /// The rates of one variant in the coverage chart, with their nominals.
 fn rates(report: &Report, k: usize) -> Vec<(&'static str, Option<Proportion>, Option<f64>)> {
