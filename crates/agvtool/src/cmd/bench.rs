@@ -117,12 +117,11 @@ pub fn run(cmd: BenchCommand) -> Result<Outcome> {
     );
     let scenario = Scenario::from_toml_str(&text, "bench").map_err(|e| anyhow!("{e}"))?;
     let tables = Tables::shipped().context("shipped calibration")?;
-    // The bench measures throughput, not guidance: on laps of an hour the
-    // odometric bands along a board eventually pass ±0.5 m (the thesis saw
-    // long runs "deem itself to be lost", §8.11), so the lost threshold is
-    // widened to drive the whole hour.
-    let mut vehicle = VehicleConfig::default();
-    vehicle.bands.lost_half_width_m = 1e3;
+    // The thesis' defaults, lost threshold included: corrected on every
+    // lap, the vehicle drives the hour without getting lost (the final
+    // status is in the figures; an earlier core lost its way after about
+    // 17 minutes, issue 14).
+    let vehicle = VehicleConfig::default();
     let prepared =
         prepare(&scenario, "bench", vehicle, boards, &tables).map_err(|e| anyhow!("{e}"))?;
 
