@@ -322,7 +322,9 @@ pub fn expand_sound(
 /// correction has narrowed the bands to the measurement's interval, a
 /// single count (0.5° of heading, §7.3.2) takes the estimate out of them.
 /// The margin does not grow; the expansion then carries it like any other
-/// width.
+/// width. With calibrated wheels the count is each wheel's own (`k₁ + k₂`
+/// over the effective wheelbase for the heading, `(k₁ + k₂)/2` for the
+/// position; `2k_dr/W_b` and `k_dr` exactly at the defaults).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct QuantisationMargin {
     pub heading_rad: f64,
@@ -330,10 +332,10 @@ pub struct QuantisationMargin {
 }
 
 pub fn quantisation_margin(geometry: &Geometry) -> QuantisationMargin {
-    let k = geometry.metres_per_count;
-    let w = geometry.wheelbase_m;
-    if k.is_finite() && k > 0.0 && w.is_finite() && w > 0.0 {
-        QuantisationMargin { heading_rad: 2.0 * k / w, position_m: k }
+    let both = geometry.left_metres_per_count() + geometry.right_metres_per_count();
+    let w = geometry.effective_wheelbase_m();
+    if both.is_finite() && both > 0.0 && w.is_finite() && w > 0.0 {
+        QuantisationMargin { heading_rad: both / w, position_m: 0.5 * both }
     } else {
         QuantisationMargin { heading_rad: 0.0, position_m: 0.0 }
     }
@@ -454,7 +456,9 @@ impl ErrorBands {
     }
 
     /// Advance estimate and bands by one interval of signed counts
-    /// `n1` (left), `n2` (right) (6.11 *odom*). On error nothing changes.
+    /// `n1` (left), `n2` (right) (6.11 *odom*), with each wheel's
+    /// calibrated distance per count and the effective wheelbase
+    /// (`odometry::wheel_travel`, eq. 5.2). On error nothing changes.
     pub fn expand(
         &mut self,
         n1: i32,
@@ -462,16 +466,9 @@ impl ErrorBands {
         geometry: &Geometry,
         config: &BandConfig,
     ) -> Result<(), BandError> {
-        let k_dr = geometry.metres_per_count;
-        if !(k_dr.is_finite() && k_dr > 0.0) {
-            return Err(OdometryError::BadConstant { what: "metres_per_count", value: k_dr }.into());
-        }
-        self.expand_by_distances(
-            k_dr * f64::from(n1),
-            k_dr * f64::from(n2),
-            geometry.wheelbase_m,
-            config,
-        )
+        let travel = odometry::wheel_travel(n1, n2, geometry)?;
+        let wheelbase_m = odometry::effective_wheelbase_m(geometry)?;
+        self.expand_by_distances(travel.left_m, travel.right_m, wheelbase_m, config)
     }
 
     /// Advance estimate and bands by signed wheel distances in metres.

@@ -4,9 +4,12 @@
 //!
 //! # Model
 //!
-//! Over one interval the left and right wheels travel `Δd₁ = k_dr n₁` and
-//! `Δd₂ = k_dr n₂` (eqs. 5.2, 5.3). The heading changes by
-//! `Δθ = (Δd₁ − Δd₂) / W_b` (eq. 5.4: more travel on the left turns the vehicle
+//! Over one interval the left and right wheels travel `Δd₁ = k₁ n₁` and
+//! `Δd₂ = k₂ n₂` (eqs. 5.2, 5.3; the thesis has one `k_dr` for both, the
+//! calibrated configuration one per wheel: `k₁ = k_dr·2/(E_d + 1)`,
+//! `k₂ = k_dr·2E_d/(E_d + 1)`, Borenstein & Feng 1996, see
+//! `agv_types::config::Geometry`). The heading changes by
+//! `Δθ = (Δd₁ − Δd₂) / W_b` with the effective wheelbase `W_b·E_b` (eq. 5.4: more travel on the left turns the vehicle
 //! right, i.e. θ grows, in the clockwise convention of `agv_types`) and the
 //! reference point moves along an arc of radius `r = d̄ / Δθ` (eqs. 5.5–5.7),
 //! `d̄ = (Δd₁ + Δd₂)/2`; when `n₁ == n₂` the path is a straight line (§4.4.1).
@@ -166,11 +169,38 @@ pub fn advance_by_distances(
     })
 }
 
+/// Signed wheel distances `(Δd₁, Δd₂)` of counts `n1` (left), `n2`
+/// (right), eq. 5.2 with each wheel's calibrated distance per count.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WheelTravel {
+    pub left_m: f64,
+    pub right_m: f64,
+}
+
+/// [`WheelTravel`] of signed counts, `Δd = k n` per wheel (eq. 5.2;
+/// `k_dr` for both at the default `E_d = 1`). Errors on a non-positive or
+/// non-finite distance per count or diameter ratio.
+pub fn wheel_travel(n1: i32, n2: i32, geometry: &Geometry) -> Result<WheelTravel, OdometryError> {
+    positive("metres_per_count", geometry.metres_per_count)?;
+    positive("diameter_ratio", geometry.diameter_ratio)?;
+    let k1 = positive("left_metres_per_count", geometry.left_metres_per_count())?;
+    let k2 = positive("right_metres_per_count", geometry.right_metres_per_count())?;
+    Ok(WheelTravel { left_m: k1 * f64::from(n1), right_m: k2 * f64::from(n2) })
+}
+
+/// The effective wheelbase `W_b·E_b` (eq. 5.4), checked finite and
+/// positive.
+pub fn effective_wheelbase_m(geometry: &Geometry) -> Result<f64, OdometryError> {
+    positive("wheelbase_scale", geometry.wheelbase_scale)?;
+    positive("wheelbase_m", geometry.effective_wheelbase_m())
+}
+
 /// Pose after signed incremental counts `n1` (left) and `n2` (right):
-/// `Δd = k_dr n` (eq. 5.2) then [`advance_by_distances`].
+/// `Δd = k n` per wheel (eq. 5.2, [`wheel_travel`]) then
+/// [`advance_by_distances`] with the effective wheelbase.
 pub fn advance(pose: Pose, n1: i32, n2: i32, geometry: &Geometry) -> Result<Pose, OdometryError> {
-    let k_dr = positive("metres_per_count", geometry.metres_per_count)?;
-    advance_by_distances(pose, k_dr * f64::from(n1), k_dr * f64::from(n2), geometry.wheelbase_m)
+    let travel = wheel_travel(n1, n2, geometry)?;
+    advance_by_distances(pose, travel.left_m, travel.right_m, effective_wheelbase_m(geometry)?)
 }
 
 /// `s_x` of eq. 5.17: +1 in the first and fourth quadrants of θ ∈ [0, 2π),
@@ -218,7 +248,8 @@ pub fn advance_eq_5_19(
 ) -> Result<Pose, OdometryError> {
     check_pose(pose)?;
     let k_dr = positive("metres_per_count", geometry.metres_per_count)?;
-    let w_b = positive("wheelbase_m", geometry.wheelbase_m)?;
+    let w_b = effective_wheelbase_m(geometry)?;
+    let travel = wheel_travel(n1_travel, n2_travel, geometry)?;
     let d_n = direction.sign();
     let theta = wrap_two_pi(pose.heading_rad);
     let (sx, sy) = (s_x(theta), s_y(theta));
@@ -226,13 +257,24 @@ pub fn advance_eq_5_19(
     let n1 = f64::from(n1_travel);
     let n2 = f64::from(n2_travel);
 
-    let (dx, dy, dtheta) = if n1_travel == n2_travel {
-        // Straight line (§4.4.1, §6.11): resolve the distance along θ.
-        let d = k_dr * n1;
+    // The thesis' single k_dr when the wheels are equal (E_d = 1), so that
+    // this reference form is the printed one; per-wheel distances else.
+    let equal_wheels = geometry.diameter_ratio == 1.0;
+    let straight =
+        if equal_wheels { n1_travel == n2_travel } else { travel.left_m == travel.right_m };
+    let (dx, dy, dtheta) = if straight {
+        // Straight line (4.4.1, 6.11): resolve the distance along θ.
+        let d = if equal_wheels { k_dr * n1 } else { travel.left_m };
         (d_n * sx * d * abs_cos, d_n * sy * d * abs_sin, 0.0)
     } else {
-        let dtheta = k_dr * (n1 - n2) / w_b; // eq. 5.4
-        let r = k_dr * (n1 + n2) / (2.0 * dtheta); // eq. 5.6
+        let (d_diff, d_sum) = if equal_wheels {
+            (k_dr * (n1 - n2), k_dr * (n1 + n2))
+        } else {
+            // Distances in the direction of travel, as the counts are.
+            (travel.left_m - travel.right_m, travel.left_m + travel.right_m)
+        };
+        let dtheta = d_diff / w_b; // eq. 5.4
+        let r = d_sum / (2.0 * dtheta); // eq. 5.6
         let (sin_dt, one_minus_cos) = (dtheta.sin(), 1.0 - dtheta.cos());
         let dx1 = r * sin_dt * abs_cos; // eq. 5.10
         let dy1 = r * sin_dt * abs_sin; // eq. 5.11
@@ -285,5 +327,73 @@ mod tests {
         assert_eq!(sinc(0.0), 1.0);
         let x = 1e-4;
         assert!((sinc(x * (1.0 - 1e-12)) - x.sin() / x).abs() < 1e-15);
+    }
+
+    fn calibrated(diameter_ratio: f64, wheelbase_scale: f64) -> Geometry {
+        Geometry { diameter_ratio, wheelbase_scale, ..Geometry::default() }
+    }
+
+    #[test]
+    fn unequal_wheels_curve_a_straight_count_run_by_the_analytic_amount() {
+        // Equal counts on both wheels with E_d = D_R/D_L > 1: the right
+        // wheel travels further, so the vehicle turns left (θ falls) on a
+        // circle of radius d̄/Δθ per interval (eq. 5.4, 5.6).
+        for e_d in [1.004, 0.995] {
+            let g = calibrated(e_d, 1.0);
+            let (n, intervals) = (30, 200);
+            let mut pose = Pose::new(0.0, 0.0, 0.0);
+            for _ in 0..intervals {
+                pose = advance(pose, n, n, &g).unwrap();
+            }
+            let k = g.metres_per_count;
+            let (k1, k2) = (k * 2.0 / (e_d + 1.0), k * 2.0 * e_d / (e_d + 1.0));
+            let turn = f64::from(intervals) * f64::from(n) * (k1 - k2) / g.wheelbase_m;
+            let travelled = f64::from(intervals) * f64::from(n) * k;
+            let radius = travelled / turn;
+            let heading = agv_types::angle::angle_diff(pose.heading_rad, 0.0);
+            assert!((heading - turn).abs() < 1e-12, "{heading} vs {turn}");
+            assert!((pose.x_m - radius * turn.sin()).abs() < 1e-9);
+            assert!((pose.y_m - radius * (1.0 - turn.cos())).abs() < 1e-9);
+            assert!(turn.signum() == (1.0 - e_d).signum() && turn.abs() > 0.01);
+            // The thesis' own form agrees.
+            let p =
+                advance_eq_5_19(Pose::new(0.0, 0.0, 0.3), n, n, Direction::Forward, &g).unwrap();
+            let q = advance(Pose::new(0.0, 0.0, 0.3), n, n, &g).unwrap();
+            assert!((p.x_m - q.x_m).abs() < 1e-12 && (p.y_m - q.y_m).abs() < 1e-12);
+            assert!((p.heading_rad - q.heading_rad).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_wheelbase_scale_divides_the_heading_change_exactly() {
+        let base = Geometry::default();
+        let start = Pose::new(1.0, 2.0, 0.5);
+        for (n1, n2) in [(12, 4), (-3, 9), (40, -40)] {
+            let plain = advance(start, n1, n2, &base).unwrap();
+            for e_b in [0.98, 1.03] {
+                let p = advance(start, n1, n2, &calibrated(1.0, e_b)).unwrap();
+                let k = base.metres_per_count;
+                let expect = k * f64::from(n1 - n2) / (base.wheelbase_m * e_b);
+                let got = agv_types::angle::angle_diff(p.heading_rad, start.heading_rad);
+                assert!((got - expect).abs() < 1e-14, "{got} vs {expect}");
+                let plain_turn = agv_types::angle::angle_diff(plain.heading_rad, start.heading_rad);
+                assert!((got * e_b - plain_turn).abs() < 1e-14);
+            }
+        }
+        // Defaults: identical to the nominal constants bit for bit.
+        let n = advance(start, 7, 5, &base).unwrap();
+        let k = base.metres_per_count;
+        let d = advance_by_distances(start, k * 7.0, k * 5.0, base.wheelbase_m).unwrap();
+        assert_eq!(n, d);
+    }
+
+    #[test]
+    fn bad_calibration_factors_are_refused() {
+        for g in [calibrated(f64::NAN, 1.0), calibrated(1.0, 0.0), calibrated(-1.0, 1.0)] {
+            assert!(matches!(
+                advance(Pose::new(0.0, 0.0, 0.0), 1, 1, &g),
+                Err(OdometryError::BadConstant { .. })
+            ));
+        }
     }
 }

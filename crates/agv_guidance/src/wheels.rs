@@ -12,8 +12,11 @@
 //!   d_wheel) with d_wheel from k_dr (§5.3): the 7:36 reduction means the
 //!   wheel turns 7/36 of a motor revolution. (With it, one divisor count
 //!   on each wheel at 0.2 m/s is κ = 0.00226 m⁻¹, the thesis' 0.00227 of
-//!   §7.3.2.)
-//! * The timer divisor is `n = round(f/|v|)` with `v = f/n` (eq. 5.32, f =
+//!   7.3.2.) Each wheel has its own steps per metre when the configured
+//!   diameters differ (`Geometry::diameter_ratio`, Borenstein & Feng
+//!   1996), and `W_b` is the effective wheelbase `W_b·E_b`; at the
+//!   defaults both are the nominal values bit for bit.
+//! * The timer divisor is `n = round(f/|v|)` with `v = f/n` (5.32, f =
 //!   400 kHz); a speed below `f/max_divisor` is zero. The divisor is at
 //!   least 1.
 //! * Maximum speed: if a wheel would exceed `max_speed_m_s`, both wheel
@@ -24,12 +27,31 @@
 use agv_types::WheelOutput;
 use agv_types::config::{DriveConfig, Geometry};
 
-/// Motor steps per metre of wheel travel.
+/// Motor steps per metre of wheel travel of the nominal (mean) wheel.
 pub fn steps_per_metre(geometry: &Geometry, drive: &DriveConfig) -> f64 {
+    steps_per_metre_of(geometry.wheel_diameter_m(), drive)
+}
+
+fn steps_per_metre_of(wheel_diameter_m: f64, drive: &DriveConfig) -> f64 {
     let motor_revs_per_wheel_rev =
         f64::from(drive.gear_wheel_teeth) / f64::from(drive.gear_motor_teeth);
     f64::from(drive.steps_per_rev) * motor_revs_per_wheel_rev
-        / (std::f64::consts::PI * geometry.wheel_diameter_m())
+        / (std::f64::consts::PI * wheel_diameter_m)
+}
+
+/// Motor steps per metre of each wheel's travel, from its calibrated
+/// diameter (both [`steps_per_metre`] when `diameter_ratio` is 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WheelStepsPerMetre {
+    pub left: f64,
+    pub right: f64,
+}
+
+pub fn wheel_steps_per_metre(geometry: &Geometry, drive: &DriveConfig) -> WheelStepsPerMetre {
+    WheelStepsPerMetre {
+        left: steps_per_metre_of(geometry.left_wheel_diameter_m(), drive),
+        right: steps_per_metre_of(geometry.right_wheel_diameter_m(), drive),
+    }
 }
 
 /// One wheel after quantisation.
@@ -114,7 +136,7 @@ pub fn wheel_outputs(
     if !speed_m_s.is_finite() || !curvature_per_m.is_finite() {
         return Err(WheelError::NonFinite);
     }
-    let half = geometry.wheelbase_m * curvature_per_m / 2.0;
+    let half = geometry.effective_wheelbase_m() * curvature_per_m / 2.0;
     let mut left = speed_m_s * (1.0 + half);
     let mut right = speed_m_s * (1.0 - half);
     let fastest = left.abs().max(right.abs());
@@ -124,10 +146,10 @@ pub fn wheel_outputs(
         left *= scale;
         right *= scale;
     }
-    let spm = steps_per_metre(geometry, drive);
+    let spm = wheel_steps_per_metre(geometry, drive);
     let travel_sign = if speed_m_s < 0.0 { -1.0 } else { 1.0 };
-    let l = quantise(left, travel_sign, spm, drive);
-    let r = quantise(right, travel_sign, spm, drive);
+    let l = quantise(left, travel_sign, spm.left, drive);
+    let r = quantise(right, travel_sign, spm.right, drive);
     Ok(WheelSpeeds {
         output: WheelOutput { left_steps_per_s: l.steps_per_s, right_steps_per_s: r.steps_per_s },
         left: l,
@@ -265,5 +287,28 @@ mod tests {
         };
         assert!((symmetric - 0.00227).abs() / 0.00227 < 0.01, "{symmetric}");
         assert!(smallest <= symmetric * 0.6, "{smallest}");
+    }
+
+    #[test]
+    fn calibrated_wheels_realise_the_demanded_curvature() {
+        // With E_d ≠ 1 each wheel's step rate is its own speed over its own
+        // circumference; with E_b the curvature uses the effective
+        // wheelbase. The realised ground speeds then give the demand.
+        let d = DriveConfig::default();
+        let g = Geometry { diameter_ratio: 1.01, wheelbase_scale: 1.02, ..Geometry::default() };
+        let w = wheel_outputs(0.2, 0.5, &g, &d).unwrap();
+        let spm = wheel_steps_per_metre(&g, &d);
+        assert!((spm.left / spm.right - 1.01).abs() < 1e-12);
+        let v1 = w.output.left_steps_per_s / spm.left;
+        let v2 = w.output.right_steps_per_s / spm.right;
+        let k = (v1 - v2) / (g.effective_wheelbase_m() * 0.5 * (v1 + v2));
+        // Within the divisor quantisation (about 0.01 m⁻¹ at 0.2 m/s).
+        assert!((k - 0.5).abs() < 0.02, "{k}");
+        assert!((0.5 * (v1 + v2) - 0.2).abs() < 1e-3);
+        // The defaults are the nominal steps per metre exactly.
+        let g0 = Geometry::default();
+        let spm0 = wheel_steps_per_metre(&g0, &d);
+        assert_eq!(spm0.left, steps_per_metre(&g0, &d));
+        assert_eq!(spm0.right, steps_per_metre(&g0, &d));
     }
 }

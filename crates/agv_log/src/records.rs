@@ -112,6 +112,9 @@ impl VehicleRecord {
     ///   `residual`, not the newer default, and replays as it ran.
     /// * Nor `correction.compensate_filter_lag`; its cores used the fitted
     ///   end points as they were, so a version-1 record gets `false`.
+    /// * Versions 1 and 2 had no `geometry.diameter_ratio` or
+    ///   `geometry.wheelbase_scale`; their cores used equal wheels and the
+    ///   nominal wheelbase, which are the defaults (1), so nothing changes.
     pub fn upgraded(mut self) -> Self {
         if self.format_version < 2 {
             self.config.bands.count_quantisation = false;
@@ -180,6 +183,20 @@ mod upgrade_tests {
             IntervalSigma::Characterisation
         );
         assert!(v2.upgraded().config.correction.compensate_filter_lag);
+    }
+
+    #[test]
+    fn a_version_2_vehicle_record_has_equal_wheels_and_the_nominal_wheelbase() {
+        let mut v2 = serde_json::to_value(VehicleRecord {
+            format_version: 2,
+            config: VehicleConfig::default(),
+        })
+        .unwrap();
+        let geometry = v2["config"]["geometry"].as_object_mut().unwrap();
+        geometry.remove("diameter_ratio");
+        geometry.remove("wheelbase_scale");
+        let v2: VehicleRecord = serde_json::from_value(v2).unwrap();
+        assert_eq!(v2.upgraded().config, VehicleConfig::default());
     }
 }
 

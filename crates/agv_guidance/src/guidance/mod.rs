@@ -241,7 +241,7 @@ impl Guidance {
         let speed_of_sound_m_s = speed_of_sound_m_s(config.sonar.temperature_c)
             .map_err(|e| SetupError::SpeedOfSound(e.to_string()))?;
         let scale = SteeringScale {
-            wheelbase_m: config.geometry.wheelbase_m,
+            wheelbase_m: config.geometry.effective_wheelbase_m(),
             steps_per_metre: steps_per_metre(&config.geometry, &config.drive),
         };
         let first_path = queue.commands.first().and_then(PreparedCommand::path);
@@ -524,7 +524,7 @@ impl Run {
             t_prev_ns: since.start_ns,
             t_now_ns: frame.stamp_ns,
             heading_local_rad: local.heading_rad,
-            turn_per_m: commanded_turn_per_m(self.last_wheels, plan.cfg.geometry.wheelbase_m),
+            turn_per_m: commanded_turn_per_m(self.last_wheels, &plan.cfg.geometry),
             track_offset_m: self.corrector.track_offset_m(),
         };
         Some(datproc::datproc(&mut self.tracks, &ctx, &frame.echoes))
@@ -721,10 +721,14 @@ fn moving_command(cmd: &PreparedCommand) -> bool {
 /// so this is the interval's turn rate without the encoders' quantisation
 /// (§7.3.2: one count is 0.5° of heading), which over one interval
 /// would swamp it (a 0.44 rad/m rate step at 2 cm of travel). 0 when the
-/// vehicle is (nearly) not moving.
-fn commanded_turn_per_m(wheels: WheelOutput, wheelbase_m: f64) -> f64 {
-    let (left, right) = (wheels.left_steps_per_s, wheels.right_steps_per_s);
+/// vehicle is (nearly) not moving. With calibrated wheels each step rate
+/// is weighted by its wheel's distance per count over the mean (`k₁/k_dr`,
+/// `k₂/k_dr`: exactly 1 at `E_d = 1`) and `W_b` is the effective wheelbase.
+fn commanded_turn_per_m(wheels: WheelOutput, geometry: &agv_types::config::Geometry) -> f64 {
+    let k = geometry.metres_per_count;
+    let left = wheels.left_steps_per_s * (geometry.left_metres_per_count() / k);
+    let right = wheels.right_steps_per_s * (geometry.right_metres_per_count() / k);
     let mean = 0.5 * (left + right);
-    let rate = (left - right) / (wheelbase_m * mean);
+    let rate = (left - right) / (geometry.effective_wheelbase_m() * mean);
     if mean.abs() > 1e-9 && rate.is_finite() { rate } else { 0.0 }
 }
