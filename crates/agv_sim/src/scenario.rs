@@ -23,6 +23,11 @@
 //! left_diameter_scale = 1.002
 //! unevenness = { amplitude = 0.02, cell_m = 0.5, floor_seed = 3 }
 //!
+//! [odometry.diameter_step]           # vehicle::DiameterStep (a tyre or load change)
+//! at_s = 30.0                        # from the first control interval at or after it
+//! wheel = "left"                     # or "right"
+//! scale = 1.005                      # that wheel's true diameter × scale, in [0.9, 1.1]
+//!
 //! [sonar]                            # sonar::SonarNoise
 //! spurious_low_rate = 0.002
 //!
@@ -419,6 +424,23 @@ end_s = 8.0
             assert!(e.contains(key), "missing {key} in {e}");
         }
         assert!(e.starts_with("bad.toml"), "{e}");
+    }
+
+    #[test]
+    fn a_diameter_step_is_read_and_checked_with_its_key() {
+        let step = "\n[odometry.diameter_step]\nat_s = 30.0\nwheel = \"left\"\nscale = 1.005\n";
+        let text = FULL.replace("[sonar]", &format!("{step}\n[sonar]"));
+        let s = Scenario::from_toml_str(&text, "ok.toml").unwrap();
+        let got = s.odometry.diameter_step.unwrap();
+        assert_eq!((got.at_s, got.wheel, got.scale), (30.0, crate::vehicle::Wheel::Left, 1.005));
+        let e =
+            err(&text.replace("scale = 1.005", "scale = 1.5").replace("at_s = 30.0", "at_s = nan"));
+        assert!(e.contains("odometry.diameter_step.scale"), "{e}");
+        assert!(e.contains("odometry.diameter_step.at_s"), "{e}");
+        let e = err(&text.replace("\"left\"", "\"middle\""));
+        assert!(e.contains("bad.toml") && e.contains("middle") && e.contains("line"), "{e}");
+        let e = err(&text.replace("wheel = \"left\"\n", ""));
+        assert!(e.contains("wheel"), "{e}");
     }
 
     #[test]

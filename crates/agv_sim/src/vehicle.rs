@@ -14,7 +14,9 @@
 //!    the same route gives the same error, as tables 8.1/8.2 show;
 //! 2. wheel slip on tight curvatures — a fraction of the wheel-speed
 //!    difference is lost, growing with |κ|;
-//! 3. true wheel diameters and wheelbase differing from the nominal ones;
+//! 3. true wheel diameters and wheelbase differing from the nominal ones
+//!    (optionally one wheel's diameter changing at a given time, a load or
+//!    tyre change: [`DiameterStep`]);
 //! 4. quantisation is the encoders' business (`encoders.rs`);
 //!
 //! plus an optional per-interval random travel error and stepper stall
@@ -27,6 +29,13 @@
 //! by exact constant-curvature arcs over sub-steps of at most 1 ms, so with
 //! a flat floor and no slip the pose equals the analytic arc exactly (up to
 //! rounding). Heading is kept in `[0, 2π)`.
+//!
+//! The *nominal* vehicle is `Geometry::metres_per_count` (the wheel
+//! diameter, 5.3) and `Geometry::wheelbase_m`. The configuration's
+//! odometric calibration factors (`diameter_ratio`, `wheelbase_scale`) are
+//! the guidance core's belief about the vehicle and do not change the
+//! simulated truth, so a calibrated configuration is judged against the
+//! same true vehicle as the uncalibrated one.
 
 use agv_types::Pose;
 use agv_types::WheelOutput;
@@ -110,6 +119,44 @@ impl Validate for StallConfig {
     }
 }
 
+/// Which drive wheel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Wheel {
+    Left,
+    Right,
+}
+
+/// A step change of one wheel's true diameter at a given time (a load or
+/// tyre change; issue 11's tracking test): from `at_s` on, that wheel's
+/// true diameter is multiplied by `scale` (on top of its
+/// `*_diameter_scale`). The change takes effect at the first control
+/// interval that starts at or after `at_s` (to 1 µs), so its time
+/// resolution is the control interval. Deterministic: no randomness.
+///
+/// ```toml
+/// [odometry.diameter_step]
+/// at_s = 30.0
+/// wheel = "left"
+/// scale = 1.005
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DiameterStep {
+    /// Seconds from the start of the run.
+    pub at_s: f64,
+    pub wheel: Wheel,
+    /// New true diameter / the one before the step.
+    pub scale: f64,
+}
+
+impl Validate for DiameterStep {
+    fn validate(&self, i: &mut Issues) {
+        i.non_negative("at_s", self.at_s);
+        i.in_range("scale", self.scale, 0.9, 1.1);
+    }
+}
+
 /// The true drive's departures from the nominal vehicle configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -129,6 +176,8 @@ pub struct OdometryErrors {
     /// ground travel (not repeatable between runs with different seeds).
     pub random_travel_sigma: f64,
     pub stall: Option<StallConfig>,
+    /// One wheel's diameter changes at a given time.
+    pub diameter_step: Option<DiameterStep>,
 }
 
 impl Default for OdometryErrors {
@@ -142,6 +191,7 @@ impl Default for OdometryErrors {
             unevenness: Unevenness::default(),
             random_travel_sigma: 0.0,
             stall: None,
+            diameter_step: None,
         }
     }
 }
@@ -157,6 +207,9 @@ impl Validate for OdometryErrors {
         i.in_range("random_travel_sigma", self.random_travel_sigma, 0.0, 0.1);
         if let Some(stall) = &self.stall {
             i.section("stall", |i| stall.validate(i));
+        }
+        if let Some(step) = &self.diameter_step {
+            i.section("diameter_step", |i| step.validate(i));
         }
     }
 }
@@ -251,6 +304,17 @@ pub struct Drive {
     right_rev: f64,
     left_ground_m: f64,
     right_ground_m: f64,
+    /// Time driven so far (sum of the intervals).
+    elapsed_s: f64,
+    /// The diameter step is still to come.
+    step_pending: bool,
+    /// Rolled distance before the diameter step and the revolutions at
+    /// it (both 0 without a step, so `rolled_m` is `rev × circumference`
+    /// bit for bit).
+    left_rolled_before_m: f64,
+    right_rolled_before_m: f64,
+    left_rev_at_step: f64,
+    right_rev_at_step: f64,
 }
 
 impl Drive {
@@ -277,7 +341,39 @@ impl Drive {
             right_rev: 0.0,
             left_ground_m: 0.0,
             right_ground_m: 0.0,
+            elapsed_s: 0.0,
+            step_pending: errors.diameter_step.is_some(),
+            left_rolled_before_m: 0.0,
+            right_rolled_before_m: 0.0,
+            left_rev_at_step: 0.0,
+            right_rev_at_step: 0.0,
         }
+    }
+
+    /// Apply the diameter step if its time has come (see [`DiameterStep`]).
+    fn apply_diameter_step(&mut self) {
+        let Some(step) = self.errors.diameter_step.as_ref().filter(|_| self.step_pending) else {
+            return;
+        };
+        if self.elapsed_s + 1e-6 < step.at_s {
+            return;
+        }
+        self.step_pending = false;
+        self.left_rolled_before_m +=
+            (self.left_rev - self.left_rev_at_step) * self.left_circumference_m;
+        self.right_rolled_before_m +=
+            (self.right_rev - self.right_rev_at_step) * self.right_circumference_m;
+        self.left_rev_at_step = self.left_rev;
+        self.right_rev_at_step = self.right_rev;
+        match step.wheel {
+            Wheel::Left => self.left_circumference_m *= step.scale,
+            Wheel::Right => self.right_circumference_m *= step.scale,
+        }
+    }
+
+    /// The true circumferences now (left, right), after any diameter step.
+    pub fn circumferences_m(&self) -> (f64, f64) {
+        (self.left_circumference_m, self.right_circumference_m)
     }
 
     pub fn pose(&self) -> Pose {
@@ -294,9 +390,15 @@ impl Drive {
         (self.left_rev, self.right_rev)
     }
 
-    /// Cumulative signed rolled distance: revolutions × true circumference.
+    /// Cumulative signed rolled distance: revolutions × true circumference
+    /// (each revolution with the circumference it had).
     pub fn rolled_m(&self) -> (f64, f64) {
-        (self.left_rev * self.left_circumference_m, self.right_rev * self.right_circumference_m)
+        (
+            self.left_rolled_before_m
+                + (self.left_rev - self.left_rev_at_step) * self.left_circumference_m,
+            self.right_rolled_before_m
+                + (self.right_rev - self.right_rev_at_step) * self.right_circumference_m,
+        )
     }
 
     /// Cumulative signed ground (floor-plane) travel of each wheel.
@@ -336,6 +438,7 @@ impl Drive {
         interval_s: f64,
         sample_offsets_s: &[f64],
     ) -> IntervalMotion {
+        self.apply_diameter_step();
         let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
         let command_rejected =
             !wheels.left_steps_per_s.is_finite() || !wheels.right_steps_per_s.is_finite();
@@ -398,6 +501,7 @@ impl Drive {
         for _ in samples {
             sampled_poses.push(self.pose);
         }
+        self.elapsed_s += interval_s;
         IntervalMotion { sampled_poses, left_stalled, right_stalled, command_rejected }
     }
 
@@ -714,5 +818,43 @@ mod tests {
                 assert_pose(whole, analytic(p, 0.5 * (l + r), k), 1e-9);
             }
         }
+    }
+
+    #[test]
+    fn a_diameter_step_turns_a_straight_run_from_its_time_on() {
+        let step = DiameterStep { at_s: 1.0, wheel: Wheel::Left, scale: 1.005 };
+        let errors = OdometryErrors { diameter_step: Some(step), ..OdometryErrors::default() };
+        let start = Pose::new(0.0, 0.0, 0.0);
+        let mut d = drive_with(&errors, start);
+        let rate = 1000.0;
+        // Ten intervals of 0.1 s: the step is due at the eleventh.
+        for _ in 0..10 {
+            d.advance(wheels(rate, rate), 0.1, &[]);
+        }
+        let s = rate * 1.0 * m_per_step();
+        assert_pose(d.pose(), analytic(start, s, 0.0), 1e-9);
+        let before = d.pose();
+        for _ in 0..10 {
+            d.advance(wheels(rate, rate), 0.1, &[]);
+        }
+        // Left wheel 0.5 % larger: it travels further, a right turn
+        // (θ grows) of curvature (v_l − v_r) / (W_b v̄).
+        let (v_l, v_r) = (1.005 * rate * m_per_step(), rate * m_per_step());
+        let mean = 0.5 * (v_l + v_r);
+        let k = (v_l - v_r) / (geometry().wheelbase_m * mean);
+        assert_pose(d.pose(), analytic(before, mean * 1.0, k), 1e-9);
+        let (l, r) = d.rolled_m();
+        assert!((l - (s + v_l)).abs() < 1e-12 && (r - 2.0 * s).abs() < 1e-12, "{l} {r}");
+        assert!((d.circumferences_m().0 / d.circumferences_m().1 - 1.005).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_diameter_step_is_validated() {
+        let mut issues = Issues::default();
+        let bad = DiameterStep { at_s: -1.0, wheel: Wheel::Right, scale: f64::NAN };
+        let errors = OdometryErrors { diameter_step: Some(bad), ..OdometryErrors::default() };
+        issues.section("odometry", |i| errors.validate(i));
+        let keys: Vec<&str> = issues.issues().iter().map(|i| i.key.as_str()).collect();
+        assert_eq!(keys, ["odometry.diameter_step.at_s", "odometry.diameter_step.scale"]);
     }
 }
