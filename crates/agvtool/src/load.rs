@@ -17,6 +17,32 @@ pub fn vehicle(path: &Path) -> Result<VehicleConfig> {
     Ok(VehicleConfig::from_toml_str(&text, &path.display().to_string())?)
 }
 
+/// A vehicle-configuration *patch* (e.g. `agvtool tune -o tuned.toml`):
+/// a TOML document with some keys of the vehicle configuration, as the
+/// dotted `KEY=VALUE` assignments of `replay --set` (its leaves, in
+/// order). They are checked against the default configuration here, so a
+/// bad key fails naming the file; applied, they go through the same
+/// `--set` path (`agv_replay::overrides::apply_set`).
+pub fn patch(path: &Path) -> Result<Vec<String>> {
+    let name = path.display().to_string();
+    let text = read_text(path)?;
+    let table: toml::Table = agv_types::config::parse_toml(&text, &name)?;
+    fn leaves(prefix: &str, table: &toml::Table, out: &mut Vec<String>) {
+        for (key, value) in table {
+            let key = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+            match value {
+                toml::Value::Table(t) => leaves(&key, t, out),
+                v => out.push(format!("{key}={v}")),
+            }
+        }
+    }
+    let mut sets = Vec::new();
+    leaves("", &table, &mut sets);
+    agv_replay::overrides::apply_set(&VehicleConfig::default(), &sets)
+        .with_context(|| format!("{name}: not a vehicle-configuration patch"))?;
+    Ok(sets)
+}
+
 /// A board map file, validated.
 pub fn boards(path: &Path) -> Result<BoardMap> {
     let text = read_text(path)?;

@@ -25,6 +25,7 @@ Examples:
   agvtool config show > vehicle.toml
   agvtool analyze --k-l 0.2 --k-pd 0.823 --tables
   agvtool plan data/routes/two-corners.toml -o route.txt
+  agvtool tune runs/ -o tuned.toml --umbmark
 
 Exit codes:
   0  success
@@ -71,6 +72,9 @@ enum Command {
     /// Plan a route of right-angled corners into a command queue (§6.8,
     /// appendix 3), checked like `queue check`.
     Plan(cmd::plan::PlanArgs),
+    /// Calibrate the odometry (E_d, E_b, k) from logs with ground truth or
+    /// UMBmark squares; write a vehicle-configuration patch.
+    Tune(cmd::tune::TuneArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -86,6 +90,7 @@ fn main() -> std::process::ExitCode {
         Command::Validate(a) => cmd::validate::run(a),
         Command::Analyze(a) => cmd::analyze::run(a),
         Command::Plan(a) => cmd::plan::run(a),
+        Command::Tune(a) => cmd::tune::run(a),
     };
     exit::report(result)
 }

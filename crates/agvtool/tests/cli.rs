@@ -534,3 +534,160 @@ fn plan_turns_a_route_into_a_queue_that_checks_and_the_simulator_drives() {
     assert_eq!(code(&o), 3, "{err}");
     assert!(err.contains("aisle_width"), "{err}");
 }
+
+/// `agvtool tune` (issue 11): UMBmark and ground-truth calibration, the
+/// patch it writes loaded by `replay --patch`, `simulate --patch` and
+/// `validate --variant NAME:@FILE`, and bad input refused.
+mod tune {
+    use super::*;
+
+    /// Seed 1 of both UMBmark squares into `dir` (with `--patch` if given).
+    fn squares(dir: &Path, patch: Option<&Path>) {
+        for d in ["cw", "ccw"] {
+            let scenario = format!("data/scenarios/umbmark-{d}.toml");
+            let mut args = vec!["simulate", &scenario, "--seeds", "1", "-o", dir.to_str().unwrap()];
+            if let Some(p) = patch {
+                args.extend(["--patch", p.to_str().unwrap()]);
+            }
+            let o = agvtool(&args);
+            assert_eq!(code(&o), 0, "{:?}", text(&o));
+        }
+    }
+
+    fn e_max(out: &str) -> f64 {
+        let line = out.lines().find(|l| l.contains("E_max,syst")).unwrap();
+        line.split_whitespace().nth(1).unwrap().parse().unwrap()
+    }
+
+    #[test]
+    fn umbmark_patch_shrinks_the_systematic_error_and_loads_everywhere() {
+        let dir = tempfile::tempdir().unwrap();
+        let before = dir.path().join("before");
+        squares(&before, None);
+        let tuned = dir.path().join("tuned.toml");
+        let json = dir.path().join("tune.json");
+        let o = agvtool(&[
+            "tune",
+            before.to_str().unwrap(),
+            "--umbmark",
+            "-o",
+            tuned.to_str().unwrap(),
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        let (out, err) = text(&o);
+        assert_eq!(code(&o), 0, "{err}");
+        let e_before = e_max(&out);
+        // The scenarios' known error: E_d = 1.002/0.998, E_b = 1 + 7 mm / W_b.
+        let cfg = agv_types::VehicleConfig::from_toml_str(
+            &std::fs::read_to_string(&tuned).unwrap(),
+            "tuned.toml",
+        )
+        .unwrap();
+        assert!((cfg.geometry.diameter_ratio - 1.002 / 0.998).abs() < 2e-4, "{out}");
+        let e_b = 1.0 + 0.007 / agv_types::config::Geometry::default().wheelbase_m;
+        assert!((cfg.geometry.wheelbase_scale - e_b).abs() < 2e-3, "{out}");
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+        assert_eq!(report["method"], "umbmark");
+
+        // simulate --patch: the core calibrated, the rig unchanged.
+        let after = dir.path().join("after");
+        squares(&after, Some(&tuned));
+        let again = dir.path().join("again.toml");
+        let o =
+            agvtool(&["tune", after.to_str().unwrap(), "--umbmark", "-o", again.to_str().unwrap()]);
+        let (out, err) = text(&o);
+        assert_eq!(code(&o), 0, "{err}");
+        assert!(e_max(&out) * 10.0 < e_before, "before {e_before}, after: {out}");
+        // The calibrated log replays identically; replay --patch loads.
+        let log = after.join("umbmark-cw-seed1.mcap");
+        let o = agvtool(&["replay", log.to_str().unwrap()]);
+        assert_eq!(code(&o), 0, "{:?}", text(&o));
+        let log = before.join("umbmark-cw-seed1.mcap");
+        let o = agvtool(&["replay", log.to_str().unwrap(), "--patch", tuned.to_str().unwrap()]);
+        let (out, err) = text(&o);
+        assert_eq!(code(&o), 0, "{err}");
+        assert!(out.contains("against the log's configuration"), "{out}");
+        // validate --variant NAME:@FILE loads it as a variant.
+        let variant = format!("tuned:@{}", tuned.display());
+        let o = agvtool(&["validate", before.to_str().unwrap(), "--variant", &variant]);
+        let (out, err) = text(&o);
+        assert_eq!(code(&o), 0, "{err}");
+        assert!(out.contains("tuned"), "{out}");
+
+        // Against the ground truth of the same logs: all three constants.
+        let truth = dir.path().join("truth.toml");
+        let o = agvtool(&["tune", before.to_str().unwrap(), "-o", truth.to_str().unwrap()]);
+        let (out, err) = text(&o);
+        assert_eq!(code(&o), 0, "{err}");
+        assert!(out.contains("95 %") && out.contains("metres_per_count"), "{out}");
+        let text_out = std::fs::read_to_string(&truth).unwrap();
+        assert!(text_out.contains("metres_per_count = "), "{text_out}");
+    }
+
+    #[test]
+    fn bad_input_is_refused_naming_it_and_nothing_is_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let out_file = dir.path().join("tuned.toml");
+        let refused = |args: &[&str], needles: &[&str]| {
+            let mut all = vec!["tune"];
+            all.extend_from_slice(args);
+            all.extend(["-o", out_file.to_str().unwrap()]);
+            let o = agvtool(&all);
+            let (_, err) = text(&o);
+            assert_eq!(code(&o), 3, "{err}");
+            for n in needles {
+                assert!(err.contains(n), "missing {n:?} in {err}");
+            }
+            assert!(!out_file.exists());
+        };
+        // A rig log: no truth (and no fixes-based estimation yet).
+        let contents =
+            LogReader::default().read_path(root().join("data/sample-8.10.3.mcap")).unwrap();
+        let rig = dir.path().join("rig.mcap");
+        let mut w = LogWriter::create(&rig).unwrap();
+        for r in &contents.records {
+            if !matches!(r.record, LogRecord::Truth(_) | LogRecord::Echo(_) | LogRecord::Passage(_))
+            {
+                w.write_at(r.log_time_ns, &r.record).unwrap();
+            }
+        }
+        w.finish().unwrap();
+        refused(&[rig.to_str().unwrap()], &["rig.mcap", "no ground truth"]);
+        // A single straight run: nothing about the wheelbase.
+        let straight = dir.path().join("straight.mcap");
+        let o = agvtool(&[
+            "simulate",
+            "data/scenarios/section-8.10.1-uncorrected.toml",
+            "-o",
+            straight.to_str().unwrap(),
+        ]);
+        assert_eq!(code(&o), 0, "{:?}", text(&o));
+        refused(&[straight.to_str().unwrap()], &["wheelbase is not identifiable", "drive a curve"]);
+        // Logs of two vehicles.
+        let patch = dir.path().join("p.toml");
+        std::fs::write(&patch, "[geometry]\nwheelbase_scale = 1.01\n").unwrap();
+        let other = dir.path().join("other.mcap");
+        let o = agvtool(&[
+            "simulate",
+            "data/scenarios/section-8.10.1-uncorrected.toml",
+            "--patch",
+            patch.to_str().unwrap(),
+            "-o",
+            other.to_str().unwrap(),
+        ]);
+        assert_eq!(code(&o), 0, "{:?}", text(&o));
+        refused(
+            &[straight.to_str().unwrap(), other.to_str().unwrap()],
+            &["straight.mcap", "other.mcap", "different vehicles", "wheelbase_scale"],
+        );
+        // A patch with a bad key fails naming the file and the key.
+        std::fs::write(&patch, "[geometry]\nwheelbase_scal = 1.01\n").unwrap();
+        let o =
+            agvtool(&["replay", straight.to_str().unwrap(), "--patch", patch.to_str().unwrap()]);
+        let (_, err) = text(&o);
+        assert_eq!(code(&o), 3, "{err}");
+        assert!(err.contains("p.toml") && err.contains("wheelbase_scal"), "{err}");
+    }
+}

@@ -40,13 +40,14 @@ const POLARS_ALLOWED: &[&str] = &["agv_table", "agv_calibrate"];
 /// "polars stays out of the core, the log layer, the simulator and the
 /// replay driver").
 const POLARS_FREE: &[&str] =
-    &["agv_types", "agv_guidance", "agv_log", "agv_sim", "agv_replay", "agv_validate"];
+    &["agv_types", "agv_guidance", "agv_log", "agv_sim", "agv_replay", "agv_validate", "agv_tune"];
 
 /// polars, Rerun and the workspace crates that pull them in.
 const TABLES_AND_VIEWER: &[&str] = &["polars", "rerun", "agv_table", "agv_viz"];
 
-/// The layers that do no I/O: the types and the guidance core.
-const IO_FREE: &[&str] = &["agv_types", "agv_guidance"];
+/// The layers that do no I/O: the types, the guidance core and the
+/// odometric calibration.
+const IO_FREE: &[&str] = &["agv_types", "agv_guidance", "agv_tune"];
 
 /// Crates whose job is file I/O (the atomic writer, the log, MCAP).
 const IO_CRATES: &[&str] = &["agv_fs", "agv_log", "mcap", "tempfile"];
@@ -159,6 +160,13 @@ const RULES: &[Rule] = &[
         deps: Deps::Named(&["agv_sim"]),
         reach: Reach::Transitive,
         why: "validation scores logs against the truth they carry, not against the simulator",
+    },
+    Rule::NoDeps {
+        who: Who::Crates(&["agv_tune"]),
+        deps: Deps::WorkspaceExcept(&["agv_types", "agv_guidance"]),
+        reach: Reach::Transitive,
+        why: "the odometric calibration is named data in, estimates out: no simulator, log, \
+              table or viewer crate",
     },
     Rule::NoDeps {
         who: Who::AllExcept(&[BINARY]),

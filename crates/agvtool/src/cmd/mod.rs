@@ -9,5 +9,6 @@ pub mod plan;
 pub mod queue;
 pub mod replay;
 pub mod simulate;
+pub mod tune;
 pub mod validate;
 pub mod validate_report;

@@ -20,6 +20,11 @@ pub struct ReplayArgs {
     /// Replace the log's vehicle configuration (TOML).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Apply a vehicle-configuration patch (TOML with some keys, e.g. the
+    /// output of `agvtool tune`) to the log's configuration (after
+    /// --config, before --set; the keys go through the --set path).
+    #[arg(long, value_name = "FILE.toml")]
+    pub patch: Option<PathBuf>,
     /// Replace the log's calibration tables with a directory's.
     #[arg(long)]
     pub calibration: Option<PathBuf>,
@@ -91,7 +96,10 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
     let input = LogInput::from_records(&name, &contents.records, Some(&contents.report))?;
     let overrides = Overrides {
         config: args.config.as_deref().map(load::vehicle).transpose()?,
-        set: args.set.clone(),
+        set: match &args.patch {
+            Some(p) => load::patch(p)?.into_iter().chain(args.set.iter().cloned()).collect(),
+            None => args.set.clone(),
+        },
         calibration: args.calibration.as_deref().map(load::calibration).transpose()?,
     };
     let window = Window {

@@ -16,7 +16,7 @@ use agv_sim::closed_loop::{ClosedLoop, Prepared, Tables, prepare};
 use agv_sim::record::{frame_records, header_records};
 use agv_sim::scenario::{BoardsSource, VehicleSource};
 use agv_types::state::StepState;
-use agv_types::{BoardMap, Pose};
+use agv_types::{BoardMap, Pose, VehicleConfig};
 use anyhow::{Context, Result};
 use clap::Args;
 use rayon::prelude::*;
@@ -51,6 +51,12 @@ pub struct SimulateArgs {
     /// format); default: the thesis' Tables 4.1/4.2.
     #[arg(long)]
     pub truth: Option<PathBuf>,
+    /// A vehicle-configuration patch (TOML with some keys, e.g. the output
+    /// of `agvtool tune`) for the guidance core's configuration only: the
+    /// simulated vehicle (the truth) stays the scenario's, so a calibration
+    /// can be tried on the same rig.
+    #[arg(long, value_name = "FILE.toml")]
+    pub patch: Option<PathBuf>,
 }
 
 /// The seeds of a batch, in the order given.
@@ -104,8 +110,22 @@ pub fn run(args: SimulateArgs) -> Result<Outcome> {
     let calibration = load::calibration_or_shipped(args.calibration.as_deref())?;
     let truth = load::calibration_or_shipped(args.truth.as_deref())?;
     let tables = Tables { truth: truth.characterisation, calibration };
+    let core_vehicle = match &args.patch {
+        Some(p) => agv_replay::apply_set(&vehicle, &load::patch(p)?)
+            .with_context(|| format!("{name} with {}", p.display()))?,
+        None => vehicle.clone(),
+    };
+    let prepare = |s: &Scenario| -> Result<Prepared> {
+        let mut prepared = prepare(s, &name, core_vehicle.clone(), boards.clone(), &tables)?;
+        // The patch is the core's belief; the rig is the scenario's vehicle.
+        prepared.rig.vehicle = VehicleConfig {
+            correction: prepared.rig.vehicle.correction.clone(),
+            ..vehicle.clone()
+        };
+        Ok(prepared)
+    };
     let Some(Seeds(seeds)) = &args.seeds else {
-        let prepared = prepare(&scenario, &name, vehicle, boards, &tables)?;
+        let prepared = prepare(&scenario)?;
         if prepared.appended_stop {
             eprintln!(
                 "note: {name}: the queue did not end with a stop; appended ST,0 (stpchk, §6.10)"
@@ -124,7 +144,7 @@ pub fn run(args: SimulateArgs) -> Result<Outcome> {
     for &seed in seeds {
         let mut s = scenario.clone();
         s.seed = seed;
-        let prepared = prepare(&s, &name, vehicle.clone(), boards.clone(), &tables)?;
+        let prepared = prepare(&s)?;
         jobs.push((prepared, args.output.join(format!("{stem}-seed{seed}.mcap"))));
     }
     if jobs.first().is_some_and(|(p, _)| p.appended_stop) {

@@ -41,8 +41,9 @@ pub struct ValidateArgs {
     #[arg(required = true, value_name = "LOGS")]
     pub logs: Vec<String>,
     /// Also replay every log with this variant: NAME:KEY=VALUE[,KEY=VALUE...]
-    /// (the keys of `replay --set`). The logs' own configuration is the
-    /// variant `baseline`.
+    /// (the keys of `replay --set`), or NAME:@FILE.toml for a
+    /// vehicle-configuration patch (e.g. from `agvtool tune`). The logs'
+    /// own configuration is the variant `baseline`.
     #[arg(long = "variant", value_name = "NAME:KEY=VALUE,...")]
     pub variants: Vec<String>,
     /// Sweep one key over values, one variant per value (named KEY=VALUE),
@@ -81,7 +82,7 @@ pub struct ValidateArgs {
 }
 
 /// The log files named by the arguments, in order, without repeats.
-fn expand(patterns: &[String]) -> Result<Vec<PathBuf>> {
+pub(crate) fn expand(patterns: &[String]) -> Result<Vec<PathBuf>> {
     let mut out: Vec<PathBuf> = Vec::new();
     for p in patterns {
         let path = Path::new(p);
@@ -121,7 +122,7 @@ fn expand(patterns: &[String]) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
-fn load(path: &Path) -> Result<LogInput> {
+pub(crate) fn load(path: &Path) -> Result<LogInput> {
     let contents = LogReader::default().read_path(path)?;
     let name = path.display().to_string();
     Ok(LogInput::from_records(&name, &contents.records, Some(&contents.report))?)
@@ -137,8 +138,17 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
         bail!(ArgError::Tolerance(args.tolerance));
     }
     let scoring = Scoring { tolerance_m: args.tolerance };
-    let mut given: Vec<Variant> =
-        args.variants.iter().map(|v| Variant::parse(v)).collect::<Result<Vec<_>, _>>()?;
+    let mut given: Vec<Variant> = Vec::new();
+    for v in &args.variants {
+        // NAME:@FILE: the patch's keys, as the assignments of a variant.
+        let text = match v.split_once(":@") {
+            Some((name, file)) => {
+                format!("{name}:{}", crate::load::patch(Path::new(file))?.join(","))
+            }
+            None => v.clone(),
+        };
+        given.push(Variant::parse(&text)?);
+    }
     let mut sweeps = Vec::new();
     for s in &args.sweep {
         let sweep = variant::Sweep::parse(s)?;

@@ -1,0 +1,68 @@
+//! Estimated odometric parameters with their uncertainty.
+//!
+//! Invariant: every [`Estimate`] has a finite value, a finite
+//! non-negative standard deviation and `lo ≤ value ≤ hi`; the interval is
+//! `value ± q·sd` with `q` the two-sided quantile of the stated
+//! confidence (Student t with the fit's residual degrees of freedom).
+
+use serde::Serialize;
+use statrs::distribution::{ContinuousCDF, StudentsT};
+
+/// One estimated parameter.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Estimate {
+    pub value: f64,
+    /// Standard deviation (from the residual variance).
+    pub sd: f64,
+    /// The confidence interval.
+    pub lo: f64,
+    pub hi: f64,
+}
+
+impl Estimate {
+    /// `value ± t_{dof}(1 − (1 − confidence)/2) · sd`; `None` when the
+    /// quantile cannot be formed (no degrees of freedom) or a number is
+    /// not finite.
+    pub fn with_interval(value: f64, sd: f64, dof: usize, confidence: f64) -> Option<Self> {
+        if dof == 0 || !(value.is_finite() && sd.is_finite() && sd >= 0.0) {
+            return None;
+        }
+        let t = StudentsT::new(0.0, 1.0, dof as f64).ok()?;
+        let q = t.inverse_cdf(1.0 - 0.5 * (1.0 - confidence));
+        q.is_finite().then_some(Self { value, sd, lo: value - q * sd, hi: value + q * sd })
+    }
+
+    /// `sd / |value|`.
+    pub fn relative_sd(&self) -> f64 {
+        self.sd / self.value.abs()
+    }
+
+    pub fn contains(&self, x: f64) -> bool {
+        (self.lo..=self.hi).contains(&x)
+    }
+}
+
+/// The calibrated odometric constants of a vehicle (the keys of
+/// `agv_types::config::Geometry`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct OdometricEstimate {
+    /// `k`, the mean distance per count (`geometry.metres_per_count`).
+    pub metres_per_count: Estimate,
+    /// `E_d = D_right / D_left` (`geometry.diameter_ratio`).
+    pub diameter_ratio: Estimate,
+    /// `E_b` against the logs' `geometry.wheelbase_m`
+    /// (`geometry.wheelbase_scale`).
+    pub wheelbase_scale: Estimate,
+    /// `W_b · E_b`, metres.
+    pub effective_wheelbase_m: Estimate,
+    /// Covariance of (k, E_d, E_b).
+    pub covariance: [[f64; 3]; 3],
+    /// The confidence of the intervals (0.95).
+    pub confidence: f64,
+    /// Windows of the heading fit and of the translation fit.
+    pub heading_windows: usize,
+    pub translation_windows: usize,
+    /// Total travel and total absolute turn the windows hold.
+    pub travel_m: f64,
+    pub turned_rad: f64,
+}

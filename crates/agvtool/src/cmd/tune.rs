@@ -1,0 +1,259 @@
+//! `agvtool tune`: odometric calibration from logs (issue 11). Reads the
+//! logs (encoder counts, the core's odometric estimate, and the
+//! simulator's ground truth `/sim/truth` where present), runs
+//! `agv_tune` and writes a vehicle-configuration patch — the
+//! `[geometry]` keys `diameter_ratio`, `wheelbase_scale` and (when
+//! estimated) `metres_per_count` — that `replay --patch`, `simulate
+//! --patch` and `validate --variant NAME:@FILE` load through the `--set`
+//! path. Written atomically, and only when the estimate is valid: a log
+//! set that cannot determine a parameter is refused (exit 3) naming what
+//! is missing, and no file is written.
+
+use std::path::PathBuf;
+
+use agv_guidance::odometry::counts_delta;
+use agv_replay::LogInput;
+use agv_tune::truth::{CountedPose, TruthOptions, TruthRun};
+use agv_tune::umbmark::SquareRun;
+use agv_tune::{OdometricEstimate, TuneError};
+use agv_types::VehicleConfig;
+use anyhow::{Context, Result};
+use clap::Args;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::cmd::validate::{expand, load};
+use crate::exit::Outcome;
+use crate::io::write_atomic;
+use crate::progress;
+
+const EXAMPLES: &str = "\
+Examples:
+  agvtool simulate data/scenarios/umbmark-cw.toml --seeds 1..5 -o runs/
+  agvtool simulate data/scenarios/umbmark-ccw.toml --seeds 1..5 -o runs/
+  agvtool tune runs/ -o tuned.toml                 (against ground truth)
+  agvtool tune runs/ -o tuned.toml --umbmark       (Borenstein & Feng's UMBmark)
+  agvtool simulate data/scenarios/umbmark-cw.toml --seeds 1..5 --patch tuned.toml -o after/
+  agvtool replay run.mcap --patch tuned.toml
+  agvtool validate runs/ --variant tuned:@tuned.toml
+
+Exit codes: 0 written, 1 unreadable input or output, 2 usage, 3 the logs
+cannot determine the parameters (no truth, straight lines only, too
+little travel, different vehicles mixed) or the result is not a valid
+configuration.";
+
+#[derive(Debug, Args)]
+#[command(after_help = EXAMPLES)]
+pub struct TuneArgs {
+    /// Logs: MCAP files, directories (every *.mcap inside, sorted) or
+    /// glob patterns; all of one vehicle.
+    #[arg(required = true, value_name = "LOGS")]
+    pub logs: Vec<String>,
+    /// The vehicle-configuration patch to write (TOML).
+    #[arg(short, long, value_name = "FILE.toml")]
+    pub output: PathBuf,
+    /// UMBmark: the logs are clockwise and anticlockwise squares driven
+    /// on odometry; E_d and E_b from their return errors.
+    #[arg(long)]
+    pub umbmark: bool,
+    /// The UMBmark square's side (m), for the paper's formulas.
+    #[arg(long, value_name = "METRES", default_value_t = 4.0)]
+    pub side: f64,
+    /// Least wheel travel of an estimation window (m).
+    #[arg(long, value_name = "METRES", default_value_t = 1.0)]
+    pub window: f64,
+    /// Also write the estimates as JSON to FILE (`-` for stdout).
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+}
+
+/// The JSON output.
+#[derive(Debug, Serialize)]
+struct TuneReport<'a> {
+    logs: Vec<&'a str>,
+    method: &'static str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    truth: Option<&'a OdometricEstimate>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    umbmark: Option<&'a agv_tune::umbmark::Umbmark>,
+    /// The patch's keys and values, as written.
+    patch: Vec<(String, f64)>,
+}
+
+/// Cumulative counts and truth at the frames that have both.
+fn truth_run(input: &LogInput) -> Result<TruthRun> {
+    let bits = input.config.geometry.counter_bits;
+    let mut samples = Vec::new();
+    let (mut left, mut right) = (0i64, 0i64);
+    let mut prev = None;
+    for f in &input.frames {
+        if let Some(p) = prev {
+            let (n1, n2) = counts_delta(&p, &f.encoders, bits)
+                .with_context(|| format!("{}: encoders at {} ns", input.source, f.stamp_ns))?;
+            left += i64::from(n1);
+            right += i64::from(n2);
+        }
+        prev = Some(f.encoders);
+        if let Some(t) = input.truth.get(&f.stamp_ns) {
+            samples.push(CountedPose {
+                stamp_ns: f.stamp_ns,
+                left_counts: left,
+                right_counts: right,
+                true_pose: t.pose,
+            });
+        }
+    }
+    if samples.len() < 2 {
+        return Err(TuneError::NoTruth {
+            source_name: input.source.clone(),
+            detail: "the log carries no /sim/truth (estimation from position fixes alone is not \
+                     implemented yet)"
+                .into(),
+        }
+        .into());
+    }
+    Ok(TruthRun { source: input.source.clone(), geometry: input.config.geometry.clone(), samples })
+}
+
+/// The core's odometric path and the truth at its first and last frame.
+fn square_run(input: &LogInput) -> Result<SquareRun> {
+    let paired: Vec<_> = input
+        .states
+        .iter()
+        .filter_map(|(stamp, s)| input.truth.get(stamp).map(|t| (s.pose, t.pose)))
+        .collect();
+    let (Some(first), Some(last)) = (paired.first(), paired.last()) else {
+        return Err(TuneError::NoTruth {
+            source_name: input.source.clone(),
+            detail: "UMBmark needs the true end position (/sim/truth)".into(),
+        }
+        .into());
+    };
+    Ok(SquareRun {
+        source: input.source.clone(),
+        odometric_path: paired.iter().map(|p| p.0).collect(),
+        true_start: first.1,
+        true_end: last.1,
+    })
+}
+
+fn interval(e: &agv_tune::Estimate) -> String {
+    format!("{:.7}  ± {:.2e}  95 % [{:.7}, {:.7}]", e.value, e.sd, e.lo, e.hi)
+}
+
+pub fn run(args: TuneArgs) -> Result<Outcome> {
+    let files = expand(&args.logs)?;
+    let bar = progress::bar(files.len() as u64, "reading");
+    let inputs: Vec<LogInput> = files
+        .par_iter()
+        .map(|f| {
+            let r = load(f).with_context(|| format!("reading {}", f.display()));
+            bar.inc(1);
+            r
+        })
+        .collect::<Result<_>>()?;
+    bar.finish_and_clear();
+    let runs: Vec<TruthRun> = inputs.iter().map(truth_run).collect::<Result<_>>()?;
+    let geometry = agv_tune::truth::common_geometry(&runs)?;
+    let base: &VehicleConfig = &inputs[0].config;
+    let names: Vec<&str> = inputs.iter().map(|i| i.source.as_str()).collect();
+
+    let (patch, truth, umbmark) = if args.umbmark {
+        let squares: Vec<SquareRun> = inputs.iter().map(square_run).collect::<Result<_>>()?;
+        let u = agv_tune::umbmark::estimate(&squares, &geometry, args.side)?;
+        println!(
+            "UMBmark (Borenstein & Feng 1996) from {} clockwise and {} anticlockwise square(s):",
+            u.clockwise.runs, u.anticlockwise.runs
+        );
+        for (name, c) in [("clockwise", &u.clockwise), ("anticlockwise", &u.anticlockwise)] {
+            println!(
+                "  {name:<13} centre of gravity x {:+.4} m, y {:+.4} m, r {:.4} m",
+                c.x_m, c.y_m, c.r_m
+            );
+        }
+        println!("  E_max,syst {:.4} m", u.e_max_syst_m);
+        println!(
+            "  paper's formulas (on-the-spot corners, side {} m): α {:+.4}°, β {:+.4}°, E_d {:.6}, E_b {:.6}",
+            args.side,
+            u.paper.alpha_rad.to_degrees(),
+            u.paper.beta_rad.to_degrees(),
+            u.paper.diameter_ratio,
+            u.paper.wheelbase_scale
+        );
+        println!(
+            "  path integrals (the logs' curved corners): diameter_ratio {:.6} (was {}), wheelbase_scale {:.6} (was {})",
+            u.diameter_ratio, geometry.diameter_ratio, u.wheelbase_scale, geometry.wheelbase_scale
+        );
+        let patch = vec![
+            ("geometry.diameter_ratio".to_string(), u.diameter_ratio),
+            ("geometry.wheelbase_scale".to_string(), u.wheelbase_scale),
+        ];
+        (patch, None, Some(u))
+    } else {
+        let options = TruthOptions { window_travel_m: args.window, ..TruthOptions::default() };
+        let e = agv_tune::truth::estimate(&runs, &options)?;
+        println!(
+            "odometric calibration against ground truth (Antonelli et al. 2005) from {} log(s): {} heading and {} translation windows, {:.1} m, {:.0}° turned",
+            inputs.len(),
+            e.heading_windows,
+            e.translation_windows,
+            e.travel_m,
+            e.turned_rad.to_degrees()
+        );
+        println!(
+            "  metres_per_count {}   (logs: {})",
+            interval(&e.metres_per_count),
+            geometry.metres_per_count
+        );
+        println!(
+            "  diameter_ratio   {}   (logs: {})",
+            interval(&e.diameter_ratio),
+            geometry.diameter_ratio
+        );
+        println!(
+            "  wheelbase_scale  {}   (logs: {}; effective wheelbase {:.5} m)",
+            interval(&e.wheelbase_scale),
+            geometry.wheelbase_scale,
+            e.effective_wheelbase_m.value
+        );
+        let patch = vec![
+            ("geometry.metres_per_count".to_string(), e.metres_per_count.value),
+            ("geometry.diameter_ratio".to_string(), e.diameter_ratio.value),
+            ("geometry.wheelbase_scale".to_string(), e.wheelbase_scale.value),
+        ];
+        (patch, Some(e), None)
+    };
+
+    // The patch must give a valid configuration of this vehicle.
+    let sets: Vec<String> = patch.iter().map(|(k, v)| format!("{k}={v:?}")).collect();
+    agv_replay::apply_set(base, &sets).context("the tuned values")?;
+    let method = if args.umbmark { "umbmark" } else { "truth" };
+    let mut text = format!(
+        "# agvtool tune ({method}) from {} log(s): a vehicle-configuration patch\n\
+         # (replay --patch, simulate --patch, validate --variant NAME:@FILE).\n[geometry]\n",
+        inputs.len()
+    );
+    for (key, value) in &patch {
+        text.push_str(&format!("{} = {value:?}\n", key.trim_start_matches("geometry.")));
+    }
+    write_atomic(&args.output, text.as_bytes())?;
+    println!("wrote {}", args.output.display());
+    if let Some(path) = &args.json {
+        let report = TuneReport {
+            logs: names,
+            method,
+            truth: truth.as_ref(),
+            umbmark: umbmark.as_ref(),
+            patch,
+        };
+        let mut json = serde_json::to_vec_pretty(&report)?;
+        json.push(b'\n');
+        if path.as_os_str() == "-" {
+            use std::io::Write;
+            std::io::stdout().write_all(&json)?;
+        } else {
+            write_atomic(path, &json)?;
+        }
+    }
+    Ok(Outcome::Ok)
+}
