@@ -32,17 +32,26 @@
 //! # Noise and windows
 //!
 //! The counts are quantised: a window's count is off by the difference of
-//! its end points' fractional counts. Windows are chosen between truth
-//! samples with at least `window_travel_m` of wheel travel (so the
-//! quantisation is small against the motion; the length is measured on
-//! the *true* path, since ending a window when a count ticks over would
-//! bias its end point's quantisation), and consecutive windows
-//! share no sample (a one-sample gap), so their quantisation errors are
-//! independent; the residual variance then estimates the noise (quantisation
-//! and any random wheel travel error), and the parameter covariance is
-//! `s² (AᵀA)⁻¹` of each step, propagated to (k, E_d, E_b) to first order
-//! (the small dependence of step 2 on step 1's `E_d` is neglected).
-//! Intervals are Student-t with each fit's residual degrees of freedom.
+//! the fractional counts at its two end samples. Windows are chosen
+//! between truth samples with at least `window_travel_m` of wheel travel,
+//! measured on the *true* path (ending a window when a count ticks over
+//! would bias its end point's quantisation), and follow each other
+//! without gaps, so consecutive windows share an end sample. The noise
+//! model of each fit is therefore tridiagonal: per end sample a
+//! quantisation variance known from the model (a uniform fractional count
+//! on each wheel: `(x₁² + x₂²)/12` for the heading, `k²(c₁'² + c₂'²)/48`
+//! along the track, times the projections), shared with the neighbouring
+//! window with the opposite sign, plus an independent random part
+//! `σ_w² × travel` (wheel travel noise, a random walk), `σ_w²` estimated
+//! from the ordinary least-squares residuals. Each step is then solved by
+//! generalised least squares (Aitken; the tridiagonal system by the
+//! Thomas algorithm), which uses the long-range information that the
+//! telescoping quantisation leaves (a window's error does not grow with
+//! its length). The parameter covariance is `(AᵀΣ⁻¹A)⁻¹`, scaled up (never
+//! down) by `χ²/(m − p)` when the residuals exceed the model, and is
+//! propagated to (k, E_d, E_b) to first order (the small dependence of
+//! step 2 on step 1's `E_d` is neglected). Intervals are Student-t with
+//! each fit's residual degrees of freedom.
 //!
 //! # Identifiability
 //!
@@ -130,6 +139,14 @@ struct Window {
     right_travel: [f64; 2],
     displacement_m: [f64; 2],
     mean_counts: f64,
+    /// True travel (m), and the true headings at the two end samples.
+    travel_m: f64,
+    start_heading_rad: f64,
+    end_heading_rad: f64,
+    /// Run index and window index within the run: windows `j`, `j + 1`
+    /// of one run share an end sample.
+    run: usize,
+    index: usize,
 }
 
 /// The nominal geometry keys two runs must share.
@@ -169,7 +186,11 @@ fn sinc(x: f64) -> f64 {
 }
 
 /// The windows of one run (see the module docs).
-fn windows(run: &TruthRun, window_travel_m: f64) -> Result<Vec<Window>, TuneError> {
+fn windows(
+    run: &TruthRun,
+    run_index: usize,
+    window_travel_m: f64,
+) -> Result<Vec<Window>, TuneError> {
     let wheelbase_m = run.geometry.wheelbase_m;
     let s = &run.samples;
     let bad = |detail: String| TuneError::NoTruth { source_name: run.source.clone(), detail };
@@ -232,11 +253,124 @@ fn windows(run: &TruthRun, window_travel_m: f64) -> Result<Vec<Window>, TuneErro
             right_travel,
             displacement_m: [b.true_pose.x_m - a.true_pose.x_m, b.true_pose.y_m - a.true_pose.y_m],
             mean_counts: 0.5 * (left_counts.abs() + right_counts.abs()),
+            travel_m: travelled_m,
+            start_heading_rad: heading[start],
+            end_heading_rad: heading[end],
+            run: run_index,
+            index: out.len(),
         });
-        // A one-sample gap: the next window shares no end point.
-        start = end + 1;
+        // Contiguous: the next window starts at this one's end sample (the
+        // shared quantisation is in the noise model, see `gls`).
+        start = end;
     }
     Ok(out)
+}
+
+/// Windows `a`, `b` share an end sample.
+fn adjacent(a: &Window, b: &Window) -> bool {
+    a.run == b.run && a.index + 1 == b.index
+}
+
+/// One equation `y = a·β + ε` of a fit (`β` of 1 or 2 unknowns; `a[1]`
+/// unused for 1), with its error's quantisation part: variance
+/// `quantisation_own`, covariance `quantisation_next` with the next row
+/// (a shared end sample; 0 when not adjacent); the random part has
+/// variance `σ_w² travel_m`, `σ_w²` estimated.
+#[derive(Debug, Clone, Copy)]
+struct GlsRow {
+    a: [f64; 2],
+    y: f64,
+    travel_m: f64,
+    quantisation_own: f64,
+    quantisation_next: f64,
+}
+
+/// A GLS fit: estimate and its covariance.
+#[derive(Debug, Clone, Copy)]
+struct GlsFit {
+    beta: [f64; 2],
+    cov: [[f64; 2]; 2],
+}
+
+/// Solve the tridiagonal `Σ z = r` (diagonal `d`, off-diagonal `o`,
+/// `o[j]` between `j` and `j + 1`) by the Thomas algorithm; `None` when a
+/// pivot is not positive.
+fn tridiagonal_solve(d: &[f64], o: &[f64], r: &[f64]) -> Option<Vec<f64>> {
+    let n = d.len();
+    let mut c = vec![0.0; n];
+    let mut z = vec![0.0; n];
+    let mut prev_c = 0.0;
+    let mut prev_z = 0.0;
+    for j in 0..n {
+        let sub = if j > 0 { o[j - 1] } else { 0.0 };
+        let pivot = d[j] - sub * prev_c;
+        if pivot.is_nan() || pivot <= 0.0 {
+            return None;
+        }
+        c[j] = o.get(j).copied().unwrap_or(0.0) / pivot;
+        z[j] = (r[j] - sub * prev_z) / pivot;
+        prev_c = c[j];
+        prev_z = z[j];
+    }
+    for j in (0..n.saturating_sub(1)).rev() {
+        z[j] -= c[j] * z[j + 1];
+    }
+    Some(z)
+}
+
+/// The GLS fit of `rows` for a random variance `sigma_w2`, with its χ².
+fn gls_at(rows: &[GlsRow], p: usize, sigma_w2: f64) -> Option<(GlsFit, f64)> {
+    let predict =
+        |r: &GlsRow, b: [f64; 2]| r.a[0] * b[0] + if p == 2 { r.a[1] * b[1] } else { 0.0 };
+    let d: Vec<f64> = rows.iter().map(|r| r.quantisation_own + sigma_w2 * r.travel_m).collect();
+    let o: Vec<f64> = rows.iter().map(|r| r.quantisation_next).collect();
+    let col = |i: usize| -> Vec<f64> { rows.iter().map(|r| r.a[i]).collect() };
+    let y: Vec<f64> = rows.iter().map(|r| r.y).collect();
+    let z0 = tridiagonal_solve(&d, &o, &col(0))?;
+    let zy = tridiagonal_solve(&d, &o, &y)?;
+    let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(a, b)| a * b).sum::<f64>();
+    let (beta, cov) = if p == 2 {
+        let z1 = tridiagonal_solve(&d, &o, &col(1))?;
+        let (a0, a1) = (col(0), col(1));
+        let (m00, m01, m11) = (dot(&a0, &z0), dot(&a0, &z1), dot(&a1, &z1));
+        let inv = inverse_2x2(m00, m01, m11, MIN_RCOND)?;
+        let (v0, v1) = (dot(&a0, &zy), dot(&a1, &zy));
+        ([inv[0][0] * v0 + inv[0][1] * v1, inv[1][0] * v0 + inv[1][1] * v1], inv)
+    } else {
+        let m00 = dot(&col(0), &z0);
+        if m00.is_nan() || m00 <= 0.0 {
+            return None;
+        }
+        ([dot(&col(0), &zy) / m00, 0.0], [[1.0 / m00, 0.0], [0.0, 0.0]])
+    };
+    let resid: Vec<f64> = rows.iter().map(|r| r.y - predict(r, beta)).collect();
+    let zr = tridiagonal_solve(&d, &o, &resid)?;
+    Some((GlsFit { beta, cov }, dot(&resid, &zr)))
+}
+
+/// Generalised least squares of `rows` (`p` = 1 or 2 unknowns), with the
+/// random variance from the residuals of the ordinary estimate `start`:
+/// `σ_w² = max(0, (RSS·m/(m−p) − Σ quantisation)/Σ travel)`. The
+/// covariance `(AᵀΣ⁻¹A)⁻¹` is scaled up (never down) by `χ²/(m − p)` when
+/// the residuals exceed the noise model. (Choosing `σ_w²` instead so that
+/// `χ² = m − p` covered the truth less often in the seeded experiment:
+/// the quantisation swamps the random part in χ².)
+fn gls(rows: &[GlsRow], p: usize, start: [f64; 2]) -> Option<GlsFit> {
+    let m = rows.len();
+    if m <= p {
+        return None;
+    }
+    let dof = (m - p) as f64;
+    let predict = |r: &GlsRow| r.a[0] * start[0] + if p == 2 { r.a[1] * start[1] } else { 0.0 };
+    let rss: f64 = rows.iter().map(|r| (r.y - predict(r)).powi(2)).sum();
+    let quant: f64 = rows.iter().map(|r| r.quantisation_own).sum();
+    let travel: f64 = rows.iter().map(|r| r.travel_m).sum::<f64>().max(1e-9);
+    let sigma_w2 = ((rss * m as f64 / dof - quant) / travel).max(0.0);
+    let (fit, chi2) = gls_at(rows, p, sigma_w2)?;
+    let scale = (chi2 / dof).max(1.0);
+    let cov = fit.cov.map(|row| row.map(|v| v * scale));
+    let fit = GlsFit { beta: fit.beta, cov };
+    fit.beta.iter().chain(fit.cov.iter().flatten()).all(|v| v.is_finite()).then_some(fit)
 }
 
 /// Estimate `k`, `E_d`, `E_b` from runs with ground truth (module docs).
@@ -250,8 +384,8 @@ pub fn estimate(runs: &[TruthRun], options: &TruthOptions) -> Result<OdometricEs
         });
     }
     let mut all = Vec::new();
-    for run in runs {
-        all.extend(windows(run, options.window_travel_m)?);
+    for (i, run) in runs.iter().enumerate() {
+        all.extend(windows(run, i, options.window_travel_m)?);
     }
     let m = all.len();
     let travel_m: f64 = all.iter().map(|w| w.mean_counts * k_nominal).sum();
@@ -288,16 +422,36 @@ pub fn estimate(runs: &[TruthRun], options: &TruthOptions) -> Result<OdometricEs
     let Some(inv) = inverse_2x2(a11, a12, a22, MIN_RCOND) else {
         return Err(TuneError::NoTurn { turned_deg, relative_sd: f64::INFINITY, needed_deg: 90.0 });
     };
-    let x1 = inv[0][0] * b1 + inv[0][1] * b2;
-    let x2 = inv[1][0] * b1 + inv[1][1] * b2;
-    let rss1: f64 =
-        all.iter().map(|w| (w.turn_rad - (w.left_counts * x1 - w.right_counts * x2)).powi(2)).sum();
+    let ols = [inv[0][0] * b1 + inv[0][1] * b2, inv[1][0] * b1 + inv[1][1] * b2];
+    // Generalised least squares with the quantisation of the shared end
+    // samples (module docs): per end sample the heading error is
+    // x₁e₁ − x₂e₂, e uniform on a count, variance (x₁² + x₂²)/12.
+    let q1 = (ols[0] * ols[0] + ols[1] * ols[1]) / 12.0;
+    let heading_rows: Vec<GlsRow> = all
+        .iter()
+        .enumerate()
+        .map(|(j, w)| GlsRow {
+            a: [w.left_counts, -w.right_counts],
+            y: w.turn_rad,
+            travel_m: w.travel_m,
+            quantisation_own: 2.0 * q1,
+            quantisation_next: match all.get(j + 1) {
+                Some(n) if adjacent(w, n) => -q1,
+                _ => 0.0,
+            },
+        })
+        .collect();
+    let turned_deg = turned_rad.to_degrees();
+    let Some(fit1) = gls(&heading_rows, 2, ols) else {
+        return Err(TuneError::NoTurn { turned_deg, relative_sd: f64::INFINITY, needed_deg: 90.0 });
+    };
+    let [x1, x2] = fit1.beta;
+    let cov_x = fit1.cov;
     let dof1 = m - 2;
-    let s1 = rss1 / dof1 as f64;
     // The scale x₁ + x₂ = 2k/W is what turning determines: its relative σ
     // is the wheelbase's (to first order).
     let sum = x1 + x2;
-    let sd_sum = (s1 * (inv[0][0] + 2.0 * inv[0][1] + inv[1][1])).max(0.0).sqrt();
+    let sd_sum = (cov_x[0][0] + 2.0 * cov_x[0][1] + cov_x[1][1]).max(0.0).sqrt();
     let rel_sum = sd_sum / sum;
     if !(sum > 0.0 && rel_sum <= options.max_relative_sd_wheelbase) {
         let needed_deg = if rel_sum.is_finite() && turned_deg > 1.0 {
@@ -311,7 +465,7 @@ pub fn estimate(runs: &[TruthRun], options: &TruthOptions) -> Result<OdometricEs
             needed_deg: needed_deg.ceil(),
         });
     }
-    if !(x1 > 0.0 && x2 > 0.0 && s1.is_finite()) {
+    if !(x1 > 0.0 && x2 > 0.0) {
         return Err(TuneError::IllConditioned {
             what: "heading fit",
             detail: format!("c₁/W = {x1:e}, c₂/W = {x2:e}, rcond {:e}", rcond_2x2(a11, a12, a22)),
@@ -324,18 +478,40 @@ pub fn estimate(runs: &[TruthRun], options: &TruthOptions) -> Result<OdometricEs
     // Windows that hardly translate (turns on the spot) carry no
     // information on k; left in, their zero residuals would shrink s².
     let min_t = 0.25 * options.window_travel_m / k_nominal;
-    let rows: Vec<(f64, f64)> = all
-        .iter()
-        .filter_map(|w| {
-            let t = [
-                c1 * w.left_travel[0] + c2 * w.right_travel[0],
-                c1 * w.left_travel[1] + c2 * w.right_travel[1],
-            ];
-            let norm = t[0].hypot(t[1]);
-            (norm >= min_t)
-                .then(|| (norm, (t[0] * w.displacement_m[0] + t[1] * w.displacement_m[1]) / norm))
-        })
-        .collect();
+    // Per end sample and unit projection: k (c₁'e₁ + c₂'e₂)/2, variance
+    // k²(c₁'² + c₂'²)/48.
+    let q2 = k_nominal * k_nominal * (c1 * c1 + c2 * c2) / 48.0;
+    let direction = |w: &Window| {
+        let t = [
+            c1 * w.left_travel[0] + c2 * w.right_travel[0],
+            c1 * w.left_travel[1] + c2 * w.right_travel[1],
+        ];
+        let norm = t[0].hypot(t[1]);
+        (norm, [t[0] / norm, t[1] / norm])
+    };
+    let along = |heading: f64, u: [f64; 2]| heading.cos() * u[0] + heading.sin() * u[1];
+    let mut rows: Vec<GlsRow> = Vec::new();
+    for (j, w) in all.iter().enumerate() {
+        let (norm, u) = direction(w);
+        if norm.is_nan() || norm < min_t {
+            continue;
+        }
+        let (ps, pe) = (along(w.start_heading_rad, u), along(w.end_heading_rad, u));
+        let next = match all.get(j + 1) {
+            Some(n) if adjacent(w, n) => {
+                let (nn, un) = direction(n);
+                if nn >= min_t { -q2 * pe * along(w.end_heading_rad, un) } else { 0.0 }
+            }
+            _ => 0.0,
+        };
+        rows.push(GlsRow {
+            a: [norm, 0.0],
+            y: u[0] * w.displacement_m[0] + u[1] * w.displacement_m[1],
+            travel_m: w.travel_m,
+            quantisation_own: q2 * (ps * ps + pe * pe),
+            quantisation_next: next,
+        });
+    }
     let m2 = rows.len();
     if m2 < needed {
         return Err(TuneError::TooFewWindows {
@@ -345,20 +521,21 @@ pub fn estimate(runs: &[TruthRun], options: &TruthOptions) -> Result<OdometricEs
             more_m: (needed - m2) as f64 * options.window_travel_m * 1.05,
         });
     }
-    let stt: f64 = rows.iter().map(|(t, _)| t * t).sum();
-    let k = rows.iter().map(|(t, z)| t * z).sum::<f64>() / stt;
-    let rss2: f64 = rows.iter().map(|(t, z)| (z - k * t).powi(2)).sum();
+    let stt: f64 = rows.iter().map(|r| r.a[0] * r.a[0]).sum();
+    let k_ols = rows.iter().map(|r| r.a[0] * r.y).sum::<f64>() / stt;
+    let fit2 = gls(&rows, 1, [k_ols, 0.0]).ok_or_else(|| TuneError::IllConditioned {
+        what: "translation fit",
+        detail: format!("{m2} windows"),
+    })?;
+    let k = fit2.beta[0];
     let dof2 = m2 - 1;
-    let var_k = rss2 / dof2 as f64 / stt;
+    let var_k = fit2.cov[0][0];
 
     // (k, E_d, E_b) and their covariance (first order).
     let w_eff = 2.0 * k / sum;
     let e_b = w_eff / geometry.wheelbase_m;
-    let cov_in = [
-        [var_k, 0.0, 0.0],
-        [0.0, s1 * inv[0][0], s1 * inv[0][1]],
-        [0.0, s1 * inv[1][0], s1 * inv[1][1]],
-    ];
+    let cov_in =
+        [[var_k, 0.0, 0.0], [0.0, cov_x[0][0], cov_x[0][1]], [0.0, cov_x[1][0], cov_x[1][1]]];
     let db = -2.0 * k / (sum * sum) / geometry.wheelbase_m;
     let jac = [
         [1.0, 0.0, 0.0],
@@ -523,6 +700,23 @@ mod tests {
         // 95 % intervals: at least 32 of 40 (a loose check; the issue's
         // measurement is the seeded experiment in scripts/).
         assert!(covered.iter().all(|&c| c >= 32), "{covered:?}");
+    }
+
+    #[test]
+    fn the_tridiagonal_solve_inverts_the_noise_model() {
+        let d = [2.0, 2.5, 3.0, 2.0];
+        let o = [-1.0, -0.5, 0.0, 0.0];
+        let z = tridiagonal_solve(&d, &o, &[1.0, 2.0, 3.0, 4.0]).unwrap();
+        let back = [
+            d[0] * z[0] + o[0] * z[1],
+            o[0] * z[0] + d[1] * z[1] + o[1] * z[2],
+            o[1] * z[1] + d[2] * z[2] + o[2] * z[3],
+            o[2] * z[2] + d[3] * z[3],
+        ];
+        for (b, r) in back.iter().zip([1.0, 2.0, 3.0, 4.0]) {
+            assert!((b - r).abs() < 1e-12, "{back:?}");
+        }
+        assert!(tridiagonal_solve(&[1.0, 1.0], &[-2.0, 0.0], &[1.0, 1.0]).is_none());
     }
 
     #[test]
