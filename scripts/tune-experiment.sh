@@ -4,6 +4,7 @@
 # and the error and 95 % interval coverage of the ground-truth estimator
 # over N seeded calibration runs with a known wheel error.
 #   scripts/tune-experiment.sh [N=200] [WORKDIR=/tmp/tune-experiment]
+# (WINDOW=metres sets `tune --window` for the seeded runs; default 1.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 n=${1:-200}
@@ -41,7 +42,8 @@ for ((start = 1; start <= n; start += batch)); do
   "$agvtool" simulate data/scenarios/tune-laps.toml --seeds "$start..$end" -o "$work/laps" >/dev/null
   for log in "$work"/laps/*.mcap; do
     stem=$(basename "$log" .mcap)
-    "$agvtool" tune "$log" -o "$work/laps/$stem.toml" --json "$work/json/$stem.json" >/dev/null
+    "$agvtool" tune "$log" -o "$work/laps/$stem.toml" --json "$work/json/$stem.json" \
+      --window "${WINDOW:-1}" >/dev/null
   done
   rm -rf "$work/laps"
 done

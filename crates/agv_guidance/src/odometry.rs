@@ -263,7 +263,7 @@ pub fn advance_eq_5_19(
     let straight =
         if equal_wheels { n1_travel == n2_travel } else { travel.left_m == travel.right_m };
     let (dx, dy, dtheta) = if straight {
-        // Straight line (4.4.1, 6.11): resolve the distance along θ.
+        // Straight line (§4.4.1, §6.11): resolve the distance along θ.
         let d = if equal_wheels { k_dr * n1 } else { travel.left_m };
         (d_n * sx * d * abs_cos, d_n * sy * d * abs_sin, 0.0)
     } else {

@@ -12,11 +12,11 @@
 //!   d_wheel) with d_wheel from k_dr (§5.3): the 7:36 reduction means the
 //!   wheel turns 7/36 of a motor revolution. (With it, one divisor count
 //!   on each wheel at 0.2 m/s is κ = 0.00226 m⁻¹, the thesis' 0.00227 of
-//!   7.3.2.) Each wheel has its own steps per metre when the configured
+//!   §7.3.2.) Each wheel has its own steps per metre when the configured
 //!   diameters differ (`Geometry::diameter_ratio`, Borenstein & Feng
 //!   1996), and `W_b` is the effective wheelbase `W_b·E_b`; at the
 //!   defaults both are the nominal values bit for bit.
-//! * The timer divisor is `n = round(f/|v|)` with `v = f/n` (5.32, f =
+//! * The timer divisor is `n = round(f/|v|)` with `v = f/n` (eq. 5.32, f =
 //!   400 kHz); a speed below `f/max_divisor` is zero. The divisor is at
 //!   least 1.
 //! * Maximum speed: if a wheel would exceed `max_speed_m_s`, both wheel

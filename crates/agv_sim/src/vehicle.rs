@@ -31,7 +31,7 @@
 //! rounding). Heading is kept in `[0, 2π)`.
 //!
 //! The *nominal* vehicle is `Geometry::metres_per_count` (the wheel
-//! diameter, 5.3) and `Geometry::wheelbase_m`. The configuration's
+//! diameter, §5.3) and `Geometry::wheelbase_m`. The configuration's
 //! odometric calibration factors (`diameter_ratio`, `wheelbase_scale`) are
 //! the guidance core's belief about the vehicle and do not change the
 //! simulated truth, so a calibrated configuration is judged against the

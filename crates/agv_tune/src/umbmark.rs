@@ -17,7 +17,7 @@
 //!
 //! # Curved corners ([`estimate`])
 //!
-//! Our command queue has no on-the-spot turn (thesis 5.2: line, curve,
+//! Our command queue has no on-the-spot turn (thesis §5.2: line, curve,
 //! wall follow, stop), so the squares round their corners with curves
 //! (`data/scenarios/umbmark-*.toml`). The paper's formulas then misplace
 //! the corner rotation (it happens along an arc, not at a point) and the
