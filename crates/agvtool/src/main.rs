@@ -6,6 +6,7 @@ mod cmd;
 mod exit;
 mod io;
 mod load;
+mod plots;
 mod progress;
 
 use clap::{Parser, Subcommand};
@@ -23,6 +24,9 @@ Examples:
   agvtool import data/raw/section-8.10.1 -o rig.mcap --json report.json
   agvtool queue check data/queues/section-8.10.3-complex.txt --boards data/boards/section-8.10.3.toml
   agvtool config show > vehicle.toml
+  agvtool analyze --k-l 0.2 --k-pd 0.823 --tables
+  agvtool plan data/routes/two-corners.toml -o route.txt
+  agvtool tune runs/ -o tuned.toml --umbmark
 
 Exit codes:
   0  success
@@ -65,6 +69,15 @@ enum Command {
     /// Score the core's claims (notch fixes, §8.9 intervals, error bands)
     /// against ground truth, variant against variant.
     Validate(cmd::validate::ValidateArgs),
+    /// The chapter-7 design figures of control constants (poles, rise
+    /// time, curve offset) and Tables 7.1 and 7.2, printed beside ours.
+    Analyze(cmd::analyze::AnalyzeArgs),
+    /// Plan a route of right-angled corners into a command queue (§6.8,
+    /// appendix 3), checked like `queue check`.
+    Plan(cmd::plan::PlanArgs),
+    /// Calibrate the odometry (E_d, E_b, k) from logs with ground truth or
+    /// UMBmark squares; write a vehicle-configuration patch.
+    Tune(cmd::tune::TuneArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -79,6 +92,9 @@ fn main() -> std::process::ExitCode {
         Command::Config(c) => cmd::config::run(c),
         Command::Calibrate(c) => cmd::calibrate::run(c),
         Command::Validate(a) => cmd::validate::run(a),
+        Command::Analyze(a) => cmd::analyze::run(a),
+        Command::Plan(a) => cmd::plan::run(a),
+        Command::Tune(a) => cmd::tune::run(a),
     };
     exit::report(result)
 }
