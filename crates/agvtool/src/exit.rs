@@ -9,7 +9,7 @@
 //! | 0 | success | — |
 //! | 1 | error: unreadable or corrupt input, I/O failure | `ReadError`, `WriteError`, `AtomicError`, `TableError`, `io::Error`, `VizError`, `SinkError`, calibrate's `OutputError`, `ReportError`, `CalibrateError`, a manifest that cannot be read; any type not listed |
 //! | 2 | usage error | `clap::Error` (clap itself exits with 2 on bad arguments) |
-//! | 3 | invalid input: a queue, configuration, scenario, table or argument broke a rule | `ConfigError`, `QueueError`, `BoardMapError`, `CalibrationError`, `CalibrationSetError`, `ValidationError`, `BoardSearchError`, `ThresholdTableError`, `SetupError`, `OverrideError`, `VariantError`, `GateError`, `ReplayError` (but a sink failure), `PrepareError` (core and simulator), `RouteError`, `ManifestError`, `DateError`, `TuneError`, [`ArgError`] |
+//! | 3 | invalid input: a queue, configuration, scenario, table or argument broke a rule | `ConfigError`, `QueueError`, `BoardMapError`, `CalibrationError`, `CalibrationSetError`, `ValidationError`, `BoardSearchError`, `ThresholdTableError`, `SetupError`, `OverrideError`, `VariantError`, `GateError`, `ReplayError` (but a sink failure), `PrepareError` (core and simulator), `RouteError`, `BandTuningError`, `ManifestError`, `DateError`, `TuneError`, [`ArgError`] |
 //! | 4 | replay differs from the on-board state recorded in the log | [`Outcome::Differs`] |
 //! | 5 | a validation gate failed | [`Outcome::GateFailed`] |
 //!
@@ -96,6 +96,7 @@ fn class_of(e: &(dyn Error + 'static)) -> Option<u8> {
         agv_types::calibration::ThresholdTableError,
         agv_guidance::prepare::PrepareError,
         agv_guidance::route::RouteError,
+        crate::cmd::tune_bands::BandTuningError,
         agv_guidance::guidance::SetupError,
         agv_replay::OverrideError,
         agv_validate::VariantError,

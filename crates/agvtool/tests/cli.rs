@@ -627,6 +627,67 @@ mod tune {
     }
 
     #[test]
+    fn bands_are_chosen_on_fit_runs_and_quoted_on_held_out_runs() {
+        let dir = tempfile::tempdir().unwrap();
+        let runs = dir.path().join("runs");
+        let o = agvtool(&[
+            "simulate",
+            "data/scenarios/section-8.10.3-complex.toml",
+            "--seeds",
+            "1..3",
+            "-o",
+            runs.to_str().unwrap(),
+        ]);
+        assert_eq!(code(&o), 0, "{:?}", text(&o));
+        let tuned = dir.path().join("tuned.toml");
+        let json = dir.path().join("tune.json");
+        let o = agvtool(&[
+            "tune",
+            runs.to_str().unwrap(),
+            "-o",
+            tuned.to_str().unwrap(),
+            "--bands",
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        let (out, err) = text(&o);
+        assert_eq!(code(&o), 0, "{out}{err}");
+        assert!(out.contains("chosen on 2 fit logs, quoted on 1 held-out logs"), "{out}");
+        assert!(out.contains("rule thesis") && out.contains("rule sound"), "{out}");
+        // Three short runs cannot establish 99 % at 95 % confidence: said.
+        assert!(out.contains("do not establish 99.0 %"), "{out}");
+        let patch: toml::Table = toml::from_str(&std::fs::read_to_string(&tuned).unwrap()).unwrap();
+        let alpha = patch["bands"]["alpha"].as_float().unwrap();
+        let beta = patch["bands"]["beta"].as_float().unwrap();
+        assert!((1.0..=1.01).contains(&alpha) && (0.99..=1.0).contains(&beta), "{alpha} {beta}");
+        assert!((alpha - 1.0 - (1.0 - beta)).abs() < 1e-12);
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        let rules = report["bands"]["rules"].as_array().unwrap();
+        assert_eq!(rules.len(), 2);
+        assert!(rules[0]["thesis_held_out"]["stretches"]["trials"].as_u64().unwrap() > 0);
+        // The patch loads where every other patch loads.
+        let variant = format!("tuned:@{}", tuned.display());
+        let o = agvtool(&["validate", runs.to_str().unwrap(), "--variant", &variant]);
+        assert_eq!(code(&o), 0, "{:?}", text(&o));
+        // A target outside (0, 1) is refused and nothing is written.
+        let again = dir.path().join("again.toml");
+        let o = agvtool(&[
+            "tune",
+            runs.to_str().unwrap(),
+            "-o",
+            again.to_str().unwrap(),
+            "--bands",
+            "--band-target",
+            "1.5",
+        ]);
+        let (_, err) = text(&o);
+        assert_eq!(code(&o), 3, "{err}");
+        assert!(err.contains("--band-target"), "{err}");
+        assert!(!again.exists());
+    }
+
+    #[test]
     fn bad_input_is_refused_naming_it_and_nothing_is_written() {
         let dir = tempfile::tempdir().unwrap();
         let out_file = dir.path().join("tuned.toml");

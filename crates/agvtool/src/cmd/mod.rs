@@ -10,5 +10,6 @@ pub mod queue;
 pub mod replay;
 pub mod simulate;
 pub mod tune;
+pub mod tune_bands;
 pub mod validate;
 pub mod validate_report;

@@ -22,10 +22,12 @@ use clap::Args;
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::cmd::tune_bands::{BandTuning, BandTuningError, summary_text, tune_bands};
 use crate::cmd::validate::{expand, load};
 use crate::exit::Outcome;
 use crate::io::write_atomic;
 use crate::progress;
+use agv_validate::band_tuning::DEFAULT_EPSILONS;
 
 const EXAMPLES: &str = "\
 Examples:
@@ -36,6 +38,7 @@ Examples:
   agvtool simulate data/scenarios/umbmark-cw.toml --seeds 1..5 --patch tuned.toml -o after/
   agvtool replay run.mcap --patch tuned.toml
   agvtool validate runs/ --variant tuned:@tuned.toml
+  agvtool tune runs/ -o tuned.toml --bands         (and α/β, on held-out runs)
 
 Exit codes: 0 written, 1 unreadable input or output, 2 usage, 3 the logs
 cannot determine the parameters (no truth, straight lines only, too
@@ -65,6 +68,17 @@ pub struct TuneArgs {
     /// Also write the estimates as JSON to FILE (`-` for stdout).
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Also tune the band constants α = 1+ε, β = 1−ε (§4.4.2, §9.3): the
+    /// smallest ε whose bands, with the calibrated geometry, hold the
+    /// truth at --band-target on every other log (the fit runs), quoted
+    /// on the others (held out); both band rules are reported, the patch
+    /// takes the logs' own rule.
+    #[arg(long)]
+    pub bands: bool,
+    /// The share of frames and of stretches between notch fixes with the
+    /// truth inside the bands that --bands requires.
+    #[arg(long, value_name = "RATE", default_value_t = 0.99, requires = "bands")]
+    pub band_target: f64,
 }
 
 /// The JSON output.
@@ -76,6 +90,8 @@ struct TuneReport<'a> {
     truth: Option<&'a OdometricEstimate>,
     #[serde(skip_serializing_if = "Option::is_none")]
     umbmark: Option<&'a agv_tune::umbmark::Umbmark>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    bands: Option<&'a BandTuning>,
     /// The patch's keys and values, as written.
     patch: Vec<(String, f64)>,
 }
@@ -224,17 +240,43 @@ pub fn run(args: TuneArgs) -> Result<Outcome> {
         (patch, Some(e), None)
     };
 
+    // The band constants, replayed with the calibrated geometry.
+    let geometry_sets: Vec<String> = patch.iter().map(|(k, v)| format!("{k}={v:?}")).collect();
+    let bands = if args.bands {
+        let t = tune_bands(&inputs, &geometry_sets, &DEFAULT_EPSILONS, args.band_target)?;
+        print!("{}", summary_text(&t));
+        let rule = base.bands.rule;
+        let own = t.rules.iter().find(|r| r.rule == rule).and_then(|r| r.chosen);
+        let Some(chosen) = own else {
+            return Err(BandTuningError::NotReached { target: args.band_target }.into());
+        };
+        Some((t, chosen.candidate))
+    } else {
+        None
+    };
+    let mut patch = patch;
+    if let Some((_, c)) = &bands {
+        patch.push(("bands.alpha".to_string(), c.alpha()));
+        patch.push(("bands.beta".to_string(), c.beta()));
+    }
+
     // The patch must give a valid configuration of this vehicle.
     let sets: Vec<String> = patch.iter().map(|(k, v)| format!("{k}={v:?}")).collect();
     agv_replay::apply_set(base, &sets).context("the tuned values")?;
     let method = if args.umbmark { "umbmark" } else { "truth" };
     let mut text = format!(
         "# agvtool tune ({method}) from {} log(s): a vehicle-configuration patch\n\
-         # (replay --patch, simulate --patch, validate --variant NAME:@FILE).\n[geometry]\n",
+         # (replay --patch, simulate --patch, validate --variant NAME:@FILE).\n",
         inputs.len()
     );
+    let mut section = "";
     for (key, value) in &patch {
-        text.push_str(&format!("{} = {value:?}\n", key.trim_start_matches("geometry.")));
+        let (table, name) = key.split_once('.').unwrap_or(("", key));
+        if table != section {
+            text.push_str(&format!("[{table}]\n"));
+            section = table;
+        }
+        text.push_str(&format!("{name} = {value:?}\n"));
     }
     write_atomic(&args.output, text.as_bytes())?;
     println!("wrote {}", args.output.display());
@@ -244,6 +286,7 @@ pub fn run(args: TuneArgs) -> Result<Outcome> {
             method,
             truth: truth.as_ref(),
             umbmark: umbmark.as_ref(),
+            bands: bands.as_ref().map(|b| &b.0),
             patch,
         };
         let mut json = serde_json::to_vec_pretty(&report)?;
