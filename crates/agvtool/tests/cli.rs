@@ -936,3 +936,31 @@ fn an_encoder_gap_is_reported_by_import_and_marked_by_replay() {
     assert!(out.contains("import: 1 encoder gap(s), 19 ticks lost"), "{out}");
     assert!(out.contains("frame 21 at 4.000 s spans 2.000 s (19 ticks lost)"), "{out}");
 }
+
+#[test]
+fn an_imported_characterisation_run_calibrates_as_the_simulated_log_does() {
+    // simulate → raw → import → calibrate gives the cells of simulate →
+    // MCAP → calibrate (issue 12: imported logs calibrate).
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = "data/scenarios/characterisation/cell-060cm-20deg.toml";
+    let raw = dir.path().join("raw");
+    let simulated = dir.path().join("simulated.mcap");
+    let imported = dir.path().join("imported.mcap");
+    for args in [
+        vec!["simulate", scenario, "--raw", raw.to_str().unwrap()],
+        vec!["simulate", scenario, "-o", simulated.to_str().unwrap()],
+        vec!["import", raw.to_str().unwrap(), "-o", imported.to_str().unwrap()],
+    ] {
+        let o = agvtool(&args);
+        assert_eq!(code(&o), 0, "{args:?}: {:?}", text(&o));
+    }
+    let cells = |log: &Path, name: &str| {
+        let out = dir.path().join(name);
+        let o = agvtool(&["calibrate", log.to_str().unwrap(), "-o", out.to_str().unwrap()]);
+        let (stdout, stderr) = text(&o);
+        assert_eq!(code(&o), 0, "{stdout}{stderr}");
+        assert!(format!("{stdout}{stderr}").contains("1 cells"), "{stdout}{stderr}");
+        std::fs::read_to_string(out.join("cells.csv")).unwrap()
+    };
+    assert_eq!(cells(&imported, "from-import"), cells(&simulated, "from-simulation"));
+}
