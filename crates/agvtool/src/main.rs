@@ -26,6 +26,7 @@ Examples:
   agvtool config show > vehicle.toml
   agvtool analyze --k-l 0.2 --k-pd 0.823 --tables
   agvtool plan data/routes/two-corners.toml -o route.txt
+  agvtool tune runs/ -o tuned.toml --bands
   agvtool tune runs/ -o tuned.toml --umbmark
 
 Exit codes:
@@ -76,7 +77,8 @@ enum Command {
     /// appendix 3), checked like `queue check`.
     Plan(cmd::plan::PlanArgs),
     /// Calibrate the odometry (E_d, E_b, k) from logs with ground truth or
-    /// UMBmark squares; write a vehicle-configuration patch.
+    /// UMBmark squares, and with --bands the band constants α/β; write a
+    /// vehicle-configuration patch.
     Tune(cmd::tune::TuneArgs),
 }
 
