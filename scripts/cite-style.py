@@ -21,9 +21,13 @@ Usage (from anywhere; paths are relative to the repository root):
                                        git worktree, to its main checkout)
     --root DIR                         scan DIR instead of this repository
     --explain                          list every bare reference, kind and rule
+    --write-index                      read the thesis, write its numbers to
+                                       scripts/thesis-index.json (committed)
 
-Exit status: 0; 1 with --check when there are bare references; 3 when the
-thesis text cannot be read (the tidy test then skips).
+Without the thesis beside the repository (a CI clone) the committed
+scripts/thesis-index.json gives the same numbers. Exit status: 0; 1 with
+--check when there are bare references; 3 when neither the thesis text nor
+the index can be read (the tidy test fails under CI, skips elsewhere).
 
 Standard library only. Deterministic and idempotent: a second run changes
 nothing, and `--check` after a run is clean.
@@ -116,6 +120,7 @@ What a reference is
 """
 
 import argparse
+import json
 import difflib
 import os
 import re
@@ -173,6 +178,20 @@ class Thesis:
             sys.exit(f'cite-style: only {len(self.sections)} sections, '
                      f'{len(self.equations)} equations, {len(self.tables)} tables and '
                      f'{len(self.figures)} figures found; is this the thesis text?')
+
+    @classmethod
+    def from_index(cls, data):
+        """The numbers as `to_index` wrote them (scripts/thesis-index.json)."""
+        t = cls.__new__(cls)
+        t.sections = dict(data['sections'])
+        t.equations = {k: (v[0], v[1]) for k, v in data['equations'].items()}
+        t.tables, t.figures = set(data['tables']), set(data['figures'])
+        return t
+
+    def to_index(self):
+        return {'sections': self.sections,
+                'equations': {k: list(v) for k, v in self.equations.items()},
+                'tables': sorted(self.tables), 'figures': sorted(self.figures)}
 
     def kinds(self, num):
         """The kinds of reference `num` can be: {SEC, EQ}."""
@@ -736,6 +755,11 @@ def repo_root():
     return os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+# The thesis' numbers, derived by --write-index and committed: a clone
+# without ../shared/thesis beside it (CI's) checks against the same data.
+INDEX = os.path.join('scripts', 'thesis-index.json')
+
+
 def default_thesis(root):
     """../shared/thesis/... beside the repository; in a `git worktree`,
     beside the main checkout that owns it."""
@@ -795,16 +819,35 @@ def main():
     ap.add_argument('--root', help='the tree to scan (default: this repository; the '
                     'default thesis is found from this repository either way)')
     ap.add_argument('--stats', action='store_true', help='print counts to stderr')
+    ap.add_argument('--write-index', action='store_true',
+                    help=f'read the thesis and write its numbers to {INDEX} (committed, so '
+                    'that a clone without the thesis beside it checks the same way)')
     args = ap.parse_args()
 
     path = args.thesis or default_thesis(repo_root())
     root = os.path.abspath(args.root) if args.root else repo_root()
+    index = os.path.join(repo_root(), INDEX)
     try:
         with open(path, encoding='utf-8') as f:
             thesis = Thesis(f.read())
     except OSError as e:
-        print(f'cite-style: cannot read the thesis: {e}', file=sys.stderr)
-        sys.exit(3)
+        if args.write_index or args.thesis:
+            print(f'cite-style: cannot read the thesis: {e}', file=sys.stderr)
+            sys.exit(3)
+        try:
+            with open(index, encoding='utf-8') as f:
+                thesis = Thesis.from_index(json.load(f))
+        except (OSError, ValueError, KeyError) as e2:
+            print(f'cite-style: cannot read the thesis ({e}) nor {INDEX} ({e2})',
+                  file=sys.stderr)
+            sys.exit(3)
+    if args.write_index:
+        with open(index, 'w', encoding='utf-8') as f:
+            json.dump(thesis.to_index(), f, ensure_ascii=False, indent=1, sort_keys=True)
+            f.write('\n')
+        print(f'wrote {INDEX}: {len(thesis.sections)} sections, {len(thesis.equations)} '
+              f'equations, {len(thesis.tables)} tables, {len(thesis.figures)} figures')
+        return
 
     counts = {'§': 0, 'eq.': 0, 'ambiguous': 0, 'restyled': 0}
     rules, bare_lines, changed_files = {}, [], 0
