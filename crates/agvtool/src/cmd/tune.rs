@@ -19,14 +19,12 @@ use agv_tune::{OdometricEstimate, TuneError};
 use agv_types::VehicleConfig;
 use anyhow::{Context, Result};
 use clap::Args;
-use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::cmd::tune_bands::{BandTuning, BandTuningError, summary_text, tune_bands};
-use crate::cmd::validate::{expand, load};
+use crate::cmd::validate::{expand, load_all};
 use crate::exit::Outcome;
 use crate::io::write_atomic;
-use crate::progress;
 use agv_validate::band_tuning::DEFAULT_EPSILONS;
 
 const EXAMPLES: &str = "\
@@ -159,16 +157,7 @@ fn interval(e: &agv_tune::Estimate) -> String {
 
 pub fn run(args: TuneArgs) -> Result<Outcome> {
     let files = expand(&args.logs)?;
-    let bar = progress::bar(files.len() as u64, "reading");
-    let inputs: Vec<LogInput> = files
-        .par_iter()
-        .map(|f| {
-            let r = load(f).with_context(|| format!("reading {}", f.display()));
-            bar.inc(1);
-            r
-        })
-        .collect::<Result<_>>()?;
-    bar.finish_and_clear();
+    let inputs = load_all(&files)?;
     let runs: Vec<TruthRun> = inputs.iter().map(truth_run).collect::<Result<_>>()?;
     let geometry = agv_tune::truth::common_geometry(&runs)?;
     let base: &VehicleConfig = &inputs[0].config;

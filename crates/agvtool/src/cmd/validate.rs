@@ -128,6 +128,22 @@ pub(crate) fn load(path: &Path) -> Result<LogInput> {
     Ok(LogInput::from_records(&name, &contents.records, Some(&contents.report))?)
 }
 
+/// Every log of `files`, read in parallel with a progress bar; the first
+/// that cannot be read stops the run, named.
+pub(crate) fn load_all(files: &[PathBuf]) -> Result<Vec<LogInput>> {
+    let bar = progress::bar(files.len() as u64, "reading");
+    let inputs = files
+        .par_iter()
+        .map(|f| {
+            let r = load(f).with_context(|| format!("reading {}", f.display()));
+            bar.inc(1);
+            r
+        })
+        .collect::<Result<_>>()?;
+    bar.finish_and_clear();
+    Ok(inputs)
+}
+
 fn write_table(table: &EventTable, path: &Path) -> Result<()> {
     agv_table::write_columns(&table.columns, table.rows, path)
         .with_context(|| format!("writing {}", path.display()))
@@ -158,16 +174,7 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
     let variants = variant::with_baseline(given)?;
     let files = expand(&args.logs)?;
     // Load every log first: a bad one stops the run before any scoring.
-    let bar = progress::bar(files.len() as u64, "reading");
-    let inputs: Vec<LogInput> = files
-        .par_iter()
-        .map(|f| {
-            let r = load(f).with_context(|| format!("reading {}", f.display()));
-            bar.inc(1);
-            r
-        })
-        .collect::<Result<_>>()?;
-    bar.finish_and_clear();
+    let inputs = load_all(&files)?;
     for input in &inputs {
         for v in &variants {
             v.check(&input.config).with_context(|| input.source.clone())?;
