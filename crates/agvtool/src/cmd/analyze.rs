@@ -23,7 +23,7 @@ use clap::Args;
 use serde::Serialize;
 
 use crate::exit::{ArgError, Outcome};
-use crate::io::write_atomic;
+use crate::io::write_json;
 use crate::load;
 use crate::plots::{legend, plot};
 
@@ -423,17 +423,12 @@ pub fn run(args: AnalyzeArgs) -> Result<Outcome> {
         table_7_1: args.tables.then(table_7_1),
         table_7_2: args.tables.then(table_7_2),
     };
-    match &args.json {
-        Some(path) if path.as_os_str() == "-" => {
-            println!("{}", serde_json::to_string_pretty(&report)?);
-        }
-        Some(path) => {
-            print!("{text}");
-            let mut json = serde_json::to_vec_pretty(&report)?;
-            json.push(b'\n');
-            write_atomic(path, &json)?;
-        }
-        None => print!("{text}"),
+    // With `--json -` stdout carries the JSON alone.
+    if args.json.as_ref().is_none_or(|p| p.as_os_str() != "-") {
+        print!("{text}");
+    }
+    if let Some(path) = &args.json {
+        write_json(path, &report)?;
     }
     Ok(Outcome::Ok)
 }

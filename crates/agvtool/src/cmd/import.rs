@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use crate::exit::{ArgError, Outcome};
-use crate::io::write_atomic;
+use crate::io::write_json;
 
 #[derive(Debug, Args)]
 pub struct ImportArgs {
@@ -52,13 +52,7 @@ pub fn run(args: ImportArgs) -> Result<Outcome> {
         imported.written.path.display()
     );
     if let Some(path) = &args.json {
-        let text = serde_json::to_string_pretty(&imported.report)?;
-        if path.as_os_str() == "-" {
-            println!("{text}");
-        } else {
-            write_atomic(path, text.as_bytes())
-                .with_context(|| format!("writing {}", path.display()))?;
-        }
+        write_json(path, &imported.report)?;
     }
     Ok(Outcome::Ok)
 }

@@ -10,7 +10,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 
 use crate::exit::{ArgError, Outcome};
-use crate::io::write_atomic;
+use crate::io::write_json;
 use crate::{load, progress};
 
 #[derive(Debug, Args)]
@@ -144,16 +144,7 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
     print_summary(&summary, baseline.as_ref(), input.states.is_empty());
     print_import_gaps(&contents.metadata, &input);
     if let Some(path) = &args.json {
-        let text = serde_json::to_string_pretty(&serde_json::json!({
-            "summary": summary,
-            "baseline": baseline,
-        }))?;
-        if path.as_os_str() == "-" {
-            println!("{text}");
-        } else {
-            write_atomic(path, text.as_bytes())
-                .with_context(|| format!("writing {}", path.display()))?;
-        }
+        write_json(path, &serde_json::json!({ "summary": summary, "baseline": baseline }))?;
     }
     Ok(match summary.determinism {
         Determinism::Differs { .. } => Outcome::Differs,

@@ -24,7 +24,7 @@ use serde::Serialize;
 use crate::cmd::tune_bands::{BandTuning, BandTuningError, summary_text, tune_bands};
 use crate::cmd::validate::{expand, load_all};
 use crate::exit::Outcome;
-use crate::io::write_atomic;
+use crate::io::{write_atomic, write_json};
 use agv_validate::band_tuning::DEFAULT_EPSILONS;
 
 const EXAMPLES: &str = "\
@@ -278,14 +278,7 @@ pub fn run(args: TuneArgs) -> Result<Outcome> {
             bands: bands.as_ref().map(|b| &b.0),
             patch,
         };
-        let mut json = serde_json::to_vec_pretty(&report)?;
-        json.push(b'\n');
-        if path.as_os_str() == "-" {
-            use std::io::Write;
-            std::io::stdout().write_all(&json)?;
-        } else {
-            write_atomic(path, &json)?;
-        }
+        write_json(path, &report)?;
     }
     Ok(Outcome::Ok)
 }

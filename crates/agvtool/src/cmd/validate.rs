@@ -15,7 +15,7 @@ use clap::Args;
 use rayon::prelude::*;
 
 use crate::exit::{ArgError, Outcome};
-use crate::io::{read_text, write_atomic};
+use crate::io::{read_text, write_json};
 use crate::progress;
 
 const EXAMPLES: &str = "\
@@ -229,14 +229,7 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
     print!("{}", report.summary_text());
 
     if let Some(path) = &args.json {
-        let mut json = serde_json::to_vec_pretty(&report)?;
-        json.push(b'\n');
-        if path.as_os_str() == "-" {
-            use std::io::Write;
-            std::io::stdout().write_all(&json)?;
-        } else {
-            write_atomic(path, &json)?;
-        }
+        write_json(path, &report)?;
     }
     if let Some(dir) = &args.events {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
