@@ -1,31 +1,44 @@
-//! Reading a raw CSV file line by line (docs/raw-format.md: plain comma
-//! separation, no quoting, `#` comment lines and blank lines skipped, a
-//! header line of column names first).
+//! Reading a raw CSV file record by record (docs/raw-format.md: comma
+//! separation, RFC 4180 double quotes accepted, `#` comment lines and blank
+//! lines skipped, a header line of column names first). The parsing is
+//! `csv_core`'s state machine (no allocation per record); this module adds
+//! the line numbers, the limits and the trimming the import reports by.
 //!
-//! Invariants: memory is one line buffer plus its field offsets, however
-//! long the file; line numbers are 1-based physical lines of the file;
-//! fields come back trimmed of ASCII white space.
+//! Invariants: memory is one fixed record buffer (`MAX_LINE_BYTES`) and
+//! `MAX_FIELDS` field ends, however long the file; line numbers are 1-based
+//! physical lines of the file (a quoted field spanning lines is reported at
+//! the line it ends on); fields come back trimmed of ASCII white space.
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufRead, BufReader, Read};
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 
-use crate::error::ImportError;
+use csv_core::{ReadRecordResult, Reader, ReaderBuilder};
 
-/// Longest line accepted (a rig's line is tens of bytes; this bounds the
+use crate::error::{ImportError, IssueKind};
+
+/// Longest record accepted (a rig's line is tens of bytes; this bounds the
 /// buffer against a file without newlines).
 pub(crate) const MAX_LINE_BYTES: usize = 64 * 1024;
+
+/// Most fields accepted in one record (the widest raw file has six
+/// columns; a rig's dump may carry a few more, which are ignored).
+pub(crate) const MAX_FIELDS: usize = 256;
 
 /// One CSV file being read.
 #[derive(Debug)]
 pub(crate) struct CsvFile {
     pub(crate) path: PathBuf,
     reader: BufReader<File>,
-    buf: Vec<u8>,
-    /// (start, end) of each field of the current line, trimmed.
+    parser: Reader,
+    /// The current record's unescaped bytes, fields back to back.
+    out: Vec<u8>,
+    /// End offset in `out` of each field of the current record.
+    ends: Vec<usize>,
+    /// (start, end) of each field of the current record, trimmed.
     fields: Vec<(usize, usize)>,
-    /// Physical line number of the current line.
+    /// Physical line number of the current record.
     pub(crate) line: u64,
 }
 
@@ -36,50 +49,67 @@ impl CsvFile {
         Ok(Self {
             path: path.to_path_buf(),
             reader: BufReader::with_capacity(1 << 16, file),
-            buf: Vec::with_capacity(256),
+            parser: ReaderBuilder::new().comment(Some(b'#')).build(),
+            out: vec![0; MAX_LINE_BYTES],
+            ends: vec![0; MAX_FIELDS],
             fields: Vec::with_capacity(8),
             line: 0,
         })
     }
 
-    /// Advance to the next line that is neither blank nor a comment;
+    fn too_long(&self, problem: String) -> ImportError {
+        ImportError::Line {
+            path: self.path.clone(),
+            line: self.parser.line(),
+            column: None,
+            kind: IssueKind::Malformed,
+            problem,
+        }
+    }
+
+    /// Advance to the next record that is neither blank nor a comment;
     /// `false` at the end of the file.
     pub(crate) fn next_line(&mut self) -> Result<bool, ImportError> {
+        let (mut out_len, mut n_ends) = (0usize, 0usize);
         loop {
-            self.buf.clear();
-            let n = Read::take(&mut self.reader, MAX_LINE_BYTES as u64 + 1)
-                .read_until(b'\n', &mut self.buf)
+            let input = self
+                .reader
+                .fill_buf()
                 .map_err(|source| ImportError::Io { path: self.path.clone(), source })?;
-            if n == 0 {
-                return Ok(false);
+            let (result, n_in, n_out, n_end) =
+                self.parser.read_record(input, &mut self.out[out_len..], &mut self.ends[n_ends..]);
+            let ended_by_newline = n_in > 0 && input[n_in - 1] == b'\n';
+            self.reader.consume(n_in);
+            out_len += n_out;
+            n_ends += n_end;
+            match result {
+                ReadRecordResult::InputEmpty => continue,
+                ReadRecordResult::End => return Ok(false),
+                ReadRecordResult::OutputFull => {
+                    return Err(self.too_long(format!("line longer than {MAX_LINE_BYTES} bytes")));
+                }
+                ReadRecordResult::OutputEndsFull => {
+                    return Err(self.too_long(format!("more than {MAX_FIELDS} fields")));
+                }
+                ReadRecordResult::Record => {}
             }
-            self.line += 1;
-            if self.buf.len() > MAX_LINE_BYTES {
-                return Err(ImportError::Line {
-                    path: self.path.clone(),
-                    line: self.line,
-                    column: None,
-                    kind: crate::error::IssueKind::Malformed,
-                    problem: format!("line longer than {MAX_LINE_BYTES} bytes"),
-                });
-            }
-            while matches!(self.buf.last(), Some(b'\n' | b'\r')) {
-                self.buf.pop();
-            }
-            let first = self.buf.iter().position(|b| !b.is_ascii_whitespace());
-            match first.map(|i| self.buf[i]) {
-                None | Some(b'#') => continue,
-                Some(_) => {}
-            }
+            self.line = self.parser.line() - u64::from(ended_by_newline);
             self.fields.clear();
             let mut start = 0;
-            for (i, &b) in self.buf.iter().enumerate() {
-                if b == b',' {
-                    self.fields.push(trim(&self.buf, start, i));
-                    start = i + 1;
-                }
+            for &end in &self.ends[..n_ends] {
+                self.fields.push(trim(&self.out, start, end));
+                start = end;
             }
-            self.fields.push(trim(&self.buf, start, self.buf.len()));
+            let first = self.fields.first().map(|&(s, e)| &self.out[s..e]);
+            let skip = match first {
+                None => true,
+                // A line of white space, or a comment after white space.
+                Some(f) => (f.is_empty() && self.fields.len() == 1) || f.first() == Some(&b'#'),
+            };
+            if skip {
+                (out_len, n_ends) = (0, 0);
+                continue;
+            }
             return Ok(true);
         }
     }
@@ -90,7 +120,7 @@ impl CsvFile {
 
     pub(crate) fn field(&self, i: usize) -> &[u8] {
         match self.fields.get(i) {
-            Some(&(s, e)) => &self.buf[s..e],
+            Some(&(s, e)) => &self.out[s..e],
             None => &[],
         }
     }

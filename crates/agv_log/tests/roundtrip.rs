@@ -86,6 +86,17 @@ fn nan_is_refused_at_write_time() {
     let state = StepState { remaining_m: f64::NAN, ..StepState::default() };
     let err = w.write(&LogRecord::State(state)).unwrap_err();
     assert!(matches!(err, WriteError::Unencodable { topic: "/agv/state", .. }), "{err}");
+    // Infinity too (serde_json writes it as null as well).
+    let state = StepState { remaining_m: f64::NEG_INFINITY, ..StepState::default() };
+    let err = w.write(&LogRecord::State(state)).unwrap_err();
+    assert!(matches!(err, WriteError::Unencodable { topic: "/agv/state", .. }), "{err}");
+    // A legitimate null (no echo) is written.
+    let no_echo = agv_types::SonarEcho {
+        stamp_ns: 5,
+        sensor: agv_types::SensorId::RearLeft,
+        tof_ticks: None,
+    };
+    w.write(&LogRecord::Sonar(no_echo)).unwrap();
 }
 
 #[test]
