@@ -32,13 +32,24 @@ fn static_calibration(
     dir: &std::path::Path,
     raw_to_filtered: f64,
 ) -> (Calibration, support::Nodes, support::Nodes) {
+    static_calibration_of(dir, &SonarCharacterisation::pears1989().unwrap(), raw_to_filtered)
+}
+
+/// The static tests of §4.6.3 at every node of Table 4.1 on a rig whose
+/// sonar follows `rig_sonar`, calibrated.
+fn static_calibration_of(
+    dir: &std::path::Path,
+    rig_sonar: &SonarCharacterisation,
+    raw_to_filtered: f64,
+) -> (Calibration, support::Nodes, support::Nodes) {
     let t = SonarCharacterisation::pears1989().unwrap();
     let (present, beyond) = support::cells();
     let mut paths = Vec::new();
     for (i, &(r, k)) in present.iter().chain(&beyond).enumerate() {
         let p = dir.join(format!("static_{r}_{k}.mcap"));
-        support::static_log(
+        support::static_log_of(
             &p,
+            rig_sonar,
             t.distances_m()[r],
             t.angles_rad()[k],
             FRAMES,
@@ -146,6 +157,18 @@ fn static_tests_recover_tables_4_1_and_4_2() {
 /// 5 m run, with the core compensating with `calibration` (the rig's sonar
 /// follows Tables 4.1/4.2).
 fn held_out_final_error_m(calibration: &SonarCharacterisation, seed: u64) -> f64 {
+    let p = held_out_final_pose(calibration, &SonarCharacterisation::pears1989().unwrap(), seed);
+    (p.x_m - 5.0).hypot(p.y_m)
+}
+
+/// The true final pose of the §8.10.1 corrected 5 m run (goal (5, 0)),
+/// the core compensating with `calibration`, the rig's sonar following
+/// `rig_sonar`.
+fn held_out_final_pose(
+    calibration: &SonarCharacterisation,
+    rig_sonar: &SonarCharacterisation,
+    seed: u64,
+) -> agv_types::Pose {
     use agv_sim::closed_loop::{ClosedLoop, Tables, prepare};
     let boards = agv_types::BoardMap::from_toml_str(
         include_str!("../../../data/boards/section-8.10.1.toml"),
@@ -161,7 +184,7 @@ fn held_out_final_error_m(calibration: &SonarCharacterisation, seed: u64) -> f64
     let scenario = agv_sim::Scenario::from_toml_str(&text, "held-out").unwrap();
     let (mean_csv, std_csv) = calibration.to_csv_strings();
     let tables = Tables {
-        truth: SonarCharacterisation::pears1989().unwrap(),
+        truth: rig_sonar.clone(),
         calibration: agv_types::calibration::Calibration::from_texts(
             "under test",
             &mean_csv,
@@ -176,8 +199,88 @@ fn held_out_final_error_m(calibration: &SonarCharacterisation, seed: u64) -> f64
     let mut cl = ClosedLoop::new(&prepared, tables.truth.clone()).unwrap();
     let mut last = None;
     cl.run(prepared.max_frames, |s| last = Some(s.truth.pose));
-    let p = last.unwrap();
-    (p.x_m - 5.0).hypot(p.y_m)
+    last.unwrap()
+}
+
+/// Table 4.1 with every offset changed by `+0.8 cm + 1 cm · (d − 20 cm)/80
+/// cm + 0.5 cm · (θ/20°)²`: a second sensor set, as smooth and as far from
+/// the thesis' as one would expect of another pair of transducers and
+/// another detector threshold (§4.6.3, §4.6.4). σ (Table 4.2) unchanged.
+fn second_sensor_set() -> SonarCharacterisation {
+    let t = SonarCharacterisation::pears1989().unwrap();
+    let (mean_csv, std_csv) = t.to_csv_strings();
+    let mut lines = mean_csv.lines();
+    let header = lines.next().unwrap();
+    let angles_deg: Vec<f64> =
+        header.split(',').skip(1).map(|a| a.trim().parse().unwrap()).collect();
+    let mut out = vec![header.to_string()];
+    for line in lines {
+        if line.trim().is_empty() || line.starts_with('#') {
+            out.push(line.to_string());
+            continue;
+        }
+        let mut fields = line.split(',');
+        let d_cm: f64 = fields.next().unwrap().trim().parse().unwrap();
+        let mut row = vec![format!("{d_cm}")];
+        for (cell, a) in fields.zip(&angles_deg) {
+            row.push(match cell.trim().parse::<f64>() {
+                Ok(v) => {
+                    let delta_cm = 0.8 + (d_cm - 20.0) / 80.0 + 0.5 * (a / 20.0).powi(2);
+                    format!("{:.4}", v + delta_cm)
+                }
+                Err(_) => cell.to_string(),
+            });
+        }
+        out.push(row.join(","));
+    }
+    SonarCharacterisation::from_csv_str(&out.join("\n"), &std_csv, "second sensor set").unwrap()
+}
+
+/// Issue 14's chapter-8 test that can fail: the simulated rig has its own
+/// characterisation (a second sensor set), not the Table 4.1 the core
+/// inverts. Compensating with Table 4.1 leaves a lateral error of about
+/// the offset difference (§8.8); the static tests of §4.6.3 on that rig
+/// recover its table; with the recovered table the runs are as good as
+/// with the rig's true one.
+#[test]
+fn a_second_sensor_set_is_recovered_by_its_static_tests() {
+    let dir = tmp("second_set");
+    let rig = second_sensor_set();
+    let thesis = SonarCharacterisation::pears1989().unwrap();
+    let (cal, present, _) = static_calibration_of(&dir, &rig, 3.0);
+    let fitted = cal.tables.characterisation("fitted").unwrap();
+    // The fit recovers the rig's offsets, not the thesis': every measured
+    // cell within 2 mm of the rig's table (the 2000-reading cells' 95 %
+    // intervals are under 0.5 mm), and each ≥ 7 mm from Table 4.1's.
+    let mut worst_m = 0.0f64;
+    for &(r, k) in &present {
+        let got = fitted.mean_cell_m(r, k).unwrap();
+        let want = rig.mean_cell_m(r, k).unwrap();
+        worst_m = worst_m.max((got - want).abs());
+        assert!(got - thesis.mean_cell_m(r, k).unwrap() > 0.007, "({r},{k}) {got}");
+    }
+    eprintln!("second sensor set: fitted cells within {:.2} mm of the rig's", worst_m * 1e3);
+    assert!(worst_m < 0.002, "worst cell {worst_m} m from the rig's table");
+    // Closed loop, six held-out seeds of the §8.10.1 corrected run: the
+    // true final lateral error |y| (the goal is y = 0) with each table.
+    let seeds = 81..=86u64;
+    let mean_abs_y = |calibration: &SonarCharacterisation| {
+        seeds.clone().map(|s| held_out_final_pose(calibration, &rig, s).y_m.abs()).sum::<f64>()
+            / 6.0
+    };
+    let (with_thesis, with_truth, with_fitted) =
+        (mean_abs_y(&thesis), mean_abs_y(&rig), mean_abs_y(&fitted));
+    eprintln!(
+        "second sensor set, mean final |y|: {:.2} mm with Table 4.1, {:.2} mm with the rig's \
+         table, {:.2} mm with the recovered one",
+        with_thesis * 1e3,
+        with_truth * 1e3,
+        with_fitted * 1e3
+    );
+    // Table 4.1 is wrong for this rig by ≈ 1.1 cm at the run's 45 cm.
+    assert!(with_thesis > with_truth + 0.005, "{with_thesis} vs {with_truth}");
+    assert!(with_fitted <= with_truth + 0.001, "{with_fitted} vs {with_truth}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
@@ -206,7 +309,7 @@ fn board_passes_agree_with_static_tests_and_give_thresholds() {
     let dir = tmp("pass");
     let t = SonarCharacterisation::pears1989().unwrap();
     let mut paths = Vec::new();
-    for (i, d) in [0.3, 0.5, 0.8].into_iter().enumerate() {
+    for (i, d) in [0.3, 0.5, 0.8, 1.0].into_iter().enumerate() {
         let p = dir.join(format!("pass_{i}.mcap"));
         support::pass_log(&p, d, 150, 50 + i as u64, 3.0);
         paths.push(p);
@@ -217,7 +320,7 @@ fn board_passes_agree_with_static_tests_and_give_thresholds() {
     let (inputs, failures) = load_inputs(&paths, None, |_| {});
     assert!(failures.is_empty(), "{failures:?}");
     let cal = calibrate(&inputs, &CalibrateOptions::default()).unwrap();
-    for d in [0.3, 0.5, 0.8] {
+    for d in [0.3, 0.5, 0.8, 1.0] {
         let r = t.distances_m().iter().position(|x| (x - d).abs() < 1e-9).unwrap();
         let of = |s| {
             cal.fits.cells.iter().find(|c| c.source == s && c.row == r && c.column == 0).unwrap()
@@ -236,12 +339,25 @@ fn board_passes_agree_with_static_tests_and_give_thresholds() {
         let ratio = pa.std_raw_m.unwrap() / st.std_raw_m.unwrap();
         assert!((ratio - 1.0).abs() < 0.15, "{d} m: raw σ ratio {ratio}");
     }
-    assert_eq!(cal.thresholds.len(), 3, "{:?}", cal.thresholds);
+    assert_eq!(cal.thresholds.len(), 4, "{:?}", cal.thresholds);
+    // The shipped table (calibration/notch_threshold, §8.6), re-derived on
+    // the simulator's default sonar (raw σ = 3 × Table 4.2, so that the
+    // filtered σ is the table's): at every distance it lies between the
+    // largest quiet gradient change and the smallest edge change.
+    let shipped = agv_types::calibration::GradientThresholdTable::from_csv_str(
+        agv_types::calibration::SHIPPED_THRESHOLD_CSV,
+    )
+    .unwrap();
     for row in &cal.thresholds {
-        eprintln!("{row:?}");
         let th = row.threshold.expect("separable");
+        let at = shipped.threshold_at(row.distance_m);
+        eprintln!(
+            "{:.2} m: quiet max {:.3}, edge min {:.3} ({} edges), fitted {th:.3}, shipped {at:.3}",
+            row.distance_m, row.quiet_max, row.edge_min, row.edges
+        );
         assert!(row.quiet_max < th && th < row.edge_min);
         assert!(row.edges >= 8, "{row:?}");
+        assert!(row.quiet_max < at && at < row.edge_min, "shipped {at} at {row:?}");
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

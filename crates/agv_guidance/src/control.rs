@@ -244,10 +244,11 @@ mod tests {
 
     #[test]
     fn default_schedule_is_0_8_over_v_held_below_0_1() {
+        // The final design's ratio k_pd/k_p = 0.823/4 (§7.6).
         let s = ControlConfig::default().gains;
         for (v, k_p) in [(0.2, 4.0), (0.1, 8.0), (0.4, 2.0), (0.05, 8.0), (0.0, 8.0)] {
             let (kp, kpd) = scheduled_gains(&s, v);
-            assert!((kp - k_p).abs() < 1e-12 && (kpd - k_p / 4.0).abs() < 1e-12, "{v}");
+            assert!((kp - k_p).abs() < 1e-12 && (kpd - k_p * 0.823 / 4.0).abs() < 1e-12, "{v}");
         }
     }
 
@@ -323,7 +324,7 @@ mod tests {
     fn reverse_negates_the_gains() {
         let mut c = controller(ControlConfig::default().gains, CurvatureLimiter::None, true);
         let o = c.step(&ControlInput { direction: Direction::Reverse, ..input(0.1, 0.0) }).unwrap();
-        assert!((o.k_p + 4.0).abs() < 1e-12 && (o.k_pd + 1.0).abs() < 1e-12);
+        assert!((o.k_p + 4.0).abs() < 1e-12 && (o.k_pd + 0.823).abs() < 1e-12, "{o:?}");
         // Right of the path while backing: point the nose right (θ'_r > 0).
         assert!(o.demand_heading_rad > 0.0);
     }

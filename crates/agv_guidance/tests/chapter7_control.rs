@@ -294,7 +294,16 @@ fn reverse_curve_follows_with_segment_curvature() {
 
 #[test]
 fn velocity_dependent_gains_keep_rise_time_7_5() {
-    let cfg = ControlConfig { limiter: CurvatureLimiter::None, ..ControlConfig::default() };
+    // §7.5's unlimited loop: k_pd = k_p/4 (eq. 7.38), no limiter.
+    let cfg = ControlConfig {
+        gains: GainSchedule::VelocityDependent {
+            k_p_times_speed: 0.8,
+            k_pd_ratio: 0.25,
+            min_speed_m_s: 0.1,
+        },
+        limiter: CurvatureLimiter::None,
+        ..ControlConfig::default()
+    };
     let mut times = vec![];
     for v in [0.2, 0.1, 0.3] {
         let run = step_sim(v, cfg.clone(), Direction::Forward).run(40.0);
@@ -355,8 +364,20 @@ fn linear_limiter_7_6() {
     );
     assert!(within(t_series, 14.0, 0.05), "{t_series}");
     // eq. 7.39 as printed is markedly slower: the thesis' analysis does not
-    // describe it (its block sits outside the θ' loop).
+    // describe it (its block sits outside the θ' loop). This is the default
+    // controller (the rig's software, `ControlConfig::default`): ≈ 15.2 s.
     assert!(t_literal > 14.0 * 1.05, "{t_literal}");
+    assert!(within(t_literal, 15.2, 0.02), "{t_literal}");
+    let default = ControlConfig::default();
+    assert_eq!(default.limiter, CurvatureLimiter::Linear { k_l: 0.2 });
+    match default.gains {
+        GainSchedule::VelocityDependent { k_p_times_speed, k_pd_ratio, .. } => {
+            // k_p = 4 and k_pd = 0.823 at 0.2 m/s (§7.6).
+            assert!((k_p_times_speed / 0.2 - 4.0).abs() < 1e-12);
+            assert!((k_pd_ratio * k_p_times_speed / 0.2 - 0.823).abs() < 1e-12);
+        }
+        other => panic!("default gains {other:?}"),
+    }
     // eq. 7.39: the first interval takes k_l of the demand.
     assert!((lit.out[0].curvature.applied_per_m - 0.2 * 4.0 * 0.823 * 0.2).abs() < 1e-12);
     assert!((run.out[0].demand_heading_rad - 0.2 * 0.823 * 0.2).abs() < 1e-12);

@@ -115,6 +115,8 @@ impl VehicleRecord {
     /// * Versions 1 and 2 had no `geometry.diameter_ratio` or
     ///   `geometry.wheelbase_scale`; their cores used equal wheels and the
     ///   nominal wheelbase, which are the defaults (1), so nothing changes.
+    /// * Versions 1–3 had no `correction.use_every`; their cores corrected
+    ///   with every valid measurement, the default (1).
     pub fn upgraded(mut self) -> Self {
         if self.format_version < 2 {
             self.config.bands.count_quantisation = false;
@@ -197,6 +199,18 @@ mod upgrade_tests {
         geometry.remove("wheelbase_scale");
         let v2: VehicleRecord = serde_json::from_value(v2).unwrap();
         assert_eq!(v2.upgraded().config, VehicleConfig::default());
+    }
+
+    #[test]
+    fn a_version_3_vehicle_record_corrects_with_every_valid_measurement() {
+        let mut v3 = serde_json::to_value(VehicleRecord {
+            format_version: 3,
+            config: VehicleConfig::default(),
+        })
+        .unwrap();
+        v3["config"]["correction"].as_object_mut().unwrap().remove("use_every").unwrap();
+        let v3: VehicleRecord = serde_json::from_value(v3).unwrap();
+        assert_eq!(v3.upgraded().config.correction.use_every, 1);
     }
 }
 

@@ -4,7 +4,7 @@
 //! Invariant: built only from the frames replayed, so `--out` rows and
 //! the summary agree (tested).
 
-use agv_guidance::guidance::{CorrectionKind, GuidanceEvent, StepOutput};
+use agv_guidance::guidance::{CorrectionKind, CorrectionRefusal, GuidanceEvent, StepOutput};
 use agv_guidance::sonar::notch::events::SonarEvent;
 use agv_types::Pose;
 use agv_types::angle::angle_diff;
@@ -40,6 +40,71 @@ pub struct CorrectionCounts {
     pub heading_and_lateral: usize,
     pub full: usize,
     pub refused: usize,
+    /// `refused` by reason (`CorrectionRefusal::name`); sums to `refused`.
+    #[serde(default)]
+    pub refused_by: RefusalCounts,
+}
+
+/// Refused measurements by reason (§6.12, §8.8, §8.9), one field per
+/// [`CorrectionRefusal`] variant, named as its JSON tag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RefusalCounts {
+    pub in_notch: usize,
+    pub missing_line: usize,
+    pub bad_fit: usize,
+    pub geometry: usize,
+    /// Ranges outside Table 4.1's measured region (§8.8 refuses rather
+    /// than extrapolates): board-search matches beyond 1 m end here.
+    pub outside_table: usize,
+    pub not_converged: usize,
+    pub confidence: usize,
+    pub outside_bands: usize,
+    pub disabled: usize,
+    /// Valid measurements skipped by `correction.use_every` (§8.10.2).
+    pub decimated: usize,
+}
+
+impl RefusalCounts {
+    pub fn add(&mut self, refusal: &CorrectionRefusal) {
+        *self.count_mut(refusal) += 1;
+    }
+
+    fn count_mut(&mut self, refusal: &CorrectionRefusal) -> &mut usize {
+        match refusal {
+            CorrectionRefusal::InNotch => &mut self.in_notch,
+            CorrectionRefusal::MissingLine => &mut self.missing_line,
+            CorrectionRefusal::BadFit => &mut self.bad_fit,
+            CorrectionRefusal::Geometry { .. } => &mut self.geometry,
+            CorrectionRefusal::OutsideTable => &mut self.outside_table,
+            CorrectionRefusal::NotConverged { .. } => &mut self.not_converged,
+            CorrectionRefusal::Confidence { .. } => &mut self.confidence,
+            CorrectionRefusal::OutsideBands { .. } => &mut self.outside_bands,
+            CorrectionRefusal::Disabled => &mut self.disabled,
+            CorrectionRefusal::Decimated { .. } => &mut self.decimated,
+        }
+    }
+
+    /// (reason name, count) of the non-zero counts, in declaration order.
+    pub fn nonzero(&self) -> Vec<(&'static str, usize)> {
+        let counts = [
+            self.in_notch,
+            self.missing_line,
+            self.bad_fit,
+            self.geometry,
+            self.outside_table,
+            self.not_converged,
+            self.confidence,
+            self.outside_bands,
+            self.disabled,
+            self.decimated,
+        ];
+        CorrectionRefusal::NAMES.into_iter().zip(counts).filter(|(_, n)| *n > 0).collect()
+    }
+
+    pub fn total(&self) -> usize {
+        self.nonzero().iter().map(|(_, n)| n).sum()
+    }
 }
 
 /// Counts of notch outcomes.
@@ -126,7 +191,10 @@ impl Tally {
                     CorrectionKind::HeadingAndLateral => self.corrections.heading_and_lateral += 1,
                     CorrectionKind::Full => self.corrections.full += 1,
                 },
-                GuidanceEvent::CorrectionRefused { .. } => self.corrections.refused += 1,
+                GuidanceEvent::CorrectionRefused { refusal } => {
+                    self.corrections.refused += 1;
+                    self.corrections.refused_by.add(refusal);
+                }
                 GuidanceEvent::NotchIdentified { .. } => self.notches.identified += 1,
                 GuidanceEvent::SpuriousNotch { .. } => self.notches.spurious += 1,
                 GuidanceEvent::AmbiguousNotch { .. } => self.notches.ambiguous += 1,

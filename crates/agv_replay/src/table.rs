@@ -222,6 +222,16 @@ impl FrameTable {
         self.f64(&mut i, "correction_dx_m", sum(|c| c.dx_m));
         self.f64(&mut i, "correction_dy_m", sum(|c| c.dy_m));
         self.f64(&mut i, "correction_dheading_rad", sum(|c| c.dheading_rad));
+        let refusals: Vec<&str> = r
+            .output
+            .events
+            .iter()
+            .filter_map(|e| match e {
+                GuidanceEvent::CorrectionRefused { refusal } => Some(refusal.name()),
+                _ => None,
+            })
+            .collect();
+        self.str(&mut i, "refusal", refusals.join("+"));
         let notch = r.output.events.iter().find_map(|e| match e {
             GuidanceEvent::NotchIdentified { true_x_m, measured_x_m, .. } => {
                 Some((*true_x_m, *measured_x_m))

@@ -727,7 +727,7 @@ mod tests {
             let incidence = alpha.abs();
             let offset = Analytic.offset_m(range, incidence).unwrap();
             let sigma_raw = 3.0 * Analytic.sigma_filtered_m(range, incidence).unwrap();
-            let tick_m = speed_of_sound_m_s(16.0) / 0.8e6 / 2.0;
+            let tick_m = speed_of_sound_m_s(SonarConfig::default().temperature_c) / 0.8e6 / 2.0;
             let expect_s = (sigma_raw.powi(2) + tick_m.powi(2) / 12.0).sqrt();
             assert!(
                 (m - (range + offset)).abs() < 4.0 * expect_s / 4000f64.sqrt() + 1e-5,
@@ -789,7 +789,10 @@ mod tests {
 
     /// Noise-free profile of a sensor passing the notch at 1 m.
     fn profile(range: f64) -> Vec<(f64, Option<EchoSource>)> {
-        let model = EchoModel::new(&SonarNoise::default(), speed_of_sound_m_s(16.0));
+        let model = EchoModel::new(
+            &SonarNoise::default(),
+            speed_of_sound_m_s(SonarConfig::default().temperature_c),
+        );
         (0..=1000)
             .map(|k| {
                 let u = 0.8 + 0.0004 * k as f64;
@@ -912,7 +915,8 @@ mod tests {
             .collect();
         let (m, _) = mean_std(&xs);
         let apparent = 0.5 + Analytic.offset_m(0.5, 0.0).unwrap();
-        let ratio = speed_of_sound_m_s(16.0) / speed_of_sound_m_s(26.0);
+        let configured = SonarConfig::default().temperature_c;
+        let ratio = speed_of_sound_m_s(configured) / speed_of_sound_m_s(configured + 10.0);
         assert!((m - apparent * ratio).abs() < 2e-5, "{m} vs {}", apparent * ratio);
     }
 

@@ -51,9 +51,7 @@
 
 use std::collections::BTreeMap;
 
-use agv_guidance::guidance::{
-    CorrectionKind, CorrectionRefusal, GuidanceEvent, StepOutput, line_frame,
-};
+use agv_guidance::guidance::{CorrectionKind, GuidanceEvent, StepOutput, line_frame};
 use agv_guidance::queue::PreparedQueue;
 use agv_guidance::sonar::notch::events::{NotchRejection, SonarEvent};
 use agv_replay::{FrameRecord, Scene, Sink, SinkError, Summary};
@@ -214,21 +212,6 @@ pub struct Observations {
     pub final_error_y_m: Option<f64>,
     pub final_error_heading_rad: Option<f64>,
     pub distance_m: f64,
-}
-
-/// The snake_case name of a refusal reason (as in the JSON).
-pub fn refusal_name(refusal: &CorrectionRefusal) -> &'static str {
-    match refusal {
-        CorrectionRefusal::InNotch => "in_notch",
-        CorrectionRefusal::MissingLine => "missing_line",
-        CorrectionRefusal::BadFit => "bad_fit",
-        CorrectionRefusal::Geometry { .. } => "geometry",
-        CorrectionRefusal::OutsideTable => "outside_table",
-        CorrectionRefusal::NotConverged { .. } => "not_converged",
-        CorrectionRefusal::Confidence { .. } => "confidence",
-        CorrectionRefusal::OutsideBands { .. } => "outside_bands",
-        CorrectionRefusal::Disabled => "disabled",
-    }
 }
 
 /// The snake_case name of a notch rejection (as in the JSON).
@@ -480,7 +463,7 @@ impl Sink for Collector {
                     }
                 }
                 GuidanceEvent::CorrectionRefused { refusal } => {
-                    *obs.refusals.entry(refusal_name(refusal).to_string()).or_default() += 1;
+                    *obs.refusals.entry(refusal.name().to_string()).or_default() += 1;
                 }
                 GuidanceEvent::Lost { .. } => obs.lost_events += 1,
                 GuidanceEvent::Aborted { .. } => obs.aborts += 1,

@@ -92,26 +92,66 @@ fn uncorrected_five_metres_drift_like_tables_8_1_8_2() {
     assert!(worst_lateral_m > 0.03, "no run drifted laterally by centimetres");
 }
 
-/// §8.10.2: the first correction is large (the thesis: 22 cm after about
-/// 0.7 m), and the vehicle then recovers its demand path.
+/// §8.10.2, figures 8.10a-b: with every twentieth valid measurement used
+/// (`correction.use_every = 20`), "the vehicle moved approximately 0.7m
+/// before a position correction of 22cm occurred"; the corrections after it
+/// are "consistently made in the same direction" (the floor of test 1
+/// veers the vehicle left, tables 8.1/8.2) while it recovers its demand
+/// path; it ends near the goal.
 #[test]
 fn large_initial_misalignment_is_recovered_8_10_2() {
+    use agv_guidance::guidance::{CorrectionKind, CorrectionRefusal};
     let name = "section-8.10.2-misalignment.toml";
     let run = run_file(name);
-    let first = run
-        .frames
-        .iter()
-        .find_map(|f| {
-            f.output.events.iter().find_map(|e| match e {
-                GuidanceEvent::Corrected { dx_m, dy_m, .. } => {
-                    Some((f.truth.x_m, dx_m.hypot(*dy_m)))
+    // Lateral corrections (not notch fixes): true X travelled, dy.
+    let mut lateral = Vec::new();
+    let mut decimated = 0usize;
+    for f in &run.frames {
+        for e in &f.output.events {
+            match e {
+                GuidanceEvent::Corrected { kind, dy_m, .. } if *kind != CorrectionKind::Full => {
+                    lateral.push((f.truth.x_m, *dy_m))
                 }
-                _ => None,
-            })
-        })
-        .expect("no correction");
-    eprintln!("{name}: first correction {:.1} cm at true X {:.2} m", first.1 * 100.0, first.0);
-    assert!(first.1 > 0.15, "first correction only {:.3} m", first.1);
+                GuidanceEvent::CorrectionRefused {
+                    refusal: CorrectionRefusal::Decimated { every: 20 },
+                } => decimated += 1,
+                _ => {}
+            }
+        }
+    }
+    let (x_first, dy_first) = *lateral.first().expect("no correction");
+    let later = &lateral[1..];
+    // Left of the direction of travel is −Y (the board's side, §8.10.1).
+    let left = later.iter().filter(|(_, dy)| *dy < 0.0).count();
+    let later_cm: Vec<String> =
+        later.iter().map(|(x, dy)| format!("{:+.1} cm at {x:.2} m", dy * 100.0)).collect();
+    eprintln!("{name}: later corrections {}", later_cm.join(", "));
+    eprintln!(
+        "{name}: first correction {:+.1} cm after {x_first:.2} m; then {} corrections, {left} to \
+         the left; {decimated} valid measurements decimated",
+        dy_first * 100.0,
+        later.len()
+    );
+    // One segment: 19 valid measurements skipped per one used, and fewer
+    // than 20 after the last.
+    let used = lateral.len();
+    assert!((19 * used..19 * used + 20).contains(&decimated), "{decimated} for {used} used");
+    // About 22 cm after about 0.7 m (the figure is read to a few cm and
+    // tenths of a metre; the start pose is our guess, see the scenario).
+    assert!((dy_first.abs() - 0.22).abs() < 0.04, "first correction {dy_first} m");
+    assert!((x_first - 0.7).abs() < 0.2, "first correction after {x_first} m");
+    // Then small corrections, on balance to the left (−Y), the way the
+    // floor of test 1 turns the vehicle. Not reproduced as strongly as the
+    // thesis' "consistently made in the same direction": with our guessed
+    // floor (left wheel 0.3 % small) the veer between two used
+    // measurements (≈ 0.7 m) is about a millimetre, the size of the
+    // measurement noise, so single corrections go either way (2 of 5 to
+    // the left on this seed) and only their sum, a few millimetres, shows
+    // the veer; the rig's floor veered more.
+    assert!(later.len() >= 4, "{} corrections after the first", later.len());
+    assert!(later.iter().all(|(_, dy)| dy.abs() < 0.01), "{later_cm:?}");
+    let net_m: f64 = later.iter().map(|(_, dy)| dy).sum();
+    assert!(net_m < 0.0, "net {net_m} m, {left} to the left");
     // Recovered: back on the demand path and at the goal (table 8.3's
     // bounds; §8.10.2 quotes no final error of its own).
     let (t, _) = final_errors(name, &run, FIVE_METRES);

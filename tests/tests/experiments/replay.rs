@@ -102,6 +102,17 @@ fn frame_table_rows_match_the_summary() {
     let count = |k: &str| kinds.iter().flat_map(|x| x.split('+')).filter(|x| *x == k).count();
     assert_eq!(count("heading_and_lateral"), s.corrections.heading_and_lateral);
     assert_eq!(count("full"), s.corrections.full);
+    // Refusals by reason: the column and the summary's counts agree, and
+    // the reasons add up to the total.
+    let ColumnData::Str(refusals) = col("refusal") else { panic!("refusal is text") };
+    let reasons: Vec<&str> =
+        refusals.iter().flat_map(|x| x.split('+')).filter(|x| !x.is_empty()).collect();
+    assert_eq!(reasons.len(), s.corrections.refused);
+    assert_eq!(s.corrections.refused_by.total(), s.corrections.refused);
+    assert!(s.corrections.refused > 0, "the run refuses some measurements: {:?}", s.corrections);
+    for (name, n) in s.corrections.refused_by.nonzero() {
+        assert_eq!(reasons.iter().filter(|r| **r == name).count(), n, "{name}");
+    }
     let ColumnData::F64(truth_x) = col("truth_x_m") else { panic!("truth is numeric") };
     assert!(truth_x.iter().all(Option::is_some));
     let ColumnData::F64(x) = col("x_m") else { panic!() };

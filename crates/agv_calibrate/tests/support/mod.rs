@@ -25,8 +25,15 @@ pub fn board(y_m: f64, notches: Vec<f64>) -> Board {
     }
 }
 
-fn write(path: &Path, setup: &RigSetup, frames: usize, wheels: WheelOutput, truth_channel: bool) {
-    let mut rig = Rig::new(setup, Box::new(SonarCharacterisation::pears1989().unwrap())).unwrap();
+fn write(
+    path: &Path,
+    setup: &RigSetup,
+    rig_sonar: &SonarCharacterisation,
+    frames: usize,
+    wheels: WheelOutput,
+    truth_channel: bool,
+) {
+    let mut rig = Rig::new(setup, Box::new(rig_sonar.clone())).unwrap();
     let mut w = LogWriter::create(path).unwrap();
     w.write(&LogRecord::vehicle(setup.vehicle.clone())).unwrap();
     w.write(&LogRecord::Commands(CommandQueue::default())).unwrap();
@@ -57,6 +64,23 @@ fn write(path: &Path, setup: &RigSetup, frames: usize, wheels: WheelOutput, trut
 /// transmits. `raw_to_filtered` is the simulator's raw σ / table σ.
 pub fn static_log(
     path: &Path,
+    d_m: f64,
+    theta_rad: f64,
+    frames: usize,
+    seed: u64,
+    raw_to_filtered: f64,
+    truth: bool,
+) {
+    let tables = SonarCharacterisation::pears1989().unwrap();
+    static_log_of(path, &tables, d_m, theta_rad, frames, seed, raw_to_filtered, truth);
+}
+
+/// [`static_log`] of a rig whose sonar follows `rig_sonar` instead of
+/// Tables 4.1/4.2 (a second sensor set).
+#[allow(clippy::too_many_arguments)]
+pub fn static_log_of(
+    path: &Path,
+    rig_sonar: &SonarCharacterisation,
     d_m: f64,
     theta_rad: f64,
     frames: usize,
@@ -97,7 +121,7 @@ pub fn static_log(
     let mut setup = RigSetup::ideal(vehicle, boards, Pose::new(0.0, y_vehicle, h), seed);
     setup.sonar.enabled = vec![SensorId::FrontRight];
     setup.sonar.raw_to_filtered_sigma = raw_to_filtered;
-    write(path, &setup, frames, WheelOutput::default(), truth);
+    write(path, &setup, rig_sonar, frames, WheelOutput::default(), truth);
 }
 
 /// A board pass at 0.2 m/s parallel to a board at perpendicular distance
@@ -113,6 +137,7 @@ pub fn pass_log(path: &Path, d_m: f64, frames: usize, seed: u64, raw_to_filtered
     write(
         path,
         &setup,
+        &SonarCharacterisation::pears1989().unwrap(),
         frames,
         WheelOutput { left_steps_per_s: steps, right_steps_per_s: steps },
         true,

@@ -86,6 +86,8 @@ pub struct Corrector {
     last_accepted: Option<Accepted>,
     /// `CorrectionRefused { Disabled }` reported for this segment.
     disabled_reported: bool,
+    /// Valid lateral measurements in this segment (`correction.use_every`).
+    valid_measurements: u64,
 }
 
 /// How far a WF command may travel on its last sonar measurement before
@@ -144,9 +146,16 @@ impl Corrector {
                     }
                 } else {
                     let before = estimate.pose();
+                    let every = cfg.correction.use_every.max(1);
                     match correct_lateral(frame, before, &estimate.bands(), m) {
                         Ok(c) => {
-                            if apply(cfg, estimate, before, c, events, &mut outcome) {
+                            // §8.10.2: only every `use_every`-th valid set.
+                            self.valid_measurements += 1;
+                            if !self.valid_measurements.is_multiple_of(u64::from(every)) {
+                                events.push(GuidanceEvent::CorrectionRefused {
+                                    refusal: CorrectionRefusal::Decimated { every },
+                                });
+                            } else if apply(cfg, estimate, before, c, events, &mut outcome) {
                                 let y_after_m = frame.to_local(estimate.pose()).y_m;
                                 self.last_accepted = Some(Accepted { measurement: *m, y_after_m });
                             }

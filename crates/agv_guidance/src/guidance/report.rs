@@ -146,6 +146,41 @@ pub enum CorrectionRefusal {
     OutsideBands { y_m: f64, heading_rad: f64 },
     /// Corrections are switched off.
     Disabled,
+    /// A valid measurement skipped by `correction.use_every` (§8.10.2).
+    Decimated { every: u32 },
+}
+
+impl CorrectionRefusal {
+    /// Every reason's [`name`](Self::name), in declaration order.
+    pub const NAMES: [&'static str; 10] = [
+        "in_notch",
+        "missing_line",
+        "bad_fit",
+        "geometry",
+        "outside_table",
+        "not_converged",
+        "confidence",
+        "outside_bands",
+        "disabled",
+        "decimated",
+    ];
+
+    /// The snake_case name of the reason, as the JSON's `reason` tag.
+    pub fn name(&self) -> &'static str {
+        let i = match self {
+            Self::InNotch => 0,
+            Self::MissingLine => 1,
+            Self::BadFit => 2,
+            Self::Geometry { .. } => 3,
+            Self::OutsideTable => 4,
+            Self::NotConverged { .. } => 5,
+            Self::Confidence { .. } => 6,
+            Self::OutsideBands { .. } => 7,
+            Self::Disabled => 8,
+            Self::Decimated { .. } => 9,
+        };
+        Self::NAMES[i]
+    }
 }
 
 /// Something that happened in a step.
@@ -179,4 +214,31 @@ pub enum GuidanceEvent {
     Lost { reason: LostReason },
     /// The queue is complete.
     Finished,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refusal_names_are_the_json_tags() {
+        let all = [
+            CorrectionRefusal::InNotch,
+            CorrectionRefusal::MissingLine,
+            CorrectionRefusal::BadFit,
+            CorrectionRefusal::Geometry { detail: String::new() },
+            CorrectionRefusal::OutsideTable,
+            CorrectionRefusal::NotConverged { last_change_rad: 0.0 },
+            CorrectionRefusal::Confidence { detail: String::new() },
+            CorrectionRefusal::OutsideBands { y_m: 0.0, heading_rad: 0.0 },
+            CorrectionRefusal::Disabled,
+            CorrectionRefusal::Decimated { every: 20 },
+        ];
+        assert_eq!(all.len(), CorrectionRefusal::NAMES.len());
+        for (r, name) in all.iter().zip(CorrectionRefusal::NAMES) {
+            let json = serde_json::to_value(r).unwrap();
+            assert_eq!(json["reason"], name, "{r:?}");
+            assert_eq!(r.name(), name);
+        }
+    }
 }

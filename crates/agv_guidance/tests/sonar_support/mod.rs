@@ -87,19 +87,25 @@ impl BoardModel {
     }
 }
 
-/// Raw σ about four times the filtered σ of table 4.2 (§4.6.3), 0°.
+/// Raw σ three times the filtered σ of table 4.2 (§4.6.3), 0°: the factor
+/// √((2 − α)/α) of the recursive filter with α = 0.2 on white noise, as the
+/// simulator uses (`agv_sim::sonar::white_noise_raw_to_filtered`; §4.6.3's
+/// "factor of four" would leave 4/3 of the table after the filter).
 pub fn raw_sigma_m(distance_m: f64) -> f64 {
     let table = [(0.2, 0.023), (0.3, 0.05), (0.5, 0.06), (0.8, 0.1), (1.0, 0.17)];
     let mut prev = table[0];
     for &(d, s) in &table {
         if distance_m <= d {
             let f = if d > prev.0 { (distance_m - prev.0) / (d - prev.0) } else { 0.0 };
-            return 4.0 * (prev.1 + (s - prev.1) * f.clamp(0.0, 1.0)) / 100.0;
+            return RAW_TO_FILTERED * (prev.1 + (s - prev.1) * f.clamp(0.0, 1.0)) / 100.0;
         }
         prev = (d, s);
     }
-    4.0 * 0.17 / 100.0
+    RAW_TO_FILTERED * 0.17 / 100.0
 }
+
+/// √((2 − α)/α) for α = 0.2.
+const RAW_TO_FILTERED: f64 = 3.0;
 
 /// A pass along the board: per control interval, the readings
 /// `(vehicle_x, range)`; the sensor sits `sensor_ahead_m` ahead of the

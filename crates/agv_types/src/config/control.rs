@@ -65,15 +65,34 @@ pub struct ControlConfig {
     pub abort_heading_rad: f64,
 }
 
+/// The thesis' final design (§7.6, figure 7.15): k_p = 4 and k_pd = 0.823
+/// at 0.2 m/s, i.e. k_pd / k_p = 0.823 / 4, with the linear limiter k_l = 0.2
+/// (the gain "suggested by the discrete analysis", Table 7.2; the
+/// continuous analysis gives 0.812, Table 7.1).
+pub const FINAL_DESIGN_K_PD_RATIO: f64 = 0.823 / 4.0;
+
+/// The final design's linear limiter constant (§7.6: k_l = 0.2).
+pub const FINAL_DESIGN_K_L: f64 = 0.2;
+
+/// The default is what the rig ran (§7.6): velocity-dependent gains
+/// (eqs. 7.37, 7.38) with the final design's ratio, and the linear limiter
+/// applied as the rig's software applies eq. 7.39, on the curvature demand
+/// ([`CurvatureLimiter::Linear`]). Which figure each limiter form
+/// reproduces (tested in `agv_guidance`'s chapter7_control): `Linear` gives
+/// the 20 cm step of figure 7.15 a 95 % rise time near 15 s, not the
+/// ≈ 14 s of figure 7.15a and Table 7.1 (the thesis' analysis places the
+/// block outside the θ' loop); [`CurvatureLimiter::LinearDemandHeading`]
+/// reproduces Table 7.1 and the 14 s; [`CurvatureLimiter::None`] with
+/// k_pd / k_p = 1/4 is §7.5's unlimited critically damped loop (11.9 s).
 impl Default for ControlConfig {
     fn default() -> Self {
         Self {
             gains: GainSchedule::VelocityDependent {
                 k_p_times_speed: 0.8,
-                k_pd_ratio: 0.25,
+                k_pd_ratio: FINAL_DESIGN_K_PD_RATIO,
                 min_speed_m_s: 0.1,
             },
-            limiter: CurvatureLimiter::None,
+            limiter: CurvatureLimiter::Linear { k_l: FINAL_DESIGN_K_L },
             use_segment_curvature: true,
             abort_y_m: 1.0,
             abort_heading_rad: 45f64.to_radians(),

@@ -31,6 +31,13 @@ pub struct CorrectionConfig {
     /// of the control interval (§8.5); see `agv_guidance::sonar::lag`. Off
     /// measures with the end points as fitted (format-version-1 logs).
     pub compensate_filter_lag: bool,
+    /// Use only every N-th valid lateral measurement (one inside the bands)
+    /// to correct, counted within a segment; the others are refused as
+    /// `decimated`. §8.10.2 ran with 20 ("position was corrected using
+    /// every twentieth set of valid position correction data", to let the
+    /// odometric error build up between corrections). Notch fixes (§8.7)
+    /// are not decimated. Default 1: every valid measurement.
+    pub use_every: u32,
 }
 
 /// The σ of eq. 8.21 behind the confidence intervals of §8.9.
@@ -72,6 +79,7 @@ impl Default for CorrectionConfig {
             max_correction_m: 1.0,
             interval_sigma: IntervalSigma::default(),
             compensate_filter_lag: true,
+            use_every: 1,
         }
     }
 }
@@ -100,6 +108,9 @@ impl Validate for CorrectionConfig {
             );
         }
         i.positive("max_correction_m", self.max_correction_m);
+        if !(1..=1000).contains(&self.use_every) {
+            i.push("use_every", format!("must lie in 1..=1000, got {}", self.use_every));
+        }
     }
 }
 
@@ -128,11 +139,12 @@ mod tests {
             max_offset_iterations: 0,
             offset_convergence_rad: 0.1f64.to_degrees(),
             sensor_confidence: 97.5,
+            use_every: 0,
             ..CorrectionConfig::default()
         };
         assert_eq!(
             issues(&c),
-            ["max_offset_iterations", "offset_convergence_rad", "sensor_confidence"]
+            ["max_offset_iterations", "offset_convergence_rad", "sensor_confidence", "use_every"]
         );
         let c = CorrectionConfig { sensor_confidence: f64::NAN, ..CorrectionConfig::default() };
         assert_eq!(issues(&c), ["sensor_confidence"]);

@@ -69,7 +69,10 @@ pub struct SonarConfig {
     /// threshold table): below 1 the detector is more eager, above 1 more
     /// reluctant. `agvtool validate --sweep` traces precision–recall with it.
     pub notch_threshold_scale: f64,
-    /// Ambient temperature for the speed of sound (eq. 4.4).
+    /// Ambient temperature for the speed of sound (eq. 4.4). Default 20 °C,
+    /// the rig's default (§4.6.2: "a default value calculated for 20°C",
+    /// 338.9 m/s by eq. 4.4; the same section's error example uses a
+    /// nominal 16 °C, which is not a default).
     pub temperature_c: f64,
     /// Rate of the time-of-flight timer (§3.4.1: 0.8 MHz).
     pub timer_tick_hz: f64,
@@ -118,7 +121,7 @@ impl Default for SonarConfig {
             notch_detector: NotchDetectorKind::MidDepth,
             median_window: 5,
             notch_threshold_scale: 1.0,
-            temperature_c: 16.0,
+            temperature_c: 20.0,
             timer_tick_hz: 800_000.0,
             filter_alpha: 0.2,
             spike_threshold_m: 0.03,

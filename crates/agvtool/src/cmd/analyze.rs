@@ -29,12 +29,14 @@ use crate::plots::{legend, plot};
 
 const EXAMPLES: &str = "\
 Examples:
-  agvtool analyze                               (the configuration's gains at 0.2 m/s)
-  agvtool analyze --k-l 0.2 --k-pd 0.823        (the thesis' final design, §7.6)
+  agvtool analyze                               (the default configuration at 0.2 m/s:
+                                                 the thesis' final design, §7.6,
+                                                 k_p 4, k_pd 0.823, k_l 0.2)
+  agvtool analyze --config vehicle.toml --k-l 0.1
   agvtool analyze --speed 0.1 --radius 2.0
   agvtool analyze --tables                      (Tables 7.1 and 7.2: printed and ours)
   agvtool analyze --tables --json design.json
-  agvtool analyze --k-l 0.2 --k-pd 0.823 --plot design/   (step, locus, curve offset PNGs)
+  agvtool analyze --plot design/                (step, locus, curve offset PNGs)
 
 Exit codes: 0 success, 1 unwritable output, 2 usage, 3 invalid constants
 or configuration.";

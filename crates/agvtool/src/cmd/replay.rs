@@ -195,8 +195,12 @@ fn print_summary(s: &Summary, baseline: Option<&Summary>, no_state: bool) {
         s.source, s.frames, s.duration_s, s.final_status
     );
     let c = &s.corrections;
+    let reasons: Vec<String> =
+        c.refused_by.nonzero().iter().map(|(name, n)| format!("{n} {name}")).collect();
+    let reasons =
+        if reasons.is_empty() { String::new() } else { format!(" ({})", reasons.join(", ")) };
     println!(
-        "  corrections: {} heading, {} heading+lateral, {} full (notch); {} refused",
+        "  corrections: {} heading, {} heading+lateral, {} full (notch); {} refused{reasons}",
         c.heading, c.heading_and_lateral, c.full, c.refused
     );
     let n = &s.notches;
