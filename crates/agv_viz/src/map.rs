@@ -74,7 +74,9 @@ impl MapBuffer {
     pub fn log_styles(rec: &RecordingStream, style: MapStyle) -> Result<(), SendError> {
         rec.log_static(
             paths::ESTIMATE_OUTLINE,
-            &LineStrips2D::update_fields().with_colors([style.estimate]),
+            &LineStrips2D::update_fields()
+                .with_colors([style.estimate])
+                .with_draw_order(VEHICLE_DRAW_ORDER),
         )
         .map_err(stream_err(paths::ESTIMATE_OUTLINE))?;
         rec.log_static(
@@ -82,8 +84,15 @@ impl MapBuffer {
             &Arrows2D::update_fields().with_colors([style.estimate]),
         )
         .map_err(stream_err(paths::ESTIMATE_HEADING))?;
-        rec.log_static(paths::ESTIMATE_BAND, &Boxes2D::update_fields().with_colors([style.band]))
-            .map_err(stream_err(paths::ESTIMATE_BAND))?;
+        // The X/Y band as a clear outline above the trail (§4.4.2).
+        rec.log_static(
+            paths::ESTIMATE_BAND,
+            &Boxes2D::update_fields()
+                .with_colors([style.band])
+                .with_radii([BAND_RADIUS_M])
+                .with_draw_order(VEHICLE_DRAW_ORDER),
+        )
+        .map_err(stream_err(paths::ESTIMATE_BAND))?;
         rec.log_static(
             paths::ESTIMATE_HEADING_BAND,
             &Arrows2D::update_fields().with_colors([style.band]),
@@ -187,3 +196,88 @@ impl MapBuffer {
         Ok(())
     }
 }
+
+/// Duration of one piece of a [`Trail`].
+pub const TRAIL_PIECE_NS: u64 = 2_000_000_000;
+
+/// A track drawn only up to the time cursor: its points are cut into
+/// pieces of [`TRAIL_PIECE_NS`], each logged as its own entity
+/// (`<root>/00000`, `<root>/00001`, …) at the time of its last point. By
+/// the viewer's latest-at query a piece is drawn from that time on and not
+/// before, so the trail grows with the cursor, with no per-frame copy of
+/// the whole track (the data are linear in the run's length).
+///
+/// Invariant: consecutive pieces share their joining point, so the drawn
+/// trail has no breaks.
+#[derive(Debug)]
+pub struct Trail {
+    root: &'static str,
+    color: Rgba32,
+    piece: Vec<[f32; 2]>,
+    piece_start_ns: u64,
+    last_ns: u64,
+    pieces: usize,
+}
+
+impl Trail {
+    pub fn new(root: &'static str, color: Rgba32) -> Self {
+        Self { root, color, piece: Vec::new(), piece_start_ns: 0, last_ns: 0, pieces: 0 }
+    }
+
+    /// Add a point; when the piece is long enough, log it at the stream's
+    /// current time (the caller has set it to `stamp_ns`).
+    pub fn push(
+        &mut self,
+        rec: &RecordingStream,
+        stamp_ns: u64,
+        point: [f32; 2],
+    ) -> Result<(), SendError> {
+        if self.piece.is_empty() {
+            self.piece_start_ns = stamp_ns;
+        }
+        self.piece.push(point);
+        self.last_ns = stamp_ns;
+        if stamp_ns.saturating_sub(self.piece_start_ns) >= TRAIL_PIECE_NS {
+            self.flush(rec)?;
+        }
+        Ok(())
+    }
+
+    /// Log the piece in progress (at the current time) and start the next
+    /// at its last point.
+    pub fn flush(&mut self, rec: &RecordingStream) -> Result<(), SendError> {
+        if self.piece.len() >= 2 {
+            let path = format!("{}/{:05}", self.root, self.pieces);
+            let strip = LineStrips2D::new([self.piece.clone()])
+                .with_colors([self.color])
+                .with_radii([TRAIL_RADIUS_M])
+                .with_draw_order(TRAIL_DRAW_ORDER);
+            rec.log(path.as_str(), &strip).map_err(stream_err(&path))?;
+            self.pieces += 1;
+            let last = self.piece[self.piece.len() - 1];
+            self.piece.clear();
+            self.piece.push(last);
+            self.piece_start_ns = self.last_ns;
+        }
+        Ok(())
+    }
+
+    /// Pieces logged so far.
+    pub fn pieces(&self) -> usize {
+        self.pieces
+    }
+}
+
+/// Line radius of the band outline (m).
+const BAND_RADIUS_M: f32 = 0.006;
+
+/// Line radius of the trails (m): thin, so the demand path and the
+/// correction markers stay visible.
+const TRAIL_RADIUS_M: f32 = 0.006;
+
+/// Draw orders on the map, back to front: boards and demand path, trails,
+/// vehicle, correction markers.
+pub const PATH_DRAW_ORDER: f32 = 10.0;
+pub const TRAIL_DRAW_ORDER: f32 = 20.0;
+pub const VEHICLE_DRAW_ORDER: f32 = 30.0;
+pub const MARKER_DRAW_ORDER: f32 = 40.0;

@@ -73,7 +73,13 @@ impl Index {
 struct ScalarColumn {
     index: Index,
     values: Vec<f64>,
+    /// Stamp and frame of the last sample pushed (kept across sends).
+    last: Option<(u64, u64)>,
 }
+
+/// A series with no sample for longer than this (two and a half control
+/// intervals) has a gap.
+pub const GAP_NS: u64 = 250_000_000;
 
 /// Buffered scalar series, keyed by entity path.
 #[derive(Debug, Default)]
@@ -83,8 +89,11 @@ pub struct SeriesBuffer {
 }
 
 impl SeriesBuffer {
-    /// Buffer one sample. Non-finite values are dropped (a gap in the
-    /// plot), so NaN never reaches the viewer's axis scaling.
+    /// Buffer one sample. Non-finite values are dropped. A sample more
+    /// than [`GAP_NS`] after the series' previous one is preceded by a NaN
+    /// 1 ns after that one: the viewer breaks a line at a NaN, so a stretch
+    /// without data (no board, a curve) reads as a gap, not as a straight
+    /// line across it.
     pub fn push(&mut self, path: &str, stamp_ns: u64, frame: u64, value: f64) {
         if !value.is_finite() {
             return;
@@ -93,8 +102,16 @@ impl SeriesBuffer {
             Some(c) => c,
             None => self.series.entry(path.to_string()).or_default(),
         };
+        if let Some((last_ns, last_frame)) = column.last
+            && stamp_ns > last_ns.saturating_add(GAP_NS)
+        {
+            column.index.push(last_ns + 1, last_frame);
+            column.values.push(f64::NAN);
+            self.rows += 1;
+        }
         column.index.push(stamp_ns, frame);
         column.values.push(value);
+        column.last = Some((stamp_ns, frame));
         self.rows += 1;
     }
 
@@ -187,6 +204,15 @@ mod tests {
         b.push("series/b", 100, 1, 2.0);
         b.push("series/a", 200, 2, f64::INFINITY);
         assert_eq!(b.rows(), 2);
+        // A gap: a NaN 1 ns after the last sample, then the sample.
+        b.push("series/b", 100 + GAP_NS + 1, 9, 3.0);
+        assert_eq!(b.rows(), 4);
+        let c = &b.series["series/b"];
+        assert!(c.values[1].is_nan() && c.values[2] == 3.0, "{:?}", c.values);
+        assert_eq!(c.index.times_ns, [100, 101, (100 + GAP_NS + 1) as i64]);
+        // Within the gap length, no NaN.
+        b.push("series/b", 100 + 2 * GAP_NS, 10, 4.0);
+        assert_eq!(b.rows(), 5);
         b.send(&rec).unwrap();
         assert_eq!(b.rows(), 0);
         assert!(b.series.values().all(|c| c.values.is_empty() && c.index.frames.is_empty()));

@@ -3,9 +3,10 @@
 //!
 //! What a recording holds (entity paths in [`crate::paths`]):
 //!
-//! * static: board faces with notches, notch centres, the demand path
-//!   sampled from the queue's segments; at `end` the estimated and true
-//!   tracks and every correction point;
+//! * static: board faces with notches (named), notch centres, the demand
+//!   path sampled from the queue's segments (labelled `index kind`);
+//! * the estimated and true tracks as [`Trail`]s, drawn up to the time
+//!   cursor; at `end`, every correction point;
 //! * per frame on the map: the estimated pose (vehicle outline through the
 //!   corner sensors, heading arrow), its X/Y error-band rectangle and
 //!   heading-band arrows (§4.4.2), the true pose when the log has truth,
@@ -22,6 +23,7 @@
 //! off. Determinism: the sink only reads the records; nothing flows back
 //! into the replay (pacing sleeps, it does not skip).
 
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -40,7 +42,9 @@ use rerun::datatypes::Rgba32;
 
 use crate::connect::{ConnectError, DEFAULT_URL, WatchedGrpc};
 use crate::geometry::{self, Point};
-use crate::map::{MapBuffer, MapFrame, MapStyle, PoseMarker};
+use crate::map::{
+    MARKER_DRAW_ORDER, MapBuffer, MapFrame, MapStyle, PATH_DRAW_ORDER, PoseMarker, Trail,
+};
 use crate::paths::{self, CORNERS, SensorPaths};
 use crate::series::{FRAME, LOG_TIME, Level, SeriesBuffer, TextBuffer, time_value};
 
@@ -49,12 +53,22 @@ const SINK: &str = "rerun";
 const ARROW_M: f64 = 0.3;
 /// Largest step between demand-path samples on curves.
 const PATH_STEP_M: f64 = 0.02;
+/// Margin around the path and boards in the map view: a fraction of the
+/// larger side, at least a vehicle width.
+const MAP_MARGIN_FRACTION: f64 = 0.06;
+const MAP_MIN_MARGIN_M: f64 = 0.8;
+/// Correction markers and notch centres on the map (m): visible on a 5 m
+/// map at 1920×1080 without hiding the trail (there is one per corrected
+/// interval).
+const MARKER_RADIUS_M: f32 = 0.012;
+const NOTCH_RADIUS_M: f32 = 0.04;
 /// In real-time mode, buffered series are sent at least this often.
 const LIVE_FLUSH: Duration = Duration::from_millis(100);
 
 const ESTIMATE: Rgba32 = Rgba32::from_rgb(0x1f, 0x77, 0xb4);
 const TRUTH: Rgba32 = Rgba32::from_rgb(0x2c, 0xa0, 0x2c);
-const BAND: Rgba32 = Rgba32::from_rgb(0x9e, 0xc9, 0xe8);
+/// Error band: purple, apart from the blue estimate and the green truth.
+const BAND: Rgba32 = Rgba32::from_rgb(0x94, 0x67, 0xbd);
 const BOARD: Rgba32 = Rgba32::from_rgb(0x8c, 0x56, 0x4b);
 const PATH: Rgba32 = Rgba32::from_rgb(0x7f, 0x7f, 0x7f);
 const RAY: Rgba32 = Rgba32::from_rgb(0xff, 0x7f, 0x0e);
@@ -162,11 +176,12 @@ pub struct RerunSink {
     run: Option<Run>,
     map: MapBuffer,
     series: SeriesBuffer,
-    events: TextBuffer,
+    /// Text-log rows by entity (`events/<kind>`).
+    events: BTreeMap<String, TextBuffer>,
     frames_buffered: usize,
     last_send: Instant,
-    estimate_track: Vec<[f32; 2]>,
-    truth_track: Vec<[f32; 2]>,
+    estimate_trail: Trail,
+    truth_trail: Trail,
     corrections: Vec<([f32; 2], String)>,
 }
 
@@ -212,8 +227,7 @@ impl RerunSink {
         let builder = RecordingStreamBuilder::new(
             rerun::ApplicationId::try_new(options.application_id.clone())
                 .map_err(|_| VizError::ApplicationId { id: options.application_id.clone() })?,
-        )
-        .with_blueprint(crate::blueprint::layout());
+        );
         let (rec, grpc, target, save) = match output {
             Output::Save(path) => {
                 let target = path.display().to_string();
@@ -247,11 +261,11 @@ impl RerunSink {
             run: None,
             map: MapBuffer::default(),
             series: SeriesBuffer::default(),
-            events: TextBuffer::default(),
+            events: BTreeMap::new(),
             frames_buffered: 0,
             last_send: Instant::now(),
-            estimate_track: Vec::new(),
-            truth_track: Vec::new(),
+            estimate_trail: Trail::new(paths::ESTIMATE_TRACK, ESTIMATE),
+            truth_trail: Trail::new(paths::TRUTH_TRACK, TRUTH),
             corrections: Vec::new(),
         })
     }
@@ -279,17 +293,22 @@ impl RerunSink {
             .collect();
         rec.log_static(
             paths::BOARDS,
-            &LineStrips2D::new(strips)
+            &LineStrips2D::new(strips.clone())
                 .with_colors([BOARD])
-                .with_radii([0.01])
-                .with_labels(boards.iter().map(|b| b.name.as_str())),
+                .with_radii([0.015])
+                .with_labels(boards.iter().map(|b| b.name.as_str()))
+                .with_show_labels(true)
+                .with_draw_order(PATH_DRAW_ORDER),
         )
         .map_err(err)?;
         let notches: Vec<[f32; 2]> =
             boards.iter().flat_map(geometry::notch_centres).map(f32x2).collect();
         rec.log_static(
             paths::NOTCHES,
-            &Points2D::new(notches).with_colors([BOARD]).with_radii([0.02]),
+            &Points2D::new(notches)
+                .with_colors([BOARD])
+                .with_radii([NOTCH_RADIUS_M])
+                .with_draw_order(PATH_DRAW_ORDER + 1.0),
         )
         .map_err(err)?;
         let mut labels = Vec::new();
@@ -300,19 +319,34 @@ impl RerunSink {
             .filter_map(|c| {
                 let pts = geometry::sample_segment(c, PATH_STEP_M);
                 (!pts.is_empty()).then(|| {
-                    labels.push(format!("{}: {}", c.index, c.text()));
+                    // Short: the index and the command's kind; the whole
+                    // command on hover is in the events table.
+                    let text = c.text();
+                    let kind = text.split(',').next().unwrap_or_default();
+                    labels.push(format!("{} {kind}", c.index));
                     pts.into_iter().map(f32x2).collect()
                 })
             })
             .collect();
         rec.log_static(
             paths::DEMAND_PATH,
-            &LineStrips2D::new(segments)
+            &LineStrips2D::new(segments.clone())
                 .with_colors([PATH])
-                .with_radii([0.005])
-                .with_labels(labels),
+                .with_radii([0.004])
+                .with_labels(labels)
+                .with_draw_order(PATH_DRAW_ORDER),
         )
         .map_err(err)?;
+        // The layout, the map sized to the path and the boards.
+        let initial = witness;
+        let corners =
+            strips.iter().chain(&segments).flatten().map(|p| [f64::from(p[0]), f64::from(p[1])]);
+        let bounds = crate::blueprint::MapBounds::around(
+            corners.chain([initial]),
+            MAP_MARGIN_FRACTION,
+            MAP_MIN_MARGIN_M,
+        );
+        crate::blueprint::send(rec, bounds).map_err(err)?;
         let style = MapStyle { estimate: ESTIMATE, band: BAND, truth: TRUTH, ray: RAY, fit: FIT };
         MapBuffer::log_styles(rec, style).map_err(err)?;
         self.log_series_styles(scene.has_truth)
@@ -410,22 +444,23 @@ impl RerunSink {
             },
         );
         if let Some(t) = record.truth {
-            self.truth_track.push(xy(t.pose));
+            self.truth_trail.push(&self.rec, st.stamp_ns, xy(t.pose)).map_err(err)?;
         }
-        self.estimate_track.push(xy(pose));
+        self.estimate_trail.push(&self.rec, st.stamp_ns, xy(pose)).map_err(err)?;
         for e in &record.output.events {
             if let GuidanceEvent::Corrected { kind, .. } = e {
-                let label = format!("{kind:?}");
+                // Marker only; the kind is in the events table and on hover
+                // of the static markers (a label here sat on the vehicle).
                 self.rec
                     .log(
                         paths::CORRECTION,
                         &Points2D::new([xy(pose)])
                             .with_colors([CORRECTION])
-                            .with_radii([0.02])
-                            .with_labels([label.as_str()]),
+                            .with_radii([MARKER_RADIUS_M])
+                            .with_draw_order(MARKER_DRAW_ORDER),
                     )
                     .map_err(err)?;
-                self.corrections.push((xy(pose), label));
+                self.corrections.push((xy(pose), kind.name().to_string()));
             }
         }
         Ok(())
@@ -485,15 +520,21 @@ impl RerunSink {
         }
     }
 
+    fn event_buffer(&mut self, path: &str) -> &mut TextBuffer {
+        self.events.entry(path.to_string()).or_default()
+    }
+
     fn buffer_events(&mut self, record: &FrameRecord<'_>) {
         let out = record.output;
         let (t, k) = (out.state.stamp_ns, record.index as u64);
         for e in &out.events {
-            self.events.push(t, k, guidance_level(e), format!("{e:?}"));
+            let row = EventRow::of(e, None);
+            self.event_buffer(&row.path).push(t, k, guidance_level(e), row.body);
         }
         for s in out.datproc.iter().flat_map(|d| d.sensors()) {
             for e in &s.events {
-                self.events.push(t, k, sonar_level(e), format!("{}: {e:?}", s.sensor.name()));
+                let row = EventRow::of(e, Some(s.sensor.name()));
+                self.event_buffer(&row.path).push(t, k, sonar_level(e), row.body);
             }
         }
     }
@@ -501,10 +542,87 @@ impl RerunSink {
     fn send_buffers(&mut self) -> Result<(), SinkError> {
         self.map.send(&self.rec).map_err(err)?;
         self.series.send(&self.rec).map_err(err)?;
-        self.events.send(&self.rec, paths::EVENTS).map_err(err)?;
+        for (path, rows) in &mut self.events {
+            rows.send(&self.rec, path).map_err(err)?;
+        }
         self.frames_buffered = 0;
         self.last_send = Instant::now();
         Ok(())
+    }
+}
+
+/// An event as a row of the events table: its kind (the serde tag) as
+/// the entity `events/<kind>` (sonar events: `events/<sensor>/<kind>`),
+/// and a body that leads with the kind (the viewer clips the entity column
+/// to its header), then the fields as `key=value` (numbers to 4
+/// significant figures).
+#[derive(Debug, Clone, PartialEq)]
+struct EventRow {
+    path: String,
+    /// `kind: key=value …` (sonar events: `sensor kind: …`).
+    body: String,
+}
+
+impl EventRow {
+    fn of(event: &impl serde::Serialize, sensor: Option<&str>) -> Self {
+        let value = serde_json::to_value(event).unwrap_or_default();
+        let (kind, body) = match value {
+            serde_json::Value::Object(map) => {
+                let kind = map.get("event").and_then(|v| v.as_str()).unwrap_or("event").to_string();
+                let details: Vec<String> = map
+                    .iter()
+                    .filter(|(key, _)| key.as_str() != "event")
+                    .map(|(key, v)| format!("{key}={}", short(v)))
+                    .collect();
+                let lead = match sensor {
+                    Some(sensor) => format!("{sensor} {kind}"),
+                    None => kind.clone(),
+                };
+                let body = if details.is_empty() {
+                    lead
+                } else {
+                    format!("{lead}: {}", details.join(" "))
+                };
+                (kind, body)
+            }
+            serde_json::Value::String(kind) => (kind.clone(), kind),
+            other => ("event".to_string(), other.to_string()),
+        };
+        let path = match sensor {
+            Some(sensor) => format!("{}/{sensor}/{kind}", paths::EVENTS),
+            None => format!("{}/{kind}", paths::EVENTS),
+        };
+        Self { path, body }
+    }
+}
+
+/// A JSON value in few characters: numbers to 4 significant figures,
+/// strings bare, nested objects as `{k=v …}`.
+fn short(v: &serde_json::Value) -> String {
+    match v {
+        serde_json::Value::Number(n) => match (n.as_i64(), n.as_f64()) {
+            (Some(i), _) => i.to_string(),
+            (None, Some(f)) => short_float(f),
+            _ => n.to_string(),
+        },
+        serde_json::Value::String(s) => s.clone(),
+        serde_json::Value::Object(map) => {
+            let inner: Vec<String> = map.iter().map(|(k, v)| format!("{k}={}", short(v))).collect();
+            format!("{{{}}}", inner.join(" "))
+        }
+        other => other.to_string(),
+    }
+}
+
+/// 4 significant figures; scientific notation outside [1e-3, 1e5).
+fn short_float(f: f64) -> String {
+    if f == 0.0 {
+        "0".to_string()
+    } else if f.abs() < 1e-3 || f.abs() >= 1e5 {
+        format!("{f:.3e}")
+    } else {
+        let digits = (3 - f.abs().log10().floor() as i32).clamp(0, 6) as usize;
+        format!("{f:.digits$}")
     }
 }
 
@@ -537,13 +655,10 @@ fn stream_to(
     builder: RecordingStreamBuilder,
     grpc: &WatchedGrpc,
 ) -> Result<RecordingStream, VizError> {
-    let (_enabled, store_info, properties, batcher, hooks, blueprint) = builder.into_args();
-    let rec = RecordingStream::new(store_info, properties, batcher, hooks, grpc.log_sink())
-        .map_err(VizError::Stream)?;
-    if let Some(bp) = blueprint {
-        bp.send(&rec).map_err(VizError::Stream)?;
-    }
-    Ok(rec)
+    // The layout is sent at `begin`, when the scene is known.
+    let (_enabled, store_info, properties, batcher, hooks, _blueprint) = builder.into_args();
+    RecordingStream::new(store_info, properties, batcher, hooks, grpc.log_sink())
+        .map_err(VizError::Stream)
 }
 
 impl Sink for RerunSink {
@@ -584,24 +699,18 @@ impl Sink for RerunSink {
     fn end(&mut self, summary: &Summary) -> Result<(), SinkError> {
         self.send_buffers()?;
         let rec = &self.rec;
-        rec.log_static(
-            paths::ESTIMATE_TRACK,
-            &LineStrips2D::new([self.estimate_track.clone()]).with_colors([ESTIMATE]),
-        )
-        .map_err(err)?;
-        if !self.truth_track.is_empty() {
-            rec.log_static(
-                paths::TRUTH_TRACK,
-                &LineStrips2D::new([self.truth_track.clone()]).with_colors([TRUTH]),
-            )
-            .map_err(err)?;
-        }
-        rec.log_static(
+        self.estimate_trail.flush(rec).map_err(err)?;
+        self.truth_trail.flush(rec).map_err(err)?;
+        // Every correction, at the end of the run (so the markers do not
+        // run ahead of the cursor); the kinds show on hover only.
+        rec.log(
             paths::CORRECTIONS,
             &Points2D::new(self.corrections.iter().map(|(p, _)| *p))
                 .with_labels(self.corrections.iter().map(|(_, l)| l.as_str()))
+                .with_show_labels(false)
                 .with_colors([CORRECTION])
-                .with_radii([0.015]),
+                .with_radii([MARKER_RADIUS_M])
+                .with_draw_order(MARKER_DRAW_ORDER),
         )
         .map_err(err)?;
         let text = serde_json::to_string_pretty(summary).map_err(err)?;
@@ -622,6 +731,39 @@ impl Sink for RerunSink {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn events_read_as_kind_and_short_details() {
+        let e = GuidanceEvent::Corrected {
+            kind: agv_guidance::guidance::CorrectionKind::HeadingAndLateral,
+            dx_m: 0.0,
+            dy_m: -0.012345,
+            dheading_rad: 0.00012,
+        };
+        let row = EventRow::of(&e, None);
+        assert_eq!(row.path, "events/corrected");
+        assert_eq!(
+            row.body,
+            "corrected: dheading_rad=1.200e-4 dx_m=0 dy_m=-0.01235 kind=heading_and_lateral"
+        );
+        let finished = EventRow::of(&GuidanceEvent::Finished, None);
+        assert_eq!(
+            (finished.path.as_str(), finished.body.as_str()),
+            ("events/finished", "finished")
+        );
+        let refused = GuidanceEvent::CorrectionRefused {
+            refusal: agv_guidance::guidance::CorrectionRefusal::OutsideBands {
+                y_m: 0.5,
+                heading_rad: 12.5,
+            },
+        };
+        let row = EventRow::of(&refused, Some("rear_left"));
+        assert_eq!(row.path, "events/rear_left/correction_refused");
+        assert_eq!(
+            row.body,
+            "rear_left correction_refused: refusal={heading_rad=12.50 reason=outside_bands y_m=0.5000}"
+        );
+    }
 
     #[test]
     fn pacing_waits_for_log_time_over_the_factor() {
