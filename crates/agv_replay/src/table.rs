@@ -147,8 +147,18 @@ impl FrameTable {
 
     /// Append the row of one frame.
     pub fn push(&mut self, r: &FrameRecord<'_>) {
+        self.push_labelled(r, None);
+    }
+
+    /// Append the row of one frame, first with a `variant` column holding
+    /// `variant` (an A/B replay's rows, one run after another; every row
+    /// of a table must be pushed with a label or every row without).
+    pub fn push_labelled(&mut self, r: &FrameRecord<'_>, variant: Option<&str>) {
         let s = &r.output.state;
         let mut i = 0;
+        if let Some(v) = variant {
+            self.str(&mut i, "variant", v.to_string());
+        }
         self.u64(&mut i, "frame", r.index as u64);
         self.u64(&mut i, "stamp_ns", s.stamp_ns);
         self.str(&mut i, "status", status_name(&s.status).to_string());
@@ -253,6 +263,9 @@ impl FrameTable {
 #[derive(Debug, Default)]
 pub struct TableSink {
     pub table: FrameTable,
+    /// Label the rows with this variant (`replay --variant`: set before
+    /// each run, the baseline's included).
+    pub variant: Option<String>,
 }
 
 impl Sink for TableSink {
@@ -261,7 +274,7 @@ impl Sink for TableSink {
     }
 
     fn frame(&mut self, record: &FrameRecord<'_>) -> Result<(), SinkError> {
-        self.table.push(record);
+        self.table.push_labelled(record, self.variant.as_deref());
         Ok(())
     }
 

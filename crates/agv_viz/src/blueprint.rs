@@ -235,17 +235,12 @@ impl Node {
 
 /// A time-series view of everything under `origin`.
 fn series(key: &'static str, name: &str, origin: &str) -> Node {
-    series_of(key, name, origin, vec!["+ $origin/**".into()])
-}
-
-/// A time-series view of the given entity queries.
-fn series_of(key: &'static str, name: &str, origin: &str, contents: Vec<String>) -> Node {
     Node::View(ViewSpec {
         key,
         class: "TimeSeries",
         name: name.to_string(),
         origin: format!("/{origin}"),
-        contents,
+        contents: vec!["+ $origin/**".into()],
         legend: true,
         bounds: None,
         text_columns: false,
@@ -305,15 +300,12 @@ fn tree(bounds: Option<MapBounds>) -> Node {
             series("in_notch", "In notch", paths::NOTCH),
         ],
     );
-    let only = |key, name: &str, entities: &[&str]| {
-        series_of(key, name, paths::ERROR, entities.iter().map(|e| format!("+ /{e}")).collect())
-    };
     let error = vertical(
         "error",
         "Estimate − truth",
         vec![
-            only("error_xy", "Estimate − truth, x and y [m]", &[paths::ERROR_DX, paths::ERROR_DY]),
-            only("error_heading", "Estimate − truth, θ [deg]", &[paths::ERROR_DHEADING]),
+            series("error_xy", "Estimate − truth, x and y [m]", paths::ERROR_XY),
+            series("error_heading", "Estimate − truth, θ [deg]", paths::ERROR_HEADING),
         ],
     );
     let tabs = Node::Container(ContainerSpec {

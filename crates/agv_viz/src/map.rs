@@ -12,7 +12,7 @@
 use rerun::datatypes::Rgba32;
 use rerun::{Arrows2D, Boxes2D, LineStrips2D, Points2D, RecordingStream};
 
-use crate::paths;
+use crate::paths::EntityPaths;
 use crate::series::{Index, SendError, serialize_err, stream_err};
 
 /// A pose drawn as the vehicle outline and a heading arrow.
@@ -71,47 +71,60 @@ pub struct MapStyle {
 }
 
 impl MapBuffer {
-    pub fn log_styles(rec: &RecordingStream, style: MapStyle) -> Result<(), SendError> {
+    pub fn log_styles(
+        rec: &RecordingStream,
+        paths: &EntityPaths,
+        style: MapStyle,
+    ) -> Result<(), SendError> {
         rec.log_static(
-            paths::ESTIMATE_OUTLINE,
+            paths.estimate_outline.as_str(),
             &LineStrips2D::update_fields()
                 .with_colors([style.estimate])
                 .with_draw_order(VEHICLE_DRAW_ORDER),
         )
-        .map_err(stream_err(paths::ESTIMATE_OUTLINE))?;
+        .map_err(stream_err(&paths.estimate_outline))?;
         rec.log_static(
-            paths::ESTIMATE_HEADING,
+            paths.estimate_heading.as_str(),
             &Arrows2D::update_fields().with_colors([style.estimate]),
         )
-        .map_err(stream_err(paths::ESTIMATE_HEADING))?;
+        .map_err(stream_err(&paths.estimate_heading))?;
         // The X/Y band as a clear outline above the trail (§4.4.2).
         rec.log_static(
-            paths::ESTIMATE_BAND,
+            paths.estimate_band.as_str(),
             &Boxes2D::update_fields()
                 .with_colors([style.band])
                 .with_radii([BAND_RADIUS_M])
                 .with_draw_order(VEHICLE_DRAW_ORDER),
         )
-        .map_err(stream_err(paths::ESTIMATE_BAND))?;
+        .map_err(stream_err(&paths.estimate_band))?;
         rec.log_static(
-            paths::ESTIMATE_HEADING_BAND,
+            paths.estimate_heading_band.as_str(),
             &Arrows2D::update_fields().with_colors([style.band]),
         )
-        .map_err(stream_err(paths::ESTIMATE_HEADING_BAND))?;
+        .map_err(stream_err(&paths.estimate_heading_band))?;
+        // The true pose is the log's, drawn by the baseline only.
+        if paths.variant.is_none() {
+            rec.log_static(
+                paths.truth_outline.as_str(),
+                &LineStrips2D::update_fields().with_colors([style.truth]),
+            )
+            .map_err(stream_err(&paths.truth_outline))?;
+            rec.log_static(
+                paths.truth_heading.as_str(),
+                &Arrows2D::update_fields().with_colors([style.truth]),
+            )
+            .map_err(stream_err(&paths.truth_heading))?;
+        }
         rec.log_static(
-            paths::TRUTH_OUTLINE,
-            &LineStrips2D::update_fields().with_colors([style.truth]),
+            paths.sensor_rays.as_str(),
+            &Arrows2D::update_fields().with_colors([style.ray]),
         )
-        .map_err(stream_err(paths::TRUTH_OUTLINE))?;
-        rec.log_static(paths::TRUTH_HEADING, &Arrows2D::update_fields().with_colors([style.truth]))
-            .map_err(stream_err(paths::TRUTH_HEADING))?;
-        rec.log_static(paths::SENSOR_RAYS, &Arrows2D::update_fields().with_colors([style.ray]))
-            .map_err(stream_err(paths::SENSOR_RAYS))?;
+        .map_err(stream_err(&paths.sensor_rays))?;
         rec.log_static(
-            paths::LINE_ENDS,
+            paths.line_ends.as_str(),
             &Points2D::update_fields().with_colors([style.fit]).with_radii([0.015]),
         )
-        .map_err(stream_err(paths::LINE_ENDS))
+        .map_err(stream_err(&paths.line_ends))
     }
 
     pub fn push(&mut self, stamp_ns: u64, frame: u64, m: MapFrame) {
@@ -138,60 +151,60 @@ impl MapBuffer {
         }
     }
 
-    pub fn send(&mut self, rec: &RecordingStream) -> Result<(), SendError> {
+    pub fn send(&mut self, rec: &RecordingStream, paths: &EntityPaths) -> Result<(), SendError> {
         if !self.estimate.is_empty() {
             let n = self.estimate.len();
             let index = self.estimate.take_columns();
             let outlines = LineStrips2D::new(std::mem::take(&mut self.outlines))
                 .columns_of_unit_batches()
-                .map_err(serialize_err(paths::ESTIMATE_OUTLINE))?;
-            rec.send_columns(paths::ESTIMATE_OUTLINE, index.clone(), outlines)
-                .map_err(stream_err(paths::ESTIMATE_OUTLINE))?;
+                .map_err(serialize_err(&paths.estimate_outline))?;
+            rec.send_columns(paths.estimate_outline.as_str(), index.clone(), outlines)
+                .map_err(stream_err(&paths.estimate_outline))?;
             let arrows = Arrows2D::from_vectors(std::mem::take(&mut self.headings))
                 .with_origins(std::mem::take(&mut self.positions))
                 .columns_of_unit_batches()
-                .map_err(serialize_err(paths::ESTIMATE_HEADING))?;
-            rec.send_columns(paths::ESTIMATE_HEADING, index.clone(), arrows)
-                .map_err(stream_err(paths::ESTIMATE_HEADING))?;
+                .map_err(serialize_err(&paths.estimate_heading))?;
+            rec.send_columns(paths.estimate_heading.as_str(), index.clone(), arrows)
+                .map_err(stream_err(&paths.estimate_heading))?;
             let bands = Boxes2D::from_mins_and_sizes(
                 std::mem::take(&mut self.band_mins),
                 std::mem::take(&mut self.band_sizes),
             )
             .columns_of_unit_batches()
-            .map_err(serialize_err(paths::ESTIMATE_BAND))?;
-            rec.send_columns(paths::ESTIMATE_BAND, index.clone(), bands)
-                .map_err(stream_err(paths::ESTIMATE_BAND))?;
+            .map_err(serialize_err(&paths.estimate_band))?;
+            rec.send_columns(paths.estimate_band.as_str(), index.clone(), bands)
+                .map_err(stream_err(&paths.estimate_band))?;
             let heading_bands = Arrows2D::from_vectors(std::mem::take(&mut self.heading_bands))
                 .with_origins(std::mem::take(&mut self.heading_band_origins))
                 .columns(std::iter::repeat_n(2, n))
-                .map_err(serialize_err(paths::ESTIMATE_HEADING_BAND))?;
-            rec.send_columns(paths::ESTIMATE_HEADING_BAND, index.clone(), heading_bands)
-                .map_err(stream_err(paths::ESTIMATE_HEADING_BAND))?;
+                .map_err(serialize_err(&paths.estimate_heading_band))?;
+            rec.send_columns(paths.estimate_heading_band.as_str(), index.clone(), heading_bands)
+                .map_err(stream_err(&paths.estimate_heading_band))?;
             let rays = Arrows2D::from_vectors(std::mem::take(&mut self.ray_vectors))
                 .with_origins(std::mem::take(&mut self.ray_origins))
                 .columns(std::mem::take(&mut self.ray_counts))
-                .map_err(serialize_err(paths::SENSOR_RAYS))?;
-            rec.send_columns(paths::SENSOR_RAYS, index.clone(), rays)
-                .map_err(stream_err(paths::SENSOR_RAYS))?;
+                .map_err(serialize_err(&paths.sensor_rays))?;
+            rec.send_columns(paths.sensor_rays.as_str(), index.clone(), rays)
+                .map_err(stream_err(&paths.sensor_rays))?;
             let ends = Points2D::new(std::mem::take(&mut self.line_ends))
                 .columns(std::mem::take(&mut self.line_end_counts))
-                .map_err(serialize_err(paths::LINE_ENDS))?;
-            rec.send_columns(paths::LINE_ENDS, index, ends)
-                .map_err(stream_err(paths::LINE_ENDS))?;
+                .map_err(serialize_err(&paths.line_ends))?;
+            rec.send_columns(paths.line_ends.as_str(), index, ends)
+                .map_err(stream_err(&paths.line_ends))?;
         }
         if !self.truth.is_empty() {
             let index = self.truth.take_columns();
             let outlines = LineStrips2D::new(std::mem::take(&mut self.truth_outlines))
                 .columns_of_unit_batches()
-                .map_err(serialize_err(paths::TRUTH_OUTLINE))?;
-            rec.send_columns(paths::TRUTH_OUTLINE, index.clone(), outlines)
-                .map_err(stream_err(paths::TRUTH_OUTLINE))?;
+                .map_err(serialize_err(&paths.truth_outline))?;
+            rec.send_columns(paths.truth_outline.as_str(), index.clone(), outlines)
+                .map_err(stream_err(&paths.truth_outline))?;
             let arrows = Arrows2D::from_vectors(std::mem::take(&mut self.truth_headings))
                 .with_origins(std::mem::take(&mut self.truth_positions))
                 .columns_of_unit_batches()
-                .map_err(serialize_err(paths::TRUTH_HEADING))?;
-            rec.send_columns(paths::TRUTH_HEADING, index, arrows)
-                .map_err(stream_err(paths::TRUTH_HEADING))?;
+                .map_err(serialize_err(&paths.truth_heading))?;
+            rec.send_columns(paths.truth_heading.as_str(), index, arrows)
+                .map_err(stream_err(&paths.truth_heading))?;
         }
         Ok(())
     }
@@ -211,7 +224,7 @@ pub const TRAIL_PIECE_NS: u64 = 2_000_000_000;
 /// trail has no breaks.
 #[derive(Debug)]
 pub struct Trail {
-    root: &'static str,
+    root: String,
     color: Rgba32,
     piece: Vec<[f32; 2]>,
     piece_start_ns: u64,
@@ -220,7 +233,8 @@ pub struct Trail {
 }
 
 impl Trail {
-    pub fn new(root: &'static str, color: Rgba32) -> Self {
+    pub fn new(root: impl Into<String>, color: Rgba32) -> Self {
+        let root = root.into();
         Self { root, color, piece: Vec::new(), piece_start_ns: 0, last_ns: 0, pieces: 0 }
     }
 

@@ -45,7 +45,7 @@ use crate::geometry::{self, Point};
 use crate::map::{
     MARKER_DRAW_ORDER, MapBuffer, MapFrame, MapStyle, PATH_DRAW_ORDER, PoseMarker, Trail,
 };
-use crate::paths::{self, CORNERS, SensorPaths};
+use crate::paths::{CORNERS, EntityPaths, SensorPaths};
 use crate::series::{FRAME, LOG_TIME, Level, SeriesBuffer, TextBuffer, time_value};
 
 const SINK: &str = "rerun";
@@ -183,7 +183,27 @@ pub struct RerunSink {
     estimate_trail: Trail,
     truth_trail: Trail,
     corrections: Vec<([f32; 2], String)>,
+    /// The entity paths of the run being streamed (a variant's, in an A/B
+    /// replay, after [`RerunSink::begin_variant`]).
+    paths: EntityPaths,
+    /// The colour of every entity of the variant run, `None` for the
+    /// baseline (its entities keep their own colours).
+    variant_color: Option<Rgba32>,
+    /// The guidance events' kinds of each baseline frame, for marking the
+    /// frames where a variant's differ.
+    baseline_events: Vec<String>,
+    /// `end` does not close a saved recording (more runs follow).
+    hold_open: bool,
 }
+
+/// Colours of the variants of an A/B replay, in order (the baseline keeps
+/// the per-entity colours).
+const VARIANT_COLORS: [Rgba32; 4] = [
+    Rgba32::from_rgb(0xd6, 0x27, 0x28),
+    Rgba32::from_rgb(0x17, 0xbe, 0xcf),
+    Rgba32::from_rgb(0xbc, 0xbd, 0x22),
+    Rgba32::from_rgb(0xe3, 0x77, 0xc2),
+];
 
 fn err(e: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>) -> SinkError {
     SinkError::new(SINK, e)
@@ -264,10 +284,35 @@ impl RerunSink {
             events: BTreeMap::new(),
             frames_buffered: 0,
             last_send: Instant::now(),
-            estimate_trail: Trail::new(paths::ESTIMATE_TRACK, ESTIMATE),
-            truth_trail: Trail::new(paths::TRUTH_TRACK, TRUTH),
+            estimate_trail: Trail::new(crate::paths::ESTIMATE_TRACK, ESTIMATE),
+            truth_trail: Trail::new(crate::paths::TRUTH_TRACK, TRUTH),
             corrections: Vec::new(),
+            paths: EntityPaths::baseline(),
+            variant_color: None,
+            baseline_events: Vec::new(),
+            hold_open: false,
         })
+    }
+
+    /// Keep a saved recording open at `end` (an A/B replay streams more
+    /// runs into it); `false` again before the last run.
+    pub fn hold_open(&mut self, hold: bool) {
+        self.hold_open = hold;
+    }
+
+    /// Stream the next run (after the baseline's `end`) as the variant
+    /// `name`, the `index`-th from 0: its entities go under the variant's
+    /// paths ([`EntityPaths::new`]) on the same timelines, drawn in the
+    /// variant's colour, without the scene (boards, demand path) or the
+    /// true pose again; frames whose guidance events differ from the
+    /// baseline's are listed under `events/<name>/differs`.
+    pub fn begin_variant(&mut self, name: &str, index: usize) {
+        self.paths = EntityPaths::new(Some(name));
+        let color = VARIANT_COLORS[index % VARIANT_COLORS.len()];
+        self.variant_color = Some(color);
+        self.estimate_trail = Trail::new(self.paths.estimate_track.as_str(), color);
+        self.truth_trail = Trail::new(self.paths.truth_track.as_str(), color);
+        self.corrections.clear();
     }
 
     /// Where the recording goes (file path or viewer URL).
@@ -292,7 +337,7 @@ impl RerunSink {
             .map(|b| geometry::board_outline(b, witness).into_iter().map(f32x2).collect())
             .collect();
         rec.log_static(
-            paths::BOARDS,
+            self.paths.boards.as_str(),
             &LineStrips2D::new(strips.clone())
                 .with_colors([BOARD])
                 .with_radii([0.015])
@@ -304,7 +349,7 @@ impl RerunSink {
         let notches: Vec<[f32; 2]> =
             boards.iter().flat_map(geometry::notch_centres).map(f32x2).collect();
         rec.log_static(
-            paths::NOTCHES,
+            self.paths.notches.as_str(),
             &Points2D::new(notches)
                 .with_colors([BOARD])
                 .with_radii([NOTCH_RADIUS_M])
@@ -329,7 +374,7 @@ impl RerunSink {
             })
             .collect();
         rec.log_static(
-            paths::DEMAND_PATH,
+            self.paths.demand_path.as_str(),
             &LineStrips2D::new(segments.clone())
                 .with_colors([PATH])
                 .with_radii([0.004])
@@ -348,17 +393,24 @@ impl RerunSink {
         );
         crate::blueprint::send(rec, bounds).map_err(err)?;
         let style = MapStyle { estimate: ESTIMATE, band: BAND, truth: TRUTH, ray: RAY, fit: FIT };
-        MapBuffer::log_styles(rec, style).map_err(err)?;
+        MapBuffer::log_styles(rec, &self.paths, style).map_err(err)?;
         self.log_series_styles(scene.has_truth)
     }
 
     fn log_series_styles(&self, has_truth: bool) -> Result<(), SinkError> {
+        // A variant's series: its colour, its name after the series'.
+        let styled = |name: &str, color: Rgba32| match (&self.paths.variant, self.variant_color) {
+            (Some(v), Some(c)) => (format!("{name} [{v}]"), c),
+            _ => (name.to_string(), color),
+        };
         let line = |path: &str, name: &str, color: Rgba32| {
+            let (name, color) = styled(name, color);
             self.rec
                 .log_static(path, &SeriesLines::new().with_names([name]).with_colors([color]))
                 .map_err(err)
         };
         let points = |path: &str, name: &str, color: Rgba32| {
+            let (name, color) = styled(name, color);
             self.rec
                 .log_static(
                     path,
@@ -369,24 +421,24 @@ impl RerunSink {
                 )
                 .map_err(err)
         };
-        line(paths::LATERAL_Y, "y (estimate)", ESTIMATE)?;
-        points(paths::LATERAL_MEASURED, "y (measured, 8.8)", CORRECTION)?;
-        line(paths::LATERAL_BAND, "band half-width normal to path", BAND)?;
-        line(paths::HEADING_REL, "θ' (estimate)", ESTIMATE)?;
-        points(paths::HEADING_MEASURED, "θ' (measured)", CORRECTION)?;
-        line(paths::KAPPA_SEGMENT, "κ_seg", PATH)?;
-        line(paths::KAPPA_LOCAL, "κ_lp", TRUTH)?;
-        line(paths::KAPPA_DEMAND, "κ_dem", RAY)?;
-        line(paths::KAPPA_APPLIED, "κ applied", ESTIMATE)?;
-        line(paths::SPEED_DEMAND, "V demand", PATH)?;
-        line(paths::SPEED_BASE, "V base", ESTIMATE)?;
+        line(self.paths.lateral_y.as_str(), "y (estimate)", ESTIMATE)?;
+        points(self.paths.lateral_measured.as_str(), "y (measured, 8.8)", CORRECTION)?;
+        line(self.paths.lateral_band.as_str(), "band half-width normal to path", BAND)?;
+        line(self.paths.heading_rel.as_str(), "θ' (estimate)", ESTIMATE)?;
+        points(self.paths.heading_measured.as_str(), "θ' (measured)", CORRECTION)?;
+        line(self.paths.kappa_segment.as_str(), "κ_seg", PATH)?;
+        line(self.paths.kappa_local.as_str(), "κ_lp", TRUTH)?;
+        line(self.paths.kappa_demand.as_str(), "κ_dem", RAY)?;
+        line(self.paths.kappa_applied.as_str(), "κ applied", ESTIMATE)?;
+        line(self.paths.speed_demand.as_str(), "V demand", PATH)?;
+        line(self.paths.speed_base.as_str(), "V base", ESTIMATE)?;
         if has_truth {
-            line(paths::ERROR_DX, "X estimate − truth [m]", FIT)?;
-            line(paths::ERROR_DY, "Y estimate − truth [m]", RAY)?;
-            line(paths::ERROR_DHEADING, "θ estimate − truth [deg]", CORRECTION)?;
+            line(self.paths.error_dx.as_str(), "X estimate − truth [m]", FIT)?;
+            line(self.paths.error_dy.as_str(), "Y estimate − truth [m]", RAY)?;
+            line(self.paths.error_dheading.as_str(), "θ estimate − truth [deg]", CORRECTION)?;
         }
         for sensor in CORNERS {
-            let p = SensorPaths::new(sensor);
+            let p = self.paths.sensor(sensor);
             let n = sensor.name();
             points(&p.raw, &format!("{n} raw"), RAY)?;
             line(&p.fit, &format!("{n} fitted line ends"), FIT)?;
@@ -405,7 +457,8 @@ impl RerunSink {
         let st = &record.output.state;
         let pose = st.pose;
         let b = st.bands;
-        let truth = record.truth.map(|t| PoseMarker {
+        // The true pose is the log's, the same in every variant: drawn once.
+        let truth = record.truth.filter(|_| self.variant_color.is_none()).map(|t| PoseMarker {
             outline: geometry::vehicle_outline(geometry, t.pose).map(f32x2),
             position: xy(t.pose),
             heading: heading_vector(t.pose.heading_rad, ARROW_M),
@@ -443,7 +496,7 @@ impl RerunSink {
                 line_ends,
             },
         );
-        if let Some(t) = record.truth {
+        if let Some(t) = record.truth.filter(|_| self.variant_color.is_none()) {
             self.truth_trail.push(&self.rec, st.stamp_ns, xy(t.pose)).map_err(err)?;
         }
         self.estimate_trail.push(&self.rec, st.stamp_ns, xy(pose)).map_err(err)?;
@@ -453,9 +506,9 @@ impl RerunSink {
                 // of the static markers (a label here sat on the vehicle).
                 self.rec
                     .log(
-                        paths::CORRECTION,
+                        self.paths.correction.as_str(),
                         &Points2D::new([xy(pose)])
-                            .with_colors([CORRECTION])
+                            .with_colors([self.variant_color.unwrap_or(CORRECTION)])
                             .with_radii([MARKER_RADIUS_M])
                             .with_draw_order(MARKER_DRAW_ORDER),
                     )
@@ -471,32 +524,32 @@ impl RerunSink {
         let st = &out.state;
         let (t, k) = (st.stamp_ns, record.index as u64);
         let s = &mut self.series;
-        s.push(paths::LATERAL_Y, t, k, st.local.y_m);
+        s.push(self.paths.lateral_y.as_str(), t, k, st.local.y_m);
         // Support of the X/Y band rectangle along the path normal
         // (−sin θ₀, cos θ₀), θ₀ = θ − θ'.
         let path_heading = st.pose.heading_rad - st.local.heading_rad;
         let normal_half = 0.5
             * (st.bands.width_x_m() * path_heading.sin().abs()
                 + st.bands.width_y_m() * path_heading.cos().abs());
-        s.push(paths::LATERAL_BAND, t, k, normal_half);
-        s.push(paths::HEADING_REL, t, k, st.local.heading_rad.to_degrees());
+        s.push(self.paths.lateral_band.as_str(), t, k, normal_half);
+        s.push(self.paths.heading_rel.as_str(), t, k, st.local.heading_rad.to_degrees());
         let c = st.curvature;
-        s.push(paths::KAPPA_SEGMENT, t, k, c.segment_per_m);
-        s.push(paths::KAPPA_LOCAL, t, k, c.local_position_per_m);
-        s.push(paths::KAPPA_DEMAND, t, k, c.demand_per_m);
-        s.push(paths::KAPPA_APPLIED, t, k, c.applied_per_m);
-        s.push(paths::SPEED_DEMAND, t, k, st.demand_speed_m_s);
-        s.push(paths::SPEED_BASE, t, k, st.base_speed_m_s);
+        s.push(self.paths.kappa_segment.as_str(), t, k, c.segment_per_m);
+        s.push(self.paths.kappa_local.as_str(), t, k, c.local_position_per_m);
+        s.push(self.paths.kappa_demand.as_str(), t, k, c.demand_per_m);
+        s.push(self.paths.kappa_applied.as_str(), t, k, c.applied_per_m);
+        s.push(self.paths.speed_demand.as_str(), t, k, st.demand_speed_m_s);
+        s.push(self.paths.speed_base.as_str(), t, k, st.base_speed_m_s);
         if let Some(truth) = record.truth {
-            s.push(paths::ERROR_DX, t, k, st.pose.x_m - truth.pose.x_m);
-            s.push(paths::ERROR_DY, t, k, st.pose.y_m - truth.pose.y_m);
+            s.push(self.paths.error_dx.as_str(), t, k, st.pose.x_m - truth.pose.x_m);
+            s.push(self.paths.error_dy.as_str(), t, k, st.pose.y_m - truth.pose.y_m);
             let dh = angle_diff(st.pose.heading_rad, truth.pose.heading_rad);
-            s.push(paths::ERROR_DHEADING, t, k, dh.to_degrees());
+            s.push(self.paths.error_dheading.as_str(), t, k, dh.to_degrees());
         }
         let Some(d) = &out.datproc else { return };
         if let Some(m) = &d.measurement {
-            s.push(paths::LATERAL_MEASURED, t, k, m.y_m);
-            s.push(paths::HEADING_MEASURED, t, k, m.heading_rad.to_degrees());
+            s.push(self.paths.lateral_measured.as_str(), t, k, m.y_m);
+            s.push(self.paths.heading_measured.as_str(), t, k, m.heading_rad.to_degrees());
         }
         let compensated = d.measurement.map(|m| [m.rear_m, m.front_m]);
         for (slot, report) in d.sensors().into_iter().enumerate() {
@@ -527,20 +580,46 @@ impl RerunSink {
     fn buffer_events(&mut self, record: &FrameRecord<'_>) {
         let out = record.output;
         let (t, k) = (out.state.stamp_ns, record.index as u64);
+        let kinds: Vec<String> =
+            out.events.iter().map(|e| EventRow::of(e, "", None).kind()).collect();
+        let kinds = kinds.join(" ");
+        match &self.paths.variant {
+            None => {
+                if self.baseline_events.len() <= record.index {
+                    self.baseline_events.resize(record.index + 1, String::new());
+                }
+                self.baseline_events[record.index] = kinds;
+            }
+            Some(name) => {
+                let baseline = self.baseline_events.get(record.index).map_or("", String::as_str);
+                if *baseline != kinds {
+                    let path = format!("{}/differs", self.paths.events);
+                    let text = format!("{name} differs: [{kinds}], baseline [{baseline}]");
+                    self.event_buffer(&path).push(t, k, Level::Warn, text);
+                }
+            }
+        }
+        // A variant's rows name it (the entity column is hidden).
+        let tag = |body: String, variant: &Option<String>| match variant {
+            Some(v) => format!("[{v}] {body}"),
+            None => body,
+        };
         for e in &out.events {
-            let row = EventRow::of(e, None);
-            self.event_buffer(&row.path).push(t, k, guidance_level(e), row.body);
+            let row = EventRow::of(e, &self.paths.events, None);
+            let body = tag(row.body, &self.paths.variant);
+            self.event_buffer(&row.path).push(t, k, guidance_level(e), body);
         }
         for s in out.datproc.iter().flat_map(|d| d.sensors()) {
             for e in &s.events {
-                let row = EventRow::of(e, Some(s.sensor.name()));
-                self.event_buffer(&row.path).push(t, k, sonar_level(e), row.body);
+                let row = EventRow::of(e, &self.paths.events, Some(s.sensor.name()));
+                let body = tag(row.body, &self.paths.variant);
+                self.event_buffer(&row.path).push(t, k, sonar_level(e), body);
             }
         }
     }
 
     fn send_buffers(&mut self) -> Result<(), SinkError> {
-        self.map.send(&self.rec).map_err(err)?;
+        self.map.send(&self.rec, &self.paths).map_err(err)?;
         self.series.send(&self.rec).map_err(err)?;
         for (path, rows) in &mut self.events {
             rows.send(&self.rec, path).map_err(err)?;
@@ -564,7 +643,12 @@ struct EventRow {
 }
 
 impl EventRow {
-    fn of(event: &impl serde::Serialize, sensor: Option<&str>) -> Self {
+    /// The event's kind: the last component of its path.
+    fn kind(&self) -> String {
+        self.path.rsplit('/').next().unwrap_or_default().to_string()
+    }
+
+    fn of(event: &impl serde::Serialize, root: &str, sensor: Option<&str>) -> Self {
         let value = serde_json::to_value(event).unwrap_or_default();
         let (kind, body) = match value {
             serde_json::Value::Object(map) => {
@@ -589,8 +673,8 @@ impl EventRow {
             other => ("event".to_string(), other.to_string()),
         };
         let path = match sensor {
-            Some(sensor) => format!("{}/{sensor}/{kind}", paths::EVENTS),
-            None => format!("{}/{kind}", paths::EVENTS),
+            Some(sensor) => format!("{root}/{sensor}/{kind}"),
+            None => format!("{root}/{kind}"),
         };
         Self { path, body }
     }
@@ -664,10 +748,18 @@ fn stream_to(
 impl Sink for RerunSink {
     fn begin(&mut self, scene: &Scene<'_>) -> Result<(), SinkError> {
         self.check_connection()?;
-        self.log_scene(scene)?;
+        match self.variant_color {
+            None => self.log_scene(scene)?,
+            Some(color) => {
+                let style =
+                    MapStyle { estimate: color, band: color, truth: color, ray: color, fit: color };
+                MapBuffer::log_styles(&self.rec, &self.paths, style).map_err(err)?;
+                self.log_series_styles(scene.has_truth)?;
+            }
+        }
         self.run = Some(Run {
             geometry: scene.config.geometry.clone(),
-            sensors: CORNERS.iter().map(|&s| (s, SensorPaths::new(s))).collect(),
+            sensors: CORNERS.iter().map(|&s| (s, self.paths.sensor(s))).collect(),
         });
         Ok(())
     }
@@ -704,23 +796,23 @@ impl Sink for RerunSink {
         // Every correction, at the end of the run (so the markers do not
         // run ahead of the cursor); the kinds show on hover only.
         rec.log(
-            paths::CORRECTIONS,
+            self.paths.corrections.as_str(),
             &Points2D::new(self.corrections.iter().map(|(p, _)| *p))
                 .with_labels(self.corrections.iter().map(|(_, l)| l.as_str()))
                 .with_show_labels(false)
-                .with_colors([CORRECTION])
+                .with_colors([self.variant_color.unwrap_or(CORRECTION)])
                 .with_radii([MARKER_RADIUS_M])
                 .with_draw_order(MARKER_DRAW_ORDER),
         )
         .map_err(err)?;
         let text = serde_json::to_string_pretty(summary).map_err(err)?;
-        rec.log_static(paths::SUMMARY, &TextDocument::new(text)).map_err(err)?;
+        rec.log_static(self.paths.summary.as_str(), &TextDocument::new(text)).map_err(err)?;
         rec.flush_with_timeout(self.options.flush_timeout)
             .map_err(|e| err(format!("flushing to {}: {e}", self.target)))?;
         if let Some(g) = &self.grpc {
             g.probe(self.options.connect_timeout).map_err(err)?;
         }
-        if self.save {
+        if self.save && !self.hold_open {
             // Dropping the file sink writes the .rrd footer.
             rec.disconnect();
         }
@@ -740,13 +832,13 @@ mod tests {
             dy_m: -0.012345,
             dheading_rad: 0.00012,
         };
-        let row = EventRow::of(&e, None);
+        let row = EventRow::of(&e, crate::paths::EVENTS, None);
         assert_eq!(row.path, "events/corrected");
         assert_eq!(
             row.body,
             "corrected: dheading_rad=1.200e-4 dx_m=0 dy_m=-0.01235 kind=heading_and_lateral"
         );
-        let finished = EventRow::of(&GuidanceEvent::Finished, None);
+        let finished = EventRow::of(&GuidanceEvent::Finished, crate::paths::EVENTS, None);
         assert_eq!(
             (finished.path.as_str(), finished.body.as_str()),
             ("events/finished", "finished")
@@ -757,7 +849,7 @@ mod tests {
                 heading_rad: 12.5,
             },
         };
-        let row = EventRow::of(&refused, Some("rear_left"));
+        let row = EventRow::of(&refused, crate::paths::EVENTS, Some("rear_left"));
         assert_eq!(row.path, "events/rear_left/correction_refused");
         assert_eq!(
             row.body,

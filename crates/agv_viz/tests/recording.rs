@@ -136,6 +136,42 @@ fn rerun_cli_verifies_and_prints_the_saved_file() {
     std::fs::remove_file(&path).ok();
 }
 
+/// A/B (issue 15): the baseline and a variant streamed into one
+/// recording, the variant under its own paths; the Rerun CLI verifies the
+/// file and lists both, and the variant's differing frames are marked.
+#[test]
+fn a_baseline_and_a_variant_share_one_recording() {
+    let path = temp_rrd("ab");
+    let run = common::five_metre_run();
+    let mut sink = RerunSink::save(&path, RerunOptions::default()).unwrap();
+    sink.hold_open(true);
+    run.replay_into(&mut sink).unwrap();
+    sink.begin_variant("a3", 0);
+    sink.hold_open(false);
+    let variant =
+        agv_replay::Overrides { set: vec!["sonar.filter_alpha=0.3".into()], ..Default::default() };
+    run.replay_with(&mut sink, &variant).unwrap();
+    drop(sink);
+    let Some(cli) = rerun_cli() else { return };
+    let verify = Command::new(cli).args(["rrd", "verify"]).arg(&path).output().unwrap();
+    assert!(verify.status.success(), "{}", String::from_utf8_lossy(&verify.stderr));
+    let print = Command::new(cli).args(["rrd", "print"]).arg(&path).output().unwrap();
+    let listing = String::from_utf8_lossy(&print.stdout);
+    for entity in [
+        "/map/estimate/outline",
+        "/map/estimate/a3/outline",
+        "/map/estimate/a3/track/00000",
+        "/series/lateral/a3/estimate",
+        "/series/range/rear_left/a3/raw",
+        "/events/a3/differs",
+    ] {
+        assert!(listing.contains(entity), "{entity} missing from `rerun rrd print`:\n{listing}");
+    }
+    // The true pose is drawn once, for the baseline.
+    assert!(!listing.contains("/map/truth/a3"), "{listing}");
+    std::fs::remove_file(&path).ok();
+}
+
 #[test]
 fn connect_to_a_port_without_viewer_fails_fast_with_a_clear_error() {
     // A port nobody listens on: bind, note it, release it.

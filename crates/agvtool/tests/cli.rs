@@ -276,6 +276,59 @@ fn replay_writes_frame_tables_and_a_rerun_recording() {
     assert!(text(&o).1.contains("frames.xlsx") && !bad.exists());
 }
 
+/// A/B replay (issue 15): the baseline and two variants in one pass, side
+/// by side in the summary, one `variant` column in --out, all in --json;
+/// a bad variant is refused naming it.
+#[test]
+fn replay_variants_side_by_side() {
+    let dir = tempfile::tempdir().unwrap();
+    let (csv, rrd) = (dir.path().join("ab.csv"), dir.path().join("ab.rrd"));
+    let json = dir.path().join("ab.json");
+    let o = agvtool(&[
+        "replay",
+        "data/sample-8.10.3.mcap",
+        "--variant",
+        "a3:sonar.filter_alpha=0.3",
+        "--variant",
+        "sound:bands.rule=sound",
+        "--out",
+        csv.to_str().unwrap(),
+        "--save",
+        rrd.to_str().unwrap(),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{out}\n{err}");
+    let header = out.lines().find(|l| l.contains("baseline") && l.contains("a3")).unwrap();
+    assert!(header.contains("sound"), "{out}");
+    assert!(out.contains("corrections h / h+l / full") && out.contains("final estimate − truth"));
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let frames = report["summary"]["frames"].as_u64().unwrap() as usize;
+    let names: Vec<&str> = report["variants"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["a3", "sound"]);
+    let table = std::fs::read_to_string(&csv).unwrap();
+    assert!(table.starts_with("variant,frame,"), "{}", &table[..40]);
+    for name in ["baseline", "a3", "sound"] {
+        let rows = table.lines().filter(|l| l.starts_with(&format!("{name},"))).count();
+        assert_eq!(rows, frames, "{name}");
+    }
+    assert!(std::fs::read(&rrd).unwrap().starts_with(b"RRF2"));
+    // The baseline's determinism check still decides the exit code, and a
+    // variant key that does not exist is an invalid input, named.
+    let o = agvtool(&["replay", "data/sample-8.10.3.mcap", "--variant", "x:sonar.nope=1"]);
+    assert_eq!(code(&o), 3);
+    assert!(text(&o).1.contains("sonar.nope"), "{:?}", text(&o));
+    let o =
+        agvtool(&["replay", "data/sample-8.10.3.mcap", "--variant", "baseline:bands.rule=sound"]);
+    assert_eq!(code(&o), 3, "{:?}", text(&o));
+}
+
 #[test]
 fn realtime_without_a_viewer_is_a_usage_error_naming_the_flags() {
     let o = agvtool(&["replay", "data/sample-8.10.3.mcap", "--realtime"]);

@@ -112,12 +112,14 @@ impl Run {
 
     /// Replay the log into a sink with the replay driver.
     pub fn replay_into(&self, sink: &mut dyn Sink) -> Result<Summary, ReplayError> {
-        agv_replay::replay(
-            &self.input,
-            &Overrides::default(),
-            Default::default(),
-            &mut [sink],
-            &mut |_, _| {},
-        )
+        self.replay_with(sink, &Overrides::default())
+    }
+
+    pub fn replay_with(
+        &self,
+        sink: &mut dyn Sink,
+        overrides: &Overrides,
+    ) -> Result<Summary, ReplayError> {
+        agv_replay::replay(&self.input, overrides, Default::default(), &mut [sink], &mut |_, _| {})
     }
 }

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use agv_log::LogReader;
 use agv_replay::table::TableSink;
 use agv_replay::{Determinism, LogInput, Overrides, Sink, Summary, Window, replay};
+use agv_validate::{Variant, variant};
 use anyhow::{Context, Result};
 use clap::Args;
 
@@ -14,6 +15,7 @@ use crate::io::write_json;
 use crate::{load, progress};
 
 #[derive(Debug, Args)]
+#[command(after_help = EXAMPLES)]
 pub struct ReplayArgs {
     /// The log (MCAP) to replay.
     pub log: PathBuf,
@@ -59,7 +61,26 @@ pub struct ReplayArgs {
     /// without it, as fast as possible.
     #[arg(long, value_name = "FACTOR", num_args = 0..=1, default_missing_value = "1")]
     pub realtime: Option<f64>,
+    /// A/B: also replay with this variant, NAME:KEY=VALUE[,KEY=VALUE...]
+    /// (the syntax of `validate --variant`; the keys are --set keys, on top
+    /// of the other overrides). Repeatable. The runs share one recording
+    /// (each variant under its own entity paths, one track and colour per
+    /// variant, frames whose events differ marked), the summary compares
+    /// them side by side, and --out gets a `variant` column.
+    #[arg(long = "variant", value_name = "NAME:KEY=VALUE,...")]
+    pub variants: Vec<String>,
 }
+
+const EXAMPLES: &str = "\
+Examples:
+  agvtool replay data/sample-8.10.3.mcap
+  agvtool replay run.mcap --set sonar.filter_alpha=0.3 --out frames.parquet
+  agvtool replay run.mcap --variant a3:sonar.filter_alpha=0.3 --variant sound:bands.rule=sound --save ab.rrd
+  agvtool replay run.mcap --spawn --realtime 2
+
+Exit codes: 0 success, 1 error (unreadable log, I/O), 2 usage, 3 invalid
+configuration, key or variant, 4 the replay (without overrides) differs
+from the log's on-board state.";
 
 /// The Rerun sink the flags ask for, if any.
 fn rerun_sink(args: &ReplayArgs) -> Result<Option<agv_viz::RerunSink>> {
@@ -106,22 +127,61 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
         from_ns: seconds_to_ns(args.from, "--from")?,
         to_ns: seconds_to_ns(args.to, "--to")?,
     };
+    let variants: Vec<Variant> =
+        args.variants.iter().map(|t| Variant::parse(t)).collect::<Result<_, _>>()?;
+    // Names checked against each other and the reserved `baseline`.
+    let variants: Vec<Variant> = variant::with_baseline(variants)?.into_iter().skip(1).collect();
     let mut viewer = rerun_sink(&args)?;
     let mut table = args.out.as_ref().map(|_| TableSink::default());
-    let mut sinks: Vec<&mut dyn Sink> = Vec::new();
-    if let Some(v) = viewer.as_mut() {
-        sinks.push(v);
+    let ab = !variants.is_empty();
+    if ab {
+        if let Some(v) = viewer.as_mut() {
+            v.hold_open(true);
+        }
+        if let Some(t) = table.as_mut() {
+            t.variant = Some(variant::BASELINE.to_string());
+        }
     }
-    if let Some(t) = table.as_mut() {
-        sinks.push(t);
+    let runs = 1 + variants.len();
+    let run_one = |overrides: &Overrides,
+                   viewer: Option<&mut agv_viz::RerunSink>,
+                   table: Option<&mut TableSink>,
+                   label: String|
+     -> Result<Summary> {
+        let mut sinks: Vec<&mut dyn Sink> = Vec::new();
+        if let Some(v) = viewer {
+            sinks.push(v);
+        }
+        if let Some(t) = table {
+            sinks.push(t);
+        }
+        let bar = progress::bar(input.frames.len() as u64, &label);
+        let summary = replay(&input, overrides, window, &mut sinks, &mut |done, _| {
+            bar.set_position(done as u64)
+        });
+        bar.finish_and_clear();
+        Ok(summary?)
+    };
+    let label = |name: &str| if ab { format!("replaying {name}") } else { "replaying".into() };
+    let summary = run_one(&overrides, viewer.as_mut(), table.as_mut(), label(variant::BASELINE))?;
+    let mut variant_summaries = Vec::new();
+    for (i, v) in variants.iter().enumerate() {
+        let with_variant = Overrides {
+            set: overrides.set.iter().chain(&v.set).cloned().collect(),
+            ..overrides.clone()
+        };
+        if let Some(sink) = viewer.as_mut() {
+            sink.begin_variant(&v.name, i);
+            sink.hold_open(i + 2 < runs);
+        }
+        if let Some(t) = table.as_mut() {
+            t.variant = Some(v.name.clone());
+        }
+        let s = run_one(&with_variant, viewer.as_mut(), table.as_mut(), label(&v.name))
+            .with_context(|| format!("variant {}", v.name))?;
+        variant_summaries.push((v.name.clone(), s));
     }
-    let bar = progress::bar(input.frames.len() as u64, "replaying");
-    let summary = replay(&input, &overrides, window, &mut sinks, &mut |done, _| {
-        bar.set_position(done as u64)
-    });
-    bar.finish_and_clear();
-    drop(sinks);
-    let summary = summary?;
+    drop(viewer);
     if let (Some(path), Some(t)) = (&args.out, &table) {
         agv_table::write_frame_table(&t.table, path)?;
         eprintln!("wrote {} rows to {}", t.table.rows(), path.display());
@@ -143,8 +203,18 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
     };
     print_summary(&summary, baseline.as_ref(), input.states.is_empty());
     print_import_gaps(&contents.metadata, &input);
+    if ab {
+        print_side_by_side(&summary, &variant_summaries);
+    }
     if let Some(path) = &args.json {
-        write_json(path, &serde_json::json!({ "summary": summary, "baseline": baseline }))?;
+        let variants: Vec<serde_json::Value> = variant_summaries
+            .iter()
+            .map(|(name, s)| serde_json::json!({ "name": name, "summary": s }))
+            .collect();
+        write_json(
+            path,
+            &serde_json::json!({ "summary": summary, "baseline": baseline, "variants": variants }),
+        )?;
     }
     Ok(match summary.determinism {
         Determinism::Differs { .. } => Outcome::Differs,
@@ -186,6 +256,37 @@ fn print_import_gaps(
     if gaps.count > gaps.first.len() as u64 {
         println!("    … and {} more", gaps.count - gaps.first.len() as u64);
     }
+}
+
+/// The baseline and each variant of an A/B replay, one column each.
+fn print_side_by_side(baseline: &Summary, variants: &[(String, Summary)]) {
+    let runs: Vec<(&str, &Summary)> = std::iter::once((variant::BASELINE, baseline))
+        .chain(variants.iter().map(|(n, s)| (n.as_str(), s)))
+        .collect();
+    let width = runs.iter().map(|(n, _)| n.len()).max().unwrap_or(0).max(12);
+    let row = |label: &str, cell: &dyn Fn(&Summary) -> String| {
+        let cells: Vec<String> = runs.iter().map(|(_, s)| format!("{:>width$}", cell(s))).collect();
+        println!("  {label:<28}{}", cells.join("  "));
+    };
+    println!("A/B ({} runs on the log's frames):", runs.len());
+    let names: Vec<String> = runs.iter().map(|(n, _)| format!("{n:>width$}")).collect();
+    println!("  {:<28}{}", "", names.join("  "));
+    row("final status", &|s| format!("{:?}", s.final_status));
+    row("corrections h / h+l / full", &|s| {
+        let c = &s.corrections;
+        format!("{} / {} / {}", c.heading, c.heading_and_lateral, c.full)
+    });
+    row("refused", &|s| s.corrections.refused.to_string());
+    row("notches accepted / identified", &|s| {
+        format!("{} / {}", s.notches.accepted, s.notches.identified)
+    });
+    row("lost events / aborts", &|s| format!("{} / {}", s.lost_events, s.aborts));
+    row("final estimate − goal [mm]", &|s| {
+        format!("{:.1}", 1e3 * s.estimate_minus_goal.distance_m())
+    });
+    row("final estimate − truth [mm]", &|s| {
+        s.estimate_minus_truth.map_or("-".into(), |e| format!("{:.1}", 1e3 * e.distance_m()))
+    });
 }
 
 /// `no_state`: the log holds no on-board state (an imported rig log).
