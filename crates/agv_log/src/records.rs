@@ -115,8 +115,9 @@ impl VehicleRecord {
     /// * Versions 1 and 2 had no `geometry.diameter_ratio` or
     ///   `geometry.wheelbase_scale`; their cores used equal wheels and the
     ///   nominal wheelbase, which are the defaults (1), so nothing changes.
-    /// * Versions 1–3 had no `correction.use_every`; their cores corrected
-    ///   with every valid measurement, the default (1).
+    /// * Versions 1–3 had no `correction.use_every` and no `adaptation`;
+    ///   their cores corrected with every valid measurement and kept the
+    ///   configured odometric factors, the defaults (1, off).
     pub fn upgraded(mut self) -> Self {
         if self.format_version < 2 {
             self.config.bands.count_quantisation = false;
@@ -209,8 +210,11 @@ mod upgrade_tests {
         })
         .unwrap();
         v3["config"]["correction"].as_object_mut().unwrap().remove("use_every").unwrap();
+        v3["config"].as_object_mut().unwrap().remove("adaptation").unwrap();
         let v3: VehicleRecord = serde_json::from_value(v3).unwrap();
-        assert_eq!(v3.upgraded().config.correction.use_every, 1);
+        let config = v3.upgraded().config;
+        assert_eq!(config.correction.use_every, 1);
+        assert!(!config.adaptation.enabled);
     }
 }
 

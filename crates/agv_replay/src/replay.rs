@@ -295,6 +295,7 @@ pub fn replay(
         truth_minus_goal: final_truth.map(|t| PoseError::between(t, goal)),
         determinism,
         read_issues: input.warnings.clone(),
+        final_adaptation: last.as_ref().and_then(|(o, _)| o.state.adaptation),
     };
     for s in sinks.iter_mut() {
         s.end(&summary)?;

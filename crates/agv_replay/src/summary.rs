@@ -165,6 +165,10 @@ pub struct Summary {
     pub determinism: Determinism,
     /// Log reading problems that were recovered from.
     pub read_issues: Vec<String>,
+    /// The odometric factors at the last frame, when the core estimated
+    /// them on line (`adaptation.enabled`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub final_adaptation: Option<agv_types::state::AdaptationState>,
 }
 
 /// Accumulates counts over the replayed frames.

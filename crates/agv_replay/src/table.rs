@@ -250,6 +250,12 @@ impl FrameTable {
         });
         self.f64(&mut i, "notch_true_x_m", notch.map(|n| n.0));
         self.f64(&mut i, "notch_measured_x_m", notch.map(|n| n.1));
+        // The on-line odometric calibration (`adaptation.enabled`).
+        let a = r.output.state.adaptation;
+        self.f64(&mut i, "adapted_diameter_ratio", a.map(|a| a.diameter_ratio));
+        self.f64(&mut i, "adapted_diameter_ratio_sigma", a.map(|a| a.diameter_ratio_sigma));
+        self.f64(&mut i, "adapted_wheelbase_scale", a.map(|a| a.wheelbase_scale));
+        self.f64(&mut i, "adapted_wheelbase_scale_sigma", a.map(|a| a.wheelbase_scale_sigma));
         self.u64(&mut i, "events", r.output.events.len() as u64);
         let t = r.truth.map(|t| t.pose);
         self.f64(&mut i, "truth_x_m", t.map(|p| p.x_m));

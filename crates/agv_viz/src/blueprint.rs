@@ -308,11 +308,16 @@ fn tree(bounds: Option<MapBounds>) -> Node {
             series("error_heading", "Estimate − truth, θ [deg]", paths::ERROR_HEADING),
         ],
     );
+    let odometry = vertical(
+        "odometry",
+        "Odometry",
+        vec![series("adaptation", "E_d, E_b estimated on line", paths::ADAPTATION)],
+    );
     let tabs = Node::Container(ContainerSpec {
         key: "plots",
         kind: ContainerKind::Tabs,
         name: Some("Plots"),
-        children: vec![control, sonar, error],
+        children: vec![control, sonar, error, odometry],
         shares: Vec::new(),
         active_tab: Some("control"),
     });

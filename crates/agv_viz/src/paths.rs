@@ -52,6 +52,11 @@ pub const ERROR_DY: &str = "series/error/xy/dy";
 pub const ERROR_HEADING: &str = "series/error/heading";
 pub const ERROR_DHEADING: &str = "series/error/heading/dheading_deg";
 
+/// The odometric factors estimated on line (`adaptation.enabled`).
+pub const ADAPTATION: &str = "series/adaptation";
+pub const ADAPTED_DIAMETER_RATIO: &str = "series/adaptation/diameter_ratio";
+pub const ADAPTED_WHEELBASE_SCALE: &str = "series/adaptation/wheelbase_scale";
+
 pub const EVENTS: &str = "events";
 pub const SUMMARY: &str = "summary";
 
@@ -110,6 +115,9 @@ pub struct EntityPaths {
     pub error_dy: String,
     pub error_heading: String,
     pub error_dheading: String,
+    pub adaptation: String,
+    pub adapted_diameter_ratio: String,
+    pub adapted_wheelbase_scale: String,
     pub events: String,
     pub summary: String,
 }
@@ -164,6 +172,9 @@ impl EntityPaths {
             error_dy: at(ERROR_DY),
             error_heading: at(ERROR_HEADING),
             error_dheading: at(ERROR_DHEADING),
+            adaptation: at(ADAPTATION),
+            adapted_diameter_ratio: at(ADAPTED_DIAMETER_RATIO),
+            adapted_wheelbase_scale: at(ADAPTED_WHEELBASE_SCALE),
             events: at(EVENTS),
             summary: at(SUMMARY),
         }

@@ -432,6 +432,8 @@ impl RerunSink {
         line(self.paths.kappa_applied.as_str(), "κ applied", ESTIMATE)?;
         line(self.paths.speed_demand.as_str(), "V demand", PATH)?;
         line(self.paths.speed_base.as_str(), "V base", ESTIMATE)?;
+        line(self.paths.adapted_diameter_ratio.as_str(), "E_d (on line)", ESTIMATE)?;
+        line(self.paths.adapted_wheelbase_scale.as_str(), "E_b (on line)", TRUTH)?;
         if has_truth {
             line(self.paths.error_dx.as_str(), "X estimate − truth [m]", FIT)?;
             line(self.paths.error_dy.as_str(), "Y estimate − truth [m]", RAY)?;
@@ -545,6 +547,10 @@ impl RerunSink {
             s.push(self.paths.error_dy.as_str(), t, k, st.pose.y_m - truth.pose.y_m);
             let dh = angle_diff(st.pose.heading_rad, truth.pose.heading_rad);
             s.push(self.paths.error_dheading.as_str(), t, k, dh.to_degrees());
+        }
+        if let Some(a) = st.adaptation {
+            s.push(self.paths.adapted_diameter_ratio.as_str(), t, k, a.diameter_ratio);
+            s.push(self.paths.adapted_wheelbase_scale.as_str(), t, k, a.wheelbase_scale);
         }
         let Some(d) = &out.datproc else { return };
         if let Some(m) = &d.measurement {

@@ -6,6 +6,7 @@
 //! One test binary (one link) for all of them; modules by chapter, and
 //! `tidy`, the dependency rules of ARCHITECTURE.md over `cargo metadata`.
 
+mod adaptation;
 mod bad_scenarios;
 mod chapter7;
 mod chapter8;

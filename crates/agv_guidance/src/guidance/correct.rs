@@ -24,6 +24,7 @@ use agv_types::{LocalPose, Pose};
 use crate::bands::ErrorBands;
 use crate::queue::BoardView;
 
+use super::adapt::HeadingFix;
 use super::datproc::Sensed;
 use super::report::{CorrectionKind, CorrectionRefusal, GuidanceEvent, Measurement};
 
@@ -74,7 +75,14 @@ pub struct CorrectOutcome {
     pub corrected: bool,
     /// The vehicle is lost (the last reason, when more than one arose).
     pub lost: Option<LostReason>,
+    /// The heading a valid lateral measurement gave (inside the bands,
+    /// used or decimated).
+    pub heading_fix: Option<HeadingFix>,
 }
+
+/// The (y, θ') intervals of §8.9 claim 95 % jointly: their half-width over
+/// the normal 97.5 % point is the σ the odometric calibration takes.
+const HALF_WIDTH_TO_SIGMA: f64 = 1.959_963_984_540_054;
 
 /// The correction state of the executing segment.
 #[derive(Debug, Clone, Default)]
@@ -149,6 +157,13 @@ impl Corrector {
                     let every = cfg.correction.use_every.max(1);
                     match correct_lateral(frame, before, &estimate.bands(), m) {
                         Ok(c) => {
+                            // The measured heading (a valid measurement,
+                            // inside the bands), for the odometric
+                            // calibration (`adapt`), whether used or not.
+                            outcome.heading_fix = Some(HeadingFix {
+                                heading_rad: c.pose.heading_rad,
+                                sigma_rad: m.half_heading_rad / HALF_WIDTH_TO_SIGMA,
+                            });
                             // §8.10.2: only every `use_every`-th valid set.
                             self.valid_measurements += 1;
                             if !self.valid_measurements.is_multiple_of(u64::from(every)) {

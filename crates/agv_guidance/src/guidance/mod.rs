@@ -28,6 +28,7 @@
 //! The estimate is localised after odometry, and again only when the
 //! interval changed it or its path (a new segment, a correction).
 
+pub mod adapt;
 mod correct;
 mod datproc;
 pub mod report;
@@ -53,6 +54,7 @@ use crate::sonar::ranging::Ranger;
 use crate::sound::speed_of_sound_m_s;
 use crate::speed::{ObstacleMonitor, SpeedInput, SpeedPhase, SpeedState, SpeedStep};
 use crate::wheels::{steps_per_metre, wheel_outputs};
+use adapt::OdometryFilter;
 
 use correct::{CorrectInput, Corrector};
 use datproc::{Interval, Sensed, Tracks};
@@ -205,6 +207,8 @@ struct Run {
     prev_local_x_m: Option<f64>,
     /// Wheel outputs of the last interval.
     last_wheels: WheelOutput,
+    /// The on-line odometric calibration, when `adaptation.enabled`.
+    adaptation: Option<OdometryFilter>,
 }
 
 /// The guidance core of one run.
@@ -258,6 +262,10 @@ impl Guidance {
             last: None,
             prev_local_x_m: None,
             last_wheels: WheelOutput::default(),
+            adaptation: config
+                .adaptation
+                .enabled
+                .then(|| OdometryFilter::new(&config.adaptation, &config.geometry)),
         };
         let plan = Plan {
             ranger: Ranger::from_config(&config.sonar),
@@ -310,6 +318,7 @@ impl Guidance {
             base_speed_m_s,
             wheels: run.last_wheels,
             obstacle: run.obstacle.is_set(),
+            adaptation: run.adaptation.as_ref().map(OdometryFilter::state),
             ..StepState::default()
         };
         if let Some(c) = t.control {
@@ -376,14 +385,26 @@ impl Run {
         prev: LastFrame,
         events: &mut Vec<GuidanceEvent>,
     ) {
-        let geometry = &plan.cfg.geometry;
+        // With the on-line calibration, odometry uses its factors.
+        let adapted = self.adaptation.as_ref().map(|a| a.geometry(&plan.cfg.geometry));
+        let geometry = adapted.as_ref().unwrap_or(&plan.cfg.geometry);
         let expanded = counts_delta(&prev.encoders, &frame.encoders, geometry.counter_bits)
             .map_err(|e| e.to_string())
             .and_then(|(n1, n2)| {
-                self.estimate.expand(n1, n2, geometry, &plan.cfg.bands).map_err(|e| e.to_string())
+                self.estimate
+                    .expand(n1, n2, geometry, &plan.cfg.bands)
+                    .map(|()| (n1, n2))
+                    .map_err(|e| e.to_string())
             });
-        if let Err(detail) = expanded {
-            events.push(GuidanceEvent::EncoderFault { detail });
+        match expanded {
+            Ok((n1, n2)) => {
+                if let Some(a) = self.adaptation.as_mut() {
+                    let d1_m = f64::from(n1) * geometry.left_metres_per_count();
+                    let d2_m = f64::from(n2) * geometry.right_metres_per_count();
+                    a.accumulate(d1_m, d2_m, geometry.wheelbase_m);
+                }
+            }
+            Err(detail) => events.push(GuidanceEvent::EncoderFault { detail }),
         }
     }
 
@@ -549,6 +570,9 @@ impl Run {
                 local_x_m: t.here.local.x_m,
             };
             let outcome = self.corrector.correct(&input, &mut self.estimate, &mut t.events);
+            if let (Some(a), Some(fix)) = (self.adaptation.as_mut(), outcome.heading_fix) {
+                a.fix(fix);
+            }
             if let Some(reason) = outcome.lost {
                 self.status = Status::Lost { reason };
             }

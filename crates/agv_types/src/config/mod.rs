@@ -7,6 +7,7 @@
 //! every value lies in its documented range, else the load fails with an
 //! error that names the source, the key and the problem.
 
+mod adaptation;
 mod bands;
 mod control;
 mod correction;
@@ -17,6 +18,7 @@ mod speed;
 mod timing;
 mod validate;
 
+pub use adaptation::AdaptationConfig;
 pub use bands::{BandConfig, BandRule};
 pub use control::{ControlConfig, CurvatureLimiter, GainSchedule};
 pub use correction::{CorrectionConfig, IntervalSigma};
@@ -42,6 +44,8 @@ pub struct VehicleConfig {
     pub speed: SpeedConfig,
     pub sonar: SonarConfig,
     pub correction: CorrectionConfig,
+    /// On-line estimation of E_d and E_b (off by default).
+    pub adaptation: AdaptationConfig,
 }
 
 impl Validate for VehicleConfig {
@@ -54,6 +58,7 @@ impl Validate for VehicleConfig {
         issues.section("speed", |i| self.speed.validate(i));
         issues.section("sonar", |i| self.sonar.validate(i));
         issues.section("correction", |i| self.correction.validate(i));
+        issues.section("adaptation", |i| self.adaptation.validate(i));
     }
 }
 

@@ -133,4 +133,22 @@ pub struct StepState {
     pub wheels: WheelOutput,
     /// Front obstacle flag (§6.17).
     pub obstacle: bool,
+    /// The on-line odometric calibration (`adaptation.enabled`), absent
+    /// otherwise (and in logs of cores without it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub adaptation: Option<AdaptationState>,
+}
+
+/// The odometric factors the core is using, estimated on line from its
+/// corrections (issue 11), with their standard deviations.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
+pub struct AdaptationState {
+    /// E_d = D_right/D_left in use.
+    pub diameter_ratio: f64,
+    /// E_b in use.
+    pub wheelbase_scale: f64,
+    pub diameter_ratio_sigma: f64,
+    pub wheelbase_scale_sigma: f64,
+    /// Corrections used so far.
+    pub fixes: u64,
 }

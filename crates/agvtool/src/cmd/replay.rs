@@ -364,6 +364,16 @@ fn print_summary(s: &Summary, baseline: Option<&Summary>, no_state: bool) {
             agv_replay::PoseError::between(s.final_estimate, b.final_estimate).distance_m()
         );
     }
+    if let Some(a) = s.final_adaptation {
+        println!(
+            "  odometric calibration on line: E_d {:.5} ± {:.5}, E_b {:.5} ± {:.5} after {} updates",
+            a.diameter_ratio,
+            a.diameter_ratio_sigma,
+            a.wheelbase_scale,
+            a.wheelbase_scale_sigma,
+            a.fixes
+        );
+    }
     for w in &s.read_issues {
         println!("  log issue: {w}");
     }
