@@ -24,6 +24,9 @@ pub enum TuneError {
         first_value: f64,
         second_value: f64,
     },
+    /// The position fixes do not determine the diameter ratio.
+    #[error("the position fixes determine nothing ({updates} estimator update(s)): {detail}")]
+    TooFewFixes { updates: u64, detail: String },
     /// Too few estimation windows.
     #[error(
         "too little motion: {windows} window(s) of {window_travel_m} m travel, at least {needed} are needed; drive about {more_m:.1} m more"

@@ -15,6 +15,10 @@
 //!   errors of clockwise and anticlockwise squares, by the paper's
 //!   formulas and by their first-order generalisation to the curved
 //!   corners our command queue drives.
+//! * [`fixes`]: from the position fixes alone (no truth: rig logs), the
+//!   logs' posteriors of the core's on-line estimator
+//!   (`agv_guidance::guidance::adapt`, replayed in batch form by the CLI)
+//!   combined by their information.
 //!
 //! Invariants:
 //! * no I/O, no clock, no randomness: the caller reads the logs and passes
@@ -29,6 +33,7 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 pub mod error;
+pub mod fixes;
 mod linalg;
 pub mod params;
 pub mod truth;

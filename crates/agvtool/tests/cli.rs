@@ -329,6 +329,49 @@ fn replay_variants_side_by_side() {
     assert_eq!(code(&o), 3, "{:?}", text(&o));
 }
 
+/// `tune --fixes` (issue 11): E_d from the corrections' headings alone,
+/// no truth read; its 95 % interval holds the simulated rig's E_d
+/// (left wheel 0.3 % small: 1/0.997); straight runs say nothing of E_b,
+/// which is left out with a note; runs without corrections are refused.
+#[test]
+fn tune_from_fixes_finds_the_diameter_ratio_without_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let runs = dir.path().join("runs");
+    let sim = |scenario: &str, out: &Path| {
+        let o = agvtool(&["simulate", scenario, "--seeds", "1..5", "-o", out.to_str().unwrap()]);
+        assert_eq!(code(&o), 0, "{:?}", text(&o));
+    };
+    sim("data/scenarios/section-8.10.1-corrected.toml", &runs);
+    let (patch, json) = (dir.path().join("fixes.toml"), dir.path().join("fixes.json"));
+    let o = agvtool(&[
+        "tune",
+        runs.to_str().unwrap(),
+        "-o",
+        patch.to_str().unwrap(),
+        "--fixes",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "{out}\n{err}");
+    assert!(
+        out.contains("wheelbase_scale  not estimated") && out.contains("turn between two boards")
+    );
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let d = &report["fixes"]["diameter_ratio"];
+    let (lo, hi) = (d["lo"].as_f64().unwrap(), d["hi"].as_f64().unwrap());
+    assert!((lo..=hi).contains(&(1.0 / 0.997)), "{d}");
+    let text_patch = std::fs::read_to_string(&patch).unwrap();
+    assert!(text_patch.contains("diameter_ratio") && !text_patch.contains("wheelbase_scale"));
+    // Without corrections there are no fixes: refused, nothing written.
+    let bare = dir.path().join("bare");
+    sim("data/scenarios/section-8.10.1-uncorrected.toml", &bare);
+    let none = dir.path().join("none.toml");
+    let o = agvtool(&["tune", bare.to_str().unwrap(), "-o", none.to_str().unwrap(), "--fixes"]);
+    assert_eq!(code(&o), 3, "{:?}", text(&o));
+    assert!(text(&o).1.contains("beside a correction board") && !none.exists());
+}
+
 #[test]
 fn realtime_without_a_viewer_is_a_usage_error_naming_the_flags() {
     let o = agvtool(&["replay", "data/sample-8.10.3.mcap", "--realtime"]);

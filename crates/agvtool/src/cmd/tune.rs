@@ -26,6 +26,7 @@ use crate::cmd::validate::{expand, load_all};
 use crate::exit::Outcome;
 use crate::io::{write_atomic, write_json};
 use agv_validate::band_tuning::DEFAULT_EPSILONS;
+use rayon::prelude::*;
 
 const EXAMPLES: &str = "\
 Examples:
@@ -33,6 +34,7 @@ Examples:
   agvtool simulate data/scenarios/umbmark-ccw.toml --seeds 1..5 -o runs/
   agvtool tune runs/ -o tuned.toml                 (against ground truth)
   agvtool tune runs/ -o tuned.toml --umbmark       (Borenstein & Feng's UMBmark)
+  agvtool tune rig/ -o tuned.toml --fixes          (no truth: the corrections' headings)
   agvtool simulate data/scenarios/umbmark-cw.toml --seeds 1..5 --patch tuned.toml -o after/
   agvtool replay run.mcap --patch tuned.toml
   agvtool validate runs/ --variant tuned:@tuned.toml
@@ -55,8 +57,15 @@ pub struct TuneArgs {
     pub output: PathBuf,
     /// UMBmark: the logs are clockwise and anticlockwise squares driven
     /// on odometry; E_d and E_b from their return errors.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "fixes")]
     pub umbmark: bool,
+    /// From the position fixes alone (no ground truth needed: rig logs):
+    /// each log is replayed with the core's on-line estimator of E_d and
+    /// E_b (`[adaptation]`, batch form: no random walk, a wide prior) on
+    /// the headings its lateral corrections measure; the logs' results
+    /// are combined. E_b needs turns between two boards.
+    #[arg(long)]
+    pub fixes: bool,
     /// The UMBmark square's side (m), for the paper's formulas.
     #[arg(long, value_name = "METRES", default_value_t = 4.0)]
     pub side: f64,
@@ -89,6 +98,8 @@ struct TuneReport<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     umbmark: Option<&'a agv_tune::umbmark::Umbmark>,
     #[serde(skip_serializing_if = "Option::is_none")]
+    fixes: Option<&'a agv_tune::fixes::FixEstimate>,
+    #[serde(skip_serializing_if = "Option::is_none")]
     bands: Option<&'a BandTuning>,
     /// The patch's keys and values, as written.
     patch: Vec<(String, f64)>,
@@ -120,8 +131,8 @@ fn truth_run(input: &LogInput) -> Result<TruthRun> {
     if samples.len() < 2 {
         return Err(TuneError::NoTruth {
             source_name: input.source.clone(),
-            detail: "the log carries no /sim/truth (estimation from position fixes alone is not \
-                     implemented yet)"
+            detail: "the log carries no /sim/truth (use --fixes to estimate from the position \
+                     fixes alone)"
                 .into(),
         }
         .into());
@@ -155,15 +166,76 @@ fn interval(e: &agv_tune::Estimate) -> String {
     format!("{:.7}  ± {:.2e}  95 % [{:.7}, {:.7}]", e.value, e.sd, e.lo, e.hi)
 }
 
+/// The batch form of the on-line estimator: no random walk, a prior
+/// wide enough not to matter, a clamp wide enough not to bind.
+const FIXES_PRIOR_SIGMA: f64 = 0.05;
+
+/// Replay each log with the on-line estimator and combine (`--fixes`).
+fn tune_from_fixes(inputs: &[LogInput]) -> Result<agv_tune::fixes::FixEstimate> {
+    let sets = vec![
+        "adaptation.enabled=true".to_string(),
+        "adaptation.walk_per_sqrt_m=0.0".to_string(),
+        format!("adaptation.prior_sigma={FIXES_PRIOR_SIGMA}"),
+        "adaptation.max_change=0.1".to_string(),
+    ];
+    let overrides = agv_replay::Overrides { set: sets, ..Default::default() };
+    let runs: Vec<agv_tune::fixes::FixRun> = inputs
+        .par_iter()
+        .map(|input| {
+            let summary = agv_replay::replay(
+                input,
+                &overrides,
+                agv_replay::Window::default(),
+                &mut [],
+                &mut |_, _| {},
+            )
+            .with_context(|| format!("{}: replaying with the on-line estimator", input.source))?;
+            let g = &input.config.geometry;
+            Ok(agv_tune::fixes::FixRun {
+                state: summary.final_adaptation.unwrap_or_default(),
+                base: [g.diameter_ratio, g.wheelbase_scale],
+                prior_sigma: FIXES_PRIOR_SIGMA,
+            })
+        })
+        .collect::<Result<_>>()?;
+    Ok(agv_tune::fixes::from_fixes(&runs, 0.95)?)
+}
+
 pub fn run(args: TuneArgs) -> Result<Outcome> {
     let files = expand(&args.logs)?;
     let inputs = load_all(&files)?;
-    let runs: Vec<TruthRun> = inputs.iter().map(truth_run).collect::<Result<_>>()?;
-    let geometry = agv_tune::truth::common_geometry(&runs)?;
     let base: &VehicleConfig = &inputs[0].config;
     let names: Vec<&str> = inputs.iter().map(|i| i.source.as_str()).collect();
-
-    let (patch, truth, umbmark) = if args.umbmark {
+    let mut fixes = None;
+    let (patch, truth, umbmark) = if args.fixes {
+        let f = tune_from_fixes(&inputs)?;
+        println!(
+            "odometric calibration from the position fixes of {} log(s) (no truth): {} estimator updates",
+            f.logs, f.updates
+        );
+        println!(
+            "  diameter_ratio   {}   (logs: {})",
+            interval(&f.diameter_ratio),
+            base.geometry.diameter_ratio
+        );
+        let mut patch = vec![("geometry.diameter_ratio".to_string(), f.diameter_ratio.value)];
+        match (&f.wheelbase_scale, &f.wheelbase_note) {
+            (Some(b), _) => {
+                println!(
+                    "  wheelbase_scale  {}   (logs: {})",
+                    interval(b),
+                    base.geometry.wheelbase_scale
+                );
+                patch.push(("geometry.wheelbase_scale".to_string(), b.value));
+            }
+            (None, Some(note)) => println!("  wheelbase_scale  not estimated: {note}"),
+            (None, None) => {}
+        }
+        fixes = Some(f);
+        (patch, None, None)
+    } else if args.umbmark {
+        let runs: Vec<TruthRun> = inputs.iter().map(truth_run).collect::<Result<_>>()?;
+        let geometry = agv_tune::truth::common_geometry(&runs)?;
         let squares: Vec<SquareRun> = inputs.iter().map(square_run).collect::<Result<_>>()?;
         let u = agv_tune::umbmark::estimate(&squares, &geometry, args.side)?;
         println!(
@@ -195,6 +267,8 @@ pub fn run(args: TuneArgs) -> Result<Outcome> {
         ];
         (patch, None, Some(u))
     } else {
+        let runs: Vec<TruthRun> = inputs.iter().map(truth_run).collect::<Result<_>>()?;
+        let geometry = agv_tune::truth::common_geometry(&runs)?;
         let options = TruthOptions { window_travel_m: args.window, ..TruthOptions::default() };
         let e = agv_tune::truth::estimate(&runs, &options)?;
         println!(
@@ -252,7 +326,13 @@ pub fn run(args: TuneArgs) -> Result<Outcome> {
     // The patch must give a valid configuration of this vehicle.
     let sets: Vec<String> = patch.iter().map(|(k, v)| format!("{k}={v:?}")).collect();
     agv_replay::apply_set(base, &sets).context("the tuned values")?;
-    let method = if args.umbmark { "umbmark" } else { "truth" };
+    let method = if args.fixes {
+        "fixes"
+    } else if args.umbmark {
+        "umbmark"
+    } else {
+        "truth"
+    };
     let mut text = format!(
         "# agvtool tune ({method}) from {} log(s): a vehicle-configuration patch\n\
          # (replay --patch, simulate --patch, validate --variant NAME:@FILE).\n",
@@ -275,6 +355,7 @@ pub fn run(args: TuneArgs) -> Result<Outcome> {
             method,
             truth: truth.as_ref(),
             umbmark: umbmark.as_ref(),
+            fixes: fixes.as_ref(),
             bands: bands.as_ref().map(|b| &b.0),
             patch,
         };
