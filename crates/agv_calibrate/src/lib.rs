@@ -31,6 +31,8 @@ pub mod tables;
 
 use std::path::{Path, PathBuf};
 
+use rayon::prelude::*;
+
 pub use fit::{CellFit, CellFits, FitOptions, Normality};
 pub use grid::Grid;
 pub use input::{EchoSample, InputError, LogInput, SampleSource};
@@ -48,22 +50,34 @@ pub struct InputFailure {
     pub error: String,
 }
 
-/// Read every log; failures are collected, the other logs still read.
-/// `progress` is called after each log.
+/// Read every log, on all cores; failures are collected, the other logs
+/// still read; the results keep the order of `paths` (so a calibration is
+/// the same however many threads ran). `progress` is called after each
+/// log, from whichever thread read it.
 pub fn load_inputs(
     paths: &[PathBuf],
     manifest: Option<&RunManifest>,
-    mut progress: impl FnMut(&Path),
+    progress: impl Fn(&Path) + Sync,
 ) -> (Vec<LogInput>, Vec<InputFailure>) {
+    // On all cores (issue 13: many logs), in the given order.
+    let loaded: Vec<Result<LogInput, InputFailure>> = paths
+        .par_iter()
+        .enumerate()
+        .map(|(k, path)| {
+            let specs = manifest.map(|m| m.runs_for(path)).unwrap_or_default();
+            let r = input::load_log(path, u32::try_from(k).unwrap_or(u32::MAX), &specs)
+                .map_err(|e| InputFailure { path: path.clone(), error: e.to_string() });
+            progress(path);
+            r
+        })
+        .collect();
     let mut inputs = Vec::new();
     let mut failures = Vec::new();
-    for (k, path) in paths.iter().enumerate() {
-        let specs = manifest.map(|m| m.runs_for(path)).unwrap_or_default();
-        match input::load_log(path, u32::try_from(k).unwrap_or(u32::MAX), &specs) {
+    for r in loaded {
+        match r {
             Ok(i) => inputs.push(i),
-            Err(e) => failures.push(InputFailure { path: path.clone(), error: e.to_string() }),
+            Err(f) => failures.push(f),
         }
-        progress(path);
     }
     (inputs, failures)
 }
