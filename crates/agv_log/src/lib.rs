@@ -21,6 +21,7 @@
 
 mod frames;
 mod layout;
+pub mod mutation;
 mod reader;
 mod records;
 mod report;

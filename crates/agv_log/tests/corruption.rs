@@ -446,6 +446,21 @@ fn byte_flips_never_panic() {
     }
 }
 
+/// The mutation harness (issue 13) at CI scale: 5 000 seeded cases of
+/// truncation, bit flips, inserted and deleted spans and forged lengths,
+/// each read by both paths (10 000 reads): no panic, each a read or a
+/// typed refusal. `agvtool bench mutate --cases 1000000` runs it at scale.
+#[test]
+fn ten_thousand_mutated_reads_never_panic() {
+    let (_, bytes) = good();
+    let tally = agv_log::mutation::run("fixture.mcap", &bytes, 0..5_000);
+    eprintln!("{tally:?}");
+    assert_eq!(tally.cases, 10_000);
+    assert_eq!(tally.panicked, 0, "panicking seeds {:?}", tally.panicking_seeds);
+    // The damage is real: most cases are reported or refused.
+    assert!(tally.recovered + tally.refused > tally.cases / 2, "{tally:?}");
+}
+
 /// The first chunk holds the schema and channel records; when it is lost
 /// the linear scan still names the channels from the summary's copies.
 #[test]

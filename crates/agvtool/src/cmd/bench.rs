@@ -24,6 +24,56 @@ use crate::exit::Outcome;
 pub enum BenchCommand {
     /// Simulate a long run, then time writing, reading and replaying its log.
     Replay(ReplayBench),
+    /// Mutation harness of the log reader: seeded damage (truncation, bit
+    /// flips, inserted and deleted spans, forged lengths) to a good log,
+    /// each case read by both paths; fails (exit 1) on any panic.
+    Mutate(MutateBench),
+}
+
+#[derive(Debug, Args)]
+pub struct MutateBench {
+    /// The good log to damage.
+    #[arg(long, default_value = "data/sample-8.10.3.mcap")]
+    pub log: std::path::PathBuf,
+    /// Cases (seeds 0..N), each read twice (indexed with fallback, linear).
+    #[arg(long, default_value_t = 10_000)]
+    pub cases: u64,
+}
+
+/// `bench mutate`: all cores, seeds split into contiguous blocks.
+fn mutate(args: &MutateBench) -> Result<Outcome> {
+    use rayon::prelude::*;
+    let good =
+        std::fs::read(&args.log).with_context(|| format!("reading {}", args.log.display()))?;
+    let name = args.log.display().to_string();
+    let start = std::time::Instant::now();
+    let block = 1_000u64;
+    let blocks: Vec<u64> = (0..args.cases.div_ceil(block)).collect();
+    let tallies: Vec<agv_log::mutation::Tally> = blocks
+        .par_iter()
+        .map(|b| {
+            let lo = b * block;
+            agv_log::mutation::run(&name, &good, lo..(lo + block).min(args.cases))
+        })
+        .collect();
+    let mut t = agv_log::mutation::Tally::default();
+    for x in tallies {
+        t.cases += x.cases;
+        t.clean += x.clean;
+        t.recovered += x.recovered;
+        t.refused += x.refused;
+        t.panicked += x.panicked;
+        t.panicking_seeds.extend(x.panicking_seeds);
+    }
+    let secs = start.elapsed().as_secs_f64();
+    println!(
+        "{name}: {} mutated reads ({} cases × 2 paths) in {secs:.1} s: {} clean, {} recovered with issues, {} refused, {} panicked",
+        t.cases, args.cases, t.clean, t.recovered, t.refused, t.panicked
+    );
+    if t.panicked > 0 {
+        anyhow::bail!("the reader panicked on seeds {:?}", t.panicking_seeds);
+    }
+    Ok(Outcome::Ok)
 }
 
 #[derive(Debug, Args)]
@@ -105,7 +155,10 @@ fn peak_rss_mib() -> Option<f64> {
 }
 
 pub fn run(cmd: BenchCommand) -> Result<Outcome> {
-    let BenchCommand::Replay(args) = cmd;
+    let args = match cmd {
+        BenchCommand::Replay(args) => args,
+        BenchCommand::Mutate(args) => return mutate(&args),
+    };
     let lap_s = 100.0;
     let laps = ((args.minutes * 60.0) / lap_s).ceil().max(1.0) as usize;
     let (queue, boards) = circuit(laps);
