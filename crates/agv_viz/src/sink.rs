@@ -586,8 +586,12 @@ impl RerunSink {
     fn buffer_events(&mut self, record: &FrameRecord<'_>) {
         let out = record.output;
         let (t, k) = (out.state.stamp_ns, record.index as u64);
-        let kinds: Vec<String> =
-            out.events.iter().map(|e| EventRow::of(e, "", None).kind()).collect();
+        let rows: Vec<(EventRow, Level)> = out
+            .events
+            .iter()
+            .map(|e| (EventRow::of(e, &self.paths.events, None), guidance_level(e)))
+            .collect();
+        let kinds: Vec<&str> = rows.iter().map(|(r, _)| r.kind.as_str()).collect();
         let kinds = kinds.join(" ");
         match &self.paths.variant {
             None => {
@@ -610,10 +614,9 @@ impl RerunSink {
             Some(v) => format!("[{v}] {body}"),
             None => body,
         };
-        for e in &out.events {
-            let row = EventRow::of(e, &self.paths.events, None);
+        for (row, level) in rows {
             let body = tag(row.body, &self.paths.variant);
-            self.event_buffer(&row.path).push(t, k, guidance_level(e), body);
+            self.event_buffer(&row.path).push(t, k, level, body);
         }
         for s in out.datproc.iter().flat_map(|d| d.sensors()) {
             for e in &s.events {
@@ -644,16 +647,13 @@ impl RerunSink {
 #[derive(Debug, Clone, PartialEq)]
 struct EventRow {
     path: String,
+    /// The serde tag (`corrected`, `correction_refused`, …).
+    kind: String,
     /// `kind: key=value …` (sonar events: `sensor kind: …`).
     body: String,
 }
 
 impl EventRow {
-    /// The event's kind: the last component of its path.
-    fn kind(&self) -> String {
-        self.path.rsplit('/').next().unwrap_or_default().to_string()
-    }
-
     fn of(event: &impl serde::Serialize, root: &str, sensor: Option<&str>) -> Self {
         let value = serde_json::to_value(event).unwrap_or_default();
         let (kind, body) = match value {
@@ -682,7 +682,7 @@ impl EventRow {
             Some(sensor) => format!("{root}/{sensor}/{kind}"),
             None => format!("{root}/{kind}"),
         };
-        Self { path, body }
+        Self { path, kind, body }
     }
 }
 
