@@ -190,7 +190,8 @@ pub struct RerunSink {
     /// baseline (its entities keep their own colours).
     variant_color: Option<Rgba32>,
     /// The guidance events' kinds of each baseline frame, for marking the
-    /// frames where a variant's differ.
+    /// frames where a variant's differ (kept only while `hold_open`, i.e.
+    /// when variants follow).
     baseline_events: Vec<String>,
     /// `end` does not close a saved recording (more runs follow).
     hold_open: bool,
@@ -594,6 +595,8 @@ impl RerunSink {
         let kinds: Vec<&str> = rows.iter().map(|(r, _)| r.kind.as_str()).collect();
         let kinds = kinds.join(" ");
         match &self.paths.variant {
+            // Only an A/B replay (a held-open recording) compares later.
+            None if !self.hold_open => {}
             None => {
                 if self.baseline_events.len() <= record.index {
                     self.baseline_events.resize(record.index + 1, String::new());
