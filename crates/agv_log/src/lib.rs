@@ -9,7 +9,9 @@
 //!   the target and renames it into place on [`LogWriter::finish`], so a good
 //!   file is never half-overwritten. Output is a pure function of the
 //!   records written: no wall-clock time goes into the file.
-//! * [`LogReader`] reads a file that may be damaged. Invariants: it never
+//! * [`LogReader`] streams a file that may be damaged ([`RecordStream`]:
+//!   a chunk at a time, memory bounded by the chunk size and a reordering
+//!   window, not by the file). Invariants: it never
 //!   panics or aborts on file contents (every length is bounded by the bytes
 //!   actually present before anything is allocated or parsed, chunk CRCs are
 //!   checked, dependency panics are contained); recoverable damage is skipped
@@ -27,6 +29,8 @@ mod records;
 mod report;
 mod scan;
 mod schema;
+mod source;
+pub mod stream;
 mod writer;
 
 pub use frames::{FrameAssembly, assemble_frames};
@@ -38,6 +42,7 @@ pub use records::{
 };
 pub use report::{ReadError, ReadIssue, ReadPath, ReadReport};
 pub use scan::{Panicked, RecordError, SummaryError};
+pub use stream::{RecordStream, StreamEnd};
 pub use writer::{LogWriter, WriteError, WriteSummary};
 
 /// Version of the log format (channels, schemas, metadata). Readers accept

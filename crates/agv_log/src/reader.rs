@@ -2,34 +2,37 @@
 //!
 //! Invariants:
 //! * No panic or abort on file contents. Every record is framed with its
-//!   length checked against the bytes present ([`crate::layout`]), string
-//!   lengths are checked before `mcap::parse_record` sees a body, chunks are
-//!   decompressed through a bounded stream (never pre-allocated from the
-//!   header) and checked against their size and CRC, and every call into a
-//!   dependency runs under `catch_unwind`, so a panic there becomes a
-//!   reported issue. (This needs the default `panic = "unwind"`.)
+//!   length checked against the bytes present ([`crate::source`],
+//!   [`crate::layout`]), string lengths are checked before
+//!   `mcap::parse_record` sees a body, chunks are decompressed through a
+//!   bounded stream (never pre-allocated from the header) and checked
+//!   against their size and CRC, and every call into a dependency runs
+//!   under `catch_unwind`, so a panic there becomes a reported issue.
+//!   (This needs the default `panic = "unwind"`.)
+//! * Streaming: a file is read in place, a chunk at a time
+//!   ([`RecordStream`]); memory is bounded by the chunk size and the
+//!   reordering window, not by the file. [`LogReader::read_path`] is the
+//!   same stream collected.
 //! * Two paths: *indexed* (footer → summary → chunk indexes → chunks) and
-//!   *linear* (every record of the data section in file order). `Auto`
-//!   uses the index when the summary is usable and falls back to, or also
-//!   runs, the linear scan when the summary is missing, fails its CRC,
-//!   or the indexed read came up short; the result with more messages wins
-//!   (the indexed one on a tie).
+//!   *linear* (the data section's records in file order). `Auto` walks the
+//!   data section's framing (cheap: no decompression) and uses the index
+//!   when the summary is usable and indexes every chunk the walk finds;
+//!   otherwise it reads linearly, through the index past damage that stops
+//!   the walk (see [`crate::stream`]).
 //! * Recoverable damage (a bad chunk, an undecodable message, an unknown
 //!   channel, a missing required channel, time going backwards, a
 //!   truncated tail) is skipped and listed in the [`ReadReport`];
 //!   unrecoverable damage is a [`ReadError`] naming the file and offset.
 //! * Records come back sorted by (log time, channel order, sequence, file
-//!   order): deterministic whatever the chunk layout.
+//!   position): deterministic whatever the chunk layout.
 
 use std::collections::BTreeMap;
-use std::io::Read;
-use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
 
-use crate::FORMAT_VERSION;
-use crate::records::{LogRecord, TimedRecord, Topic};
-use crate::report::{ReadError, ReadIssue, ReadPath, ReadReport};
-use crate::scan::{Scan, Scanner, contained, panic_message};
+use crate::records::TimedRecord;
+use crate::report::{ReadError, ReadReport};
+use crate::source::FileSource;
+use crate::stream::RecordStream;
 
 /// Which way to read a file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -47,15 +50,25 @@ pub enum ReadMode {
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ReadOptions {
     pub mode: ReadMode,
-    /// Files larger than this are refused (the file is read into memory).
+    /// Files larger than this are refused.
     pub max_file_bytes: u64,
-    /// A chunk claiming a larger uncompressed size is skipped as bad.
+    /// A chunk claiming a larger size (compressed or not) is skipped as
+    /// bad; also the limit of the summary section.
     pub max_chunk_bytes: u64,
+    /// Most decoded records held while merging chunks into time order;
+    /// beyond it records are handed on and a later, earlier one is
+    /// skipped and reported ([`crate::ReadIssue::BeyondWindow`]).
+    pub reorder_window: usize,
 }
 
 impl Default for ReadOptions {
     fn default() -> Self {
-        Self { mode: ReadMode::Auto, max_file_bytes: 8 << 30, max_chunk_bytes: 256 << 20 }
+        Self {
+            mode: ReadMode::Auto,
+            max_file_bytes: 1 << 40,
+            max_chunk_bytes: 256 << 20,
+            reorder_window: 1 << 18,
+        }
     }
 }
 
@@ -81,12 +94,12 @@ impl LogReader {
         Self { options }
     }
 
-    /// Read the file at `path`.
-    pub fn read_path(&self, path: impl AsRef<Path>) -> Result<LogContents, ReadError> {
+    /// Open the file at `path` for streaming.
+    pub fn open_path(&self, path: impl AsRef<Path>) -> Result<RecordStream<'static>, ReadError> {
         let path = path.as_ref();
         let name = path.display().to_string();
         let io = |source| ReadError::Io { path: name.clone(), source };
-        let mut file = std::fs::File::open(path).map_err(io)?;
+        let file = std::fs::File::open(path).map_err(io)?;
         let size = file.metadata().map_err(io)?.len();
         if size > self.options.max_file_bytes {
             return Err(ReadError::TooLarge {
@@ -95,210 +108,35 @@ impl LogReader {
                 limit: self.options.max_file_bytes,
             });
         }
-        let mut buf = Vec::new();
-        // Bounded by the size checked above, plus one byte to notice growth.
-        file.by_ref()
-            .take(self.options.max_file_bytes.saturating_add(1))
-            .read_to_end(&mut buf)
-            .map_err(io)?;
-        self.read_bytes(&name, &buf)
+        RecordStream::open(&name, Box::new(FileSource::new(file, size)), &self.options)
     }
 
-    /// Read a log held in memory; `name` names it in the report and errors.
-    pub fn read_bytes(&self, name: &str, buf: &[u8]) -> Result<LogContents, ReadError> {
-        match catch_unwind(AssertUnwindSafe(|| self.read_inner(name, buf))) {
+    /// Stream a log held in memory; `name` names it in the report and
+    /// errors.
+    pub fn open_bytes<'a>(&self, name: &str, buf: &'a [u8]) -> Result<RecordStream<'a>, ReadError> {
+        let open = || RecordStream::open(name, Box::new(buf), &self.options);
+        match crate::scan::contained(open) {
             Ok(result) => result,
-            Err(payload) => {
-                Err(ReadError::Panic { path: name.to_string(), message: panic_message(&payload) })
-            }
+            Err(p) => Err(ReadError::Panic { path: name.to_string(), message: p.message }),
         }
     }
 
-    fn read_inner(&self, name: &str, buf: &[u8]) -> Result<LogContents, ReadError> {
-        if buf.len() < mcap::MAGIC.len() || buf.get(..mcap::MAGIC.len()) != Some(mcap::MAGIC) {
-            return Err(ReadError::NotMcap {
-                path: name.to_string(),
-                offset: 0,
-                reason: "missing MCAP magic".to_string(),
-            });
-        }
-        let scanner = Scanner { buf, max_chunk_bytes: self.options.max_chunk_bytes };
-        let header_issue = scanner.header(name)?;
-        let (scan, path) = match self.options.mode {
-            ReadMode::LinearOnly => (scanner.linear(), ReadPath::Linear),
-            ReadMode::IndexedOnly => match scanner.indexed() {
-                Ok(scan) => (scan, ReadPath::Indexed),
-                Err(source) => return Err(ReadError::NoSummary { path: name.to_string(), source }),
-            },
-            ReadMode::Auto => match scanner.indexed() {
-                Err(e) => {
-                    let mut scan = scanner.linear();
-                    scan.issues.insert(0, ReadIssue::SummaryUnusable { reason: e.to_string() });
-                    (scan, ReadPath::Linear)
-                }
-                Ok(indexed) if indexed.is_complete() => (indexed, ReadPath::Indexed),
-                Ok(indexed) => {
-                    let mut linear = scanner.linear();
-                    if linear.messages.len() > indexed.messages.len() {
-                        linear.issues.insert(
-                            0,
-                            ReadIssue::SummaryUnusable {
-                                reason: format!(
-                                    "indexed read found {} of {} messages; linear scan found {}",
-                                    indexed.messages.len(),
-                                    indexed.expected_messages.map_or("?".into(), |n| n.to_string()),
-                                    linear.messages.len()
-                                ),
-                            },
-                        );
-                        (linear, ReadPath::Linear)
-                    } else {
-                        (indexed, ReadPath::Indexed)
-                    }
-                }
-            },
-        };
-        let mut issues: Vec<ReadIssue> = header_issue.into_iter().collect();
-        let format_version = check_versions(name, &scan)?;
-        issues.extend(scan.issues.iter().cloned());
-        let records = decode(name, &scan, &mut issues)?;
-        if records.is_empty()
-            && let Some(first) = issues.iter().find(|i| i.is_damage())
-        {
-            return Err(ReadError::Damaged {
-                path: name.to_string(),
-                offset: first.offset().unwrap_or(0),
-                reason: format!("no message readable; first damage: {first}"),
-            });
-        }
-        let mut metadata = BTreeMap::new();
-        for (name, entries) in &scan.metadata {
-            metadata.entry(name.clone()).or_insert_with(|| entries.clone());
-        }
-        Ok(LogContents {
-            metadata,
-            report: ReadReport {
-                source: name.to_string(),
-                read_path: path,
-                format_version,
-                record_count: records.len(),
-                issues,
-            },
-            records,
-        })
+    /// Read the file at `path` whole.
+    pub fn read_path(&self, path: impl AsRef<Path>) -> Result<LogContents, ReadError> {
+        collect(self.open_path(path)?)
+    }
+
+    /// Read a log held in memory whole.
+    pub fn read_bytes(&self, name: &str, buf: &[u8]) -> Result<LogContents, ReadError> {
+        collect(self.open_bytes(name, buf)?)
     }
 }
 
-/// The format version of the file; newer than ours is an error.
-fn check_versions(name: &str, scan: &Scan) -> Result<Option<u32>, ReadError> {
-    let mut found = None;
-    for (offset, text) in &scan.versions {
-        let version: u32 = text.trim().parse().map_err(|_| ReadError::Damaged {
-            path: name.to_string(),
-            offset: *offset,
-            reason: format!("format_version {text:?} is not a number"),
-        })?;
-        if version > FORMAT_VERSION {
-            return Err(ReadError::UnsupportedVersion {
-                path: name.to_string(),
-                offset: *offset,
-                found: version,
-                supported: FORMAT_VERSION,
-            });
-        }
-        found = Some(version);
+fn collect(mut stream: RecordStream<'_>) -> Result<LogContents, ReadError> {
+    let mut records = Vec::new();
+    for r in stream.by_ref() {
+        records.push(r?);
     }
-    Ok(found)
-}
-
-/// Resolve channels, decode JSON, check order, sort.
-fn decode(
-    name: &str,
-    scan: &Scan,
-    issues: &mut Vec<ReadIssue>,
-) -> Result<Vec<TimedRecord>, ReadError> {
-    let mut unknown: BTreeMap<u16, (Option<String>, usize, String)> = BTreeMap::new();
-    let mut previous: [Option<u64>; Topic::ALL.len()] = [None; Topic::ALL.len()];
-    let mut decoded: Vec<(u64, Topic, u32, usize, LogRecord)> = Vec::new();
-    for (file_order, m) in scan.messages.iter().enumerate() {
-        let channel = scan.channels.get(&m.channel_id);
-        let topic = match channel {
-            None => Err((None, "no channel record".to_string())),
-            Some(c) => match Topic::from_name(&c.topic) {
-                None => Err((Some(c.topic.clone()), "not an agvtool topic".to_string())),
-                Some(_) if c.encoding != "json" => Err((
-                    Some(c.topic.clone()),
-                    format!("message encoding {:?}, not json", c.encoding),
-                )),
-                Some(t) => Ok(t),
-            },
-        };
-        let topic = match topic {
-            Ok(t) => t,
-            Err((topic, reason)) => {
-                unknown.entry(m.channel_id).or_insert((topic, 0, reason)).1 += 1;
-                continue;
-            }
-        };
-        if let Some(previous_ns) = previous[topic.index()]
-            && m.log_time_ns < previous_ns
-        {
-            issues.push(ReadIssue::OutOfOrder {
-                topic: topic.name(),
-                log_time_ns: m.log_time_ns,
-                previous_ns,
-            });
-        }
-        previous[topic.index()] = Some(m.log_time_ns);
-        match contained(|| LogRecord::from_json(topic, &m.data)) {
-            Ok(Ok(record)) => {
-                let record = match record {
-                    LogRecord::Vehicle(v) => LogRecord::Vehicle(Box::new((*v).upgraded())),
-                    other => other,
-                };
-                if let LogRecord::Vehicle(v) = &record
-                    && v.format_version > FORMAT_VERSION
-                {
-                    return Err(ReadError::UnsupportedVersion {
-                        path: name.to_string(),
-                        offset: m.offset,
-                        found: v.format_version,
-                        supported: FORMAT_VERSION,
-                    });
-                }
-                if let Some(stamp_ns) = record.stamp_ns()
-                    && stamp_ns != m.log_time_ns
-                {
-                    issues.push(ReadIssue::StampMismatch {
-                        topic: topic.name(),
-                        log_time_ns: m.log_time_ns,
-                        stamp_ns,
-                    });
-                }
-                decoded.push((m.log_time_ns, topic, m.sequence, file_order, record));
-            }
-            Ok(Err(e)) => issues.push(ReadIssue::UndecodableMessage {
-                topic: topic.name().to_string(),
-                log_time_ns: m.log_time_ns,
-                offset: m.offset,
-                reason: e.to_string(),
-            }),
-            Err(panic) => {
-                issues.push(ReadIssue::ContainedPanic { offset: m.offset, message: panic.message })
-            }
-        }
-    }
-    for (channel_id, (topic, messages, reason)) in unknown {
-        issues.push(ReadIssue::UnknownChannel { channel_id, topic, messages, reason });
-    }
-    for required in Topic::REQUIRED {
-        if !decoded.iter().any(|d| d.1 == required) {
-            issues.push(ReadIssue::MissingChannel { topic: required.name() });
-        }
-    }
-    decoded.sort_by_key(|d| (d.0, d.1, d.2, d.3));
-    Ok(decoded
-        .into_iter()
-        .map(|(log_time_ns, _, _, _, record)| TimedRecord { log_time_ns, record })
-        .collect())
+    let end = stream.finish()?;
+    Ok(LogContents { records, report: end.report, metadata: end.metadata })
 }

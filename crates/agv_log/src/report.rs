@@ -40,6 +40,10 @@ pub enum ReadIssue {
     ForeignProfile { profile: String },
     /// A dependency panicked on the record at `offset`; it was skipped.
     ContainedPanic { offset: u64, message: String },
+    /// Messages that arrived after records up to `passed_ns` had been
+    /// handed on (a chunk whose header misstates its times, or chunks
+    /// overlapping by more than the reordering window): skipped.
+    BeyondWindow { messages: usize, log_time_ns: u64, passed_ns: u64, window: usize },
 }
 
 impl ReadIssue {
@@ -99,6 +103,12 @@ impl std::fmt::Display for ReadIssue {
             ReadIssue::ContainedPanic { offset, message } => {
                 write!(f, "parser panic on record at offset {offset} contained: {message}")
             }
+            ReadIssue::BeyondWindow { messages, log_time_ns, passed_ns, window } => write!(
+                f,
+                "{messages} message(s) skipped: they arrived after records up to {passed_ns} ns \
+                 had been handed on (the first at {log_time_ns} ns); their order cannot be \
+                 restored within the {window}-record reordering window"
+            ),
         }
     }
 }

@@ -28,13 +28,6 @@ fn read(bytes: &[u8], mode: ReadMode) -> Result<LogContents, ReadError> {
 }
 
 /// Every returned record is one of the originals, in the original order.
-fn assert_subsequence(got: &[TimedRecord], all: &[TimedRecord]) {
-    let mut it = all.iter();
-    for g in got {
-        assert!(it.any(|a| a == g), "record not in original (or out of order): {g:?}");
-    }
-}
-
 fn has(issues: &[ReadIssue], pred: impl Fn(&ReadIssue) -> bool) -> bool {
     issues.iter().any(pred)
 }

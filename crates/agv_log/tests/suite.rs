@@ -17,3 +17,4 @@
 mod common;
 mod corruption;
 mod roundtrip;
+mod streaming;

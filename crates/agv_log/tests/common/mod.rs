@@ -241,3 +241,11 @@ pub fn sample_run() -> RunRecord {
         },
     }
 }
+
+/// `got` is `all` with some records left out, in the same order.
+pub fn assert_subsequence(got: &[TimedRecord], all: &[TimedRecord]) {
+    let mut it = all.iter();
+    for g in got {
+        assert!(it.any(|a| a == g), "record not in original (or out of order): {g:?}");
+    }
+}
