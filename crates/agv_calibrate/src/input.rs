@@ -147,13 +147,13 @@ pub fn load_log(path: &Path, log: u32, specs: &[&RunSpec]) -> Result<LogInput, I
     let name = path.display().to_string();
     let buf =
         std::fs::read(path).map_err(|source| InputError::Io { path: name.clone(), source })?;
-    let contents = LogReader::default().read_bytes(&name, &buf)?;
+    let mut stream = LogReader::default().open_bytes(&name, &buf)?;
     let mut config = None;
     let mut boards = BoardMap::default();
     let mut echoes: Vec<SonarEcho> = Vec::new();
     let mut truth: Vec<TruthSample> = Vec::new();
-    for r in contents.records {
-        match r.record {
+    for r in stream.by_ref() {
+        match r?.record {
             LogRecord::Vehicle(v) if config.is_none() => config = Some(v.config),
             LogRecord::Boards(b) => boards = b,
             LogRecord::Sonar(e) => echoes.push(e),
@@ -161,6 +161,7 @@ pub fn load_log(path: &Path, log: u32, specs: &[&RunSpec]) -> Result<LogInput, I
             _ => {}
         }
     }
+    let report = stream.finish()?.report;
     let config = config.ok_or_else(|| InputError::NoVehicle { path: name.clone() })?;
     if echoes.is_empty() {
         return Err(InputError::NoSonar { path: name });
@@ -181,7 +182,7 @@ pub fn load_log(path: &Path, log: u32, specs: &[&RunSpec]) -> Result<LogInput, I
         tick_m,
         setpoints: Vec::new(),
         samples: Vec::new(),
-        issues: contents.report.issues.iter().map(|i| i.to_string()).collect(),
+        issues: report.issues.iter().map(|i| i.to_string()).collect(),
         transmits_without_truth: 0,
     };
     let geometry = input.config.geometry.clone();

@@ -9,7 +9,7 @@
 //! reader's channel order (encoders before sonar at equal time) makes this
 //! fall out of a single pass.
 
-use agv_types::ControlFrame;
+use agv_types::{ControlFrame, SonarEcho};
 
 use crate::records::{LogRecord, TimedRecord};
 
@@ -21,28 +21,48 @@ pub struct FrameAssembly {
     pub trailing_echoes: usize,
 }
 
-/// Group records (sorted as [`crate::LogReader`] returns them) into frames.
-pub fn assemble_frames(records: &[TimedRecord]) -> FrameAssembly {
-    let mut frames = Vec::new();
-    let mut pending = Vec::new();
-    for timed in records {
+/// Frames built one record at a time, for a stream (the single
+/// definition of a frame; [`assemble_frames`] is it over a slice).
+#[derive(Debug, Clone, Default)]
+pub struct FrameAssembler {
+    pending: Vec<SonarEcho>,
+}
+
+impl FrameAssembler {
+    /// Take the next record in reader order; an encoder tick completes a
+    /// frame.
+    pub fn push(&mut self, timed: &TimedRecord) -> Option<ControlFrame> {
         match &timed.record {
-            LogRecord::Sonar(echo) => pending.push(*echo),
-            LogRecord::Encoders(sample) => frames.push(ControlFrame {
+            LogRecord::Sonar(echo) => {
+                self.pending.push(*echo);
+                None
+            }
+            LogRecord::Encoders(sample) => Some(ControlFrame {
                 stamp_ns: timed.log_time_ns,
                 encoders: *sample,
-                echoes: std::mem::take(&mut pending),
+                echoes: std::mem::take(&mut self.pending),
             }),
-            _ => {}
+            _ => None,
         }
     }
-    FrameAssembly { frames, trailing_echoes: pending.len() }
+
+    /// Echoes since the last tick (after the last record: trailing ones).
+    pub fn pending_echoes(&self) -> usize {
+        self.pending.len()
+    }
+}
+
+/// Group records (sorted as [`crate::LogReader`] returns them) into frames.
+pub fn assemble_frames(records: &[TimedRecord]) -> FrameAssembly {
+    let mut assembler = FrameAssembler::default();
+    let frames = records.iter().filter_map(|r| assembler.push(r)).collect();
+    FrameAssembly { frames, trailing_echoes: assembler.pending_echoes() }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use agv_types::{EncoderSample, SensorId, SonarEcho};
+    use agv_types::{EncoderSample, SensorId};
 
     fn enc(t: u64) -> TimedRecord {
         TimedRecord {

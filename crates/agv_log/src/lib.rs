@@ -33,7 +33,7 @@ mod source;
 pub mod stream;
 mod writer;
 
-pub use frames::{FrameAssembly, assemble_frames};
+pub use frames::{FrameAssembler, FrameAssembly, assemble_frames};
 pub use layout::{FrameError, LayoutError};
 pub use reader::{LogContents, LogReader, ReadMode, ReadOptions};
 pub use records::{

@@ -320,8 +320,9 @@ impl<'a> RecordStream<'a> {
         &self.issues
     }
 
-    /// Drain what is left and give the report.
-    pub fn finish(mut self) -> Result<StreamEnd, ReadError> {
+    /// Drain what is left and give the report (the metadata is moved out:
+    /// call once).
+    pub fn finish(&mut self) -> Result<StreamEnd, ReadError> {
         for r in self.by_ref() {
             r?;
         }

@@ -11,13 +11,15 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
 pub mod compare;
+pub mod input;
 pub mod overrides;
 pub mod replay;
 pub mod sink;
 pub mod summary;
 pub mod table;
 
+pub use input::{FrameBundle, LogFrames, LogHead, LogInput};
 pub use overrides::{OverrideError, apply_set};
-pub use replay::{LogInput, Overrides, ReplayError, Window, replay, setup};
+pub use replay::{Overrides, ReplayError, Window, replay, replay_stream, setup};
 pub use sink::{FrameRecord, Scene, Sink, SinkError};
 pub use summary::{Determinism, Mismatch, PoseError, Summary};

@@ -7,19 +7,24 @@
 //! whether board search ran, the calibration tables). Overrides replace
 //! the configuration, single parameters or the calibration.
 //!
-//! Invariants: the replay is a pure function of (records, overrides); the
-//! core is always stepped from the first frame (so that its state is
-//! right), and `from_ns`/`to_ns` only select which frames reach the sinks
-//! and the summary.
+//! Two entries, one driver: [`replay`] over a log decoded whole
+//! ([`LogInput`]), [`replay_stream`] over a [`RecordStream`] (memory
+//! bounded by the reader's window and one frame, not by the log).
+//!
+//! Invariants: the replay is a pure function of (records, overrides), the
+//! same through either entry (tested); the core is always stepped from
+//! the first frame (so that its state is right), and `from_ns`/`to_ns`
+//! only select which frames reach the sinks and the summary.
 
-use std::collections::BTreeMap;
+use std::collections::VecDeque;
 
 use agv_guidance::guidance::{Guidance, GuidanceSetup, SetupError, StepOutput};
 use agv_guidance::prepare::{PrepareError, QueueSource, SetupRequest, prepare};
-use agv_log::{CommandQueue, LogRecord, ReadReport, RunRecord, TimedRecord};
+use agv_log::{ReadError, RecordStream, Topic};
 use agv_types::calibration::{Calibration, CalibrationSetError};
-use agv_types::state::StepState;
-use agv_types::{BoardMap, ControlFrame, EchoTruth, NotchPassage, TruthSample, VehicleConfig};
+use agv_types::{TruthSample, VehicleConfig};
+
+use crate::input::{FrameBundle, LogFrames, LogHead, LogInput, read_warnings};
 
 use crate::compare::first_difference;
 use crate::overrides::{OverrideError, apply_set};
@@ -53,97 +58,9 @@ pub enum ReplayError {
     },
     #[error(transparent)]
     Sink(#[from] SinkError),
-}
-
-/// A log, decoded for replay.
-#[derive(Debug, Clone)]
-pub struct LogInput {
-    pub source: String,
-    pub config: VehicleConfig,
-    pub queue: CommandQueue,
-    pub boards: BoardMap,
-    pub run: RunRecord,
-    pub frames: Vec<ControlFrame>,
-    /// On-board states by stamp.
-    pub states: BTreeMap<u64, StepState>,
-    /// Ground truth by stamp.
-    pub truth: BTreeMap<u64, TruthSample>,
-    /// Simulator truth of every transmit (`/sim/echoes`), in log order.
-    pub echo_truth: Vec<EchoTruth>,
-    /// Simulator truth of the notch passages (`/sim/notch_passages`), in
-    /// time order.
-    pub passages: Vec<NotchPassage>,
-    /// Recovered read problems and other warnings, for the summary.
-    pub warnings: Vec<String>,
-}
-
-impl LogInput {
-    /// Decode the records of a log (as `agv_log::LogReader` returns them).
-    pub fn from_records(
-        source: &str,
-        records: &[TimedRecord],
-        report: Option<&ReadReport>,
-    ) -> Result<Self, ReplayError> {
-        let missing = |topic| ReplayError::Missing { source_name: source.to_string(), topic };
-        let mut config = None;
-        let mut queue = None;
-        let mut boards = None;
-        let mut run = None;
-        let mut states = BTreeMap::new();
-        let mut truth = BTreeMap::new();
-        let mut echo_truth = Vec::new();
-        let mut passages = Vec::new();
-        for r in records {
-            match &r.record {
-                LogRecord::Vehicle(v) => {
-                    config.get_or_insert_with(|| v.config.clone());
-                }
-                LogRecord::Commands(q) => {
-                    queue.get_or_insert_with(|| q.clone());
-                }
-                LogRecord::Boards(b) => {
-                    boards.get_or_insert_with(|| b.clone());
-                }
-                LogRecord::Run(x) => {
-                    run.get_or_insert_with(|| x.clone());
-                }
-                LogRecord::State(s) => {
-                    states.insert(s.stamp_ns, s.clone());
-                }
-                LogRecord::Truth(t) => {
-                    truth.insert(t.stamp_ns, *t);
-                }
-                LogRecord::Echo(e) => echo_truth.push(*e),
-                LogRecord::Passage(p) => passages.push(*p),
-                _ => {}
-            }
-        }
-        let assembly = agv_log::assemble_frames(records);
-        if assembly.frames.is_empty() {
-            return Err(ReplayError::NoFrames { source_name: source.to_string() });
-        }
-        let mut warnings: Vec<String> =
-            report.map(|r| r.issues.iter().map(|i| i.to_string()).collect()).unwrap_or_default();
-        if assembly.trailing_echoes > 0 {
-            warnings.push(format!(
-                "{} echoes after the last encoder tick belong to no frame",
-                assembly.trailing_echoes
-            ));
-        }
-        Ok(Self {
-            source: source.to_string(),
-            config: config.ok_or_else(|| missing("/agv/vehicle"))?,
-            queue: queue.ok_or_else(|| missing("/agv/commands"))?,
-            boards: boards.ok_or_else(|| missing("/agv/boards"))?,
-            run: run.ok_or_else(|| missing("/agv/run"))?,
-            frames: assembly.frames,
-            states,
-            truth,
-            echo_truth,
-            passages,
-            warnings,
-        })
-    }
+    /// The log could not be read (unrecoverable damage).
+    #[error(transparent)]
+    Read(#[from] ReadError),
 }
 
 /// What to change for this replay.
@@ -181,7 +98,7 @@ impl Window {
 /// the log stores — what the core ran, after `stpchk` — so replay never
 /// re-derives it differently (the text `lines` are parsed only for a log
 /// that stores no commands).
-pub fn setup(input: &LogInput, overrides: &Overrides) -> Result<GuidanceSetup, ReplayError> {
+pub fn setup(input: &LogHead, overrides: &Overrides) -> Result<GuidanceSetup, ReplayError> {
     let base = overrides.config.clone().unwrap_or_else(|| input.config.clone());
     let config = apply_set(&base, &overrides.set)?;
     let calibration = match &overrides.calibration {
@@ -211,7 +128,53 @@ pub fn setup(input: &LogInput, overrides: &Overrides) -> Result<GuidanceSetup, R
     Ok(prepared.setup)
 }
 
-/// Replay a log. `progress(done, total)` is called after every frame.
+/// Where the driver's frames come from.
+trait FrameSource: Iterator<Item = Result<FrameBundle, ReplayError>> {
+    /// After the last frame: the read warnings for the summary.
+    fn warnings(&mut self) -> Result<Vec<String>, ReplayError>;
+}
+
+struct InputFrames<'a, I> {
+    input: &'a LogInput,
+    bundles: I,
+}
+
+impl<I: Iterator<Item = FrameBundle>> Iterator for InputFrames<'_, I> {
+    type Item = Result<FrameBundle, ReplayError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        self.bundles.next().map(Ok)
+    }
+}
+
+impl<I: Iterator<Item = FrameBundle>> FrameSource for InputFrames<'_, I> {
+    fn warnings(&mut self) -> Result<Vec<String>, ReplayError> {
+        Ok(self.input.warnings.clone())
+    }
+}
+
+/// A stream's frames, the first ones held until the head is complete.
+struct StreamFrames<'a> {
+    held: VecDeque<FrameBundle>,
+    frames: LogFrames<RecordStream<'a>>,
+}
+
+impl Iterator for StreamFrames<'_> {
+    type Item = Result<FrameBundle, ReplayError>;
+    fn next(&mut self) -> Option<Self::Item> {
+        self.held.pop_front().map(Ok).or_else(|| self.frames.next())
+    }
+}
+
+impl FrameSource for StreamFrames<'_> {
+    fn warnings(&mut self) -> Result<Vec<String>, ReplayError> {
+        let trailing = self.frames.trailing_echoes();
+        let end = self.frames.records_mut().finish()?;
+        Ok(read_warnings(Some(&end.report), trailing))
+    }
+}
+
+/// Replay a log decoded whole. `progress(done, total)` is called after
+/// every frame.
 pub fn replay(
     input: &LogInput,
     overrides: &Overrides,
@@ -219,32 +182,92 @@ pub fn replay(
     sinks: &mut [&mut dyn Sink],
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Summary, ReplayError> {
-    let setup = setup(input, overrides)?;
+    let head = input.head();
+    let mut frames = InputFrames { input, bundles: input.bundles() };
+    let shape = Shape { has_truth: !input.truth.is_empty(), frames: input.frames.len() };
+    drive(&head, shape, &mut frames, overrides, window, sinks, progress)
+}
+
+/// Replay a log as it is read: frames are stepped as they arrive (those
+/// before the last head record are held until it comes). `progress(done,
+/// total)` is called after every frame, `total` from the summary's
+/// statistics (0 when the log has none).
+pub fn replay_stream(
+    stream: RecordStream<'_>,
+    overrides: &Overrides,
+    window: Window,
+    sinks: &mut [&mut dyn Sink],
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Summary, ReplayError> {
+    let source = stream.source().to_string();
+    let total = stream.expected_messages(Topic::Encoders).unwrap_or(0) as usize;
+    let mut frames = LogFrames::new(&source, stream, false);
+    let mut held = VecDeque::new();
+    let head = loop {
+        if let Some(head) = frames.head() {
+            break head;
+        }
+        match frames.next() {
+            Some(bundle) => held.push_back(bundle?),
+            None if held.is_empty() => return Err(ReplayError::NoFrames { source_name: source }),
+            None => break frames.require_head()?,
+        }
+    };
+    // Chunk 0 holds the channels: known by the time the head is.
+    let has_truth = frames.records_mut().has_channel(Topic::Truth);
+    let mut frames = StreamFrames { held, frames };
+    drive(
+        &head,
+        Shape { has_truth, frames: total },
+        &mut frames,
+        overrides,
+        window,
+        sinks,
+        progress,
+    )
+}
+
+/// What the driver knows of the log before its frames.
+#[derive(Debug, Clone, Copy)]
+struct Shape {
+    has_truth: bool,
+    /// Frames expected (progress only; 0 when unknown).
+    frames: usize,
+}
+
+fn drive(
+    head: &LogHead,
+    shape: Shape,
+    frames: &mut dyn FrameSource,
+    overrides: &Overrides,
+    window: Window,
+    sinks: &mut [&mut dyn Sink],
+    progress: &mut dyn FnMut(usize, usize),
+) -> Result<Summary, ReplayError> {
+    let setup = setup(head, overrides)?;
     let goal = setup.queue.goal();
-    let total = input.frames.len();
-    let selected = input.frames.iter().filter(|f| window.contains(f.stamp_ns)).count();
     let scene = Scene {
-        source: &input.source,
+        source: &head.source,
         config: &setup.config,
         queue: &setup.queue,
-        boards: &input.boards,
-        frames: selected,
-        has_truth: !input.truth.is_empty(),
+        boards: &head.boards,
+        has_truth: shape.has_truth,
     };
     for s in sinks.iter_mut() {
         s.begin(&scene)?;
     }
     let mut core = Guidance::new(setup)
-        .map_err(|source| ReplayError::Setup { source_name: input.source.clone(), source })?;
-    let compare = overrides.is_empty() && !input.states.is_empty();
+        .map_err(|source| ReplayError::Setup { source_name: head.source.clone(), source })?;
+    let compare = overrides.is_empty();
     let mut compared = 0usize;
     let mut first_mismatch: Option<Mismatch> = None;
     let mut tally = Tally::default();
     let mut last: Option<(StepOutput, Option<TruthSample>)> = None;
-    for (index, frame) in input.frames.iter().enumerate() {
-        let output = core.step(frame);
-        let logged = input.states.get(&frame.stamp_ns);
-        if compare && let Some(logged) = logged {
+    let mut index = 0usize;
+    for bundle in &mut *frames {
+        let FrameBundle { frame, logged, truth } = bundle?;
+        let output = core.step(&frame);
+        if compare && let Some(logged) = &logged {
             compared += 1;
             if first_mismatch.is_none()
                 && let Some((field, a, b)) = first_difference(logged, &output.state)
@@ -258,18 +281,25 @@ pub fn replay(
                 });
             }
         }
-        let truth = input.truth.get(&frame.stamp_ns);
         if window.contains(frame.stamp_ns) {
             tally.add(&output);
-            let record = FrameRecord { index, frame, output: &output, logged, truth };
+            let record = FrameRecord {
+                index,
+                frame: &frame,
+                output: &output,
+                logged: logged.as_ref(),
+                truth: truth.as_ref(),
+            };
             for s in sinks.iter_mut() {
                 s.frame(&record)?;
             }
-            last = Some((output, truth.copied()));
+            last = Some((output, truth));
         }
-        progress(index + 1, total);
+        index += 1;
+        progress(index, shape.frames.max(index));
     }
-    let determinism = match (compare, first_mismatch) {
+    let read_issues = frames.warnings()?;
+    let determinism = match (compare && compared > 0, first_mismatch) {
         (false, _) => Determinism::NotChecked,
         (true, None) => Determinism::Identical { frames_compared: compared },
         (true, Some(first)) => Determinism::Differs { frames_compared: compared, first },
@@ -279,7 +309,7 @@ pub fn replay(
         None => (core.status().clone(), core.estimate(), None),
     };
     let summary = Summary {
-        source: input.source.clone(),
+        source: head.source.clone(),
         frames: tally.frames,
         duration_s: tally.duration_s(),
         corrections: tally.corrections,
@@ -294,7 +324,7 @@ pub fn replay(
         estimate_minus_truth: final_truth.map(|t| PoseError::between(final_estimate, t)),
         truth_minus_goal: final_truth.map(|t| PoseError::between(t, goal)),
         determinism,
-        read_issues: input.warnings.clone(),
+        read_issues,
         final_adaptation: last.as_ref().and_then(|(o, _)| o.state.adaptation),
     };
     for s in sinks.iter_mut() {

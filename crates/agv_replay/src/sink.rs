@@ -20,8 +20,6 @@ pub struct Scene<'a> {
     /// The prepared queue: segments, board views, notch positions.
     pub queue: &'a PreparedQueue,
     pub boards: &'a BoardMap,
-    /// Number of frames that will be replayed.
-    pub frames: usize,
     /// Whether the log carries ground truth.
     pub has_truth: bool,
 }

@@ -177,3 +177,84 @@ fn a_board_across_the_path_is_refused_by_simulate_and_replay() {
     assert!(matches!(e, ReplayError::Prepare(_)), "{e}");
     assert!(e.to_string().contains("across"), "{e}");
 }
+
+/// Write records to an MCAP file with small chunks (many of them).
+fn write_chunked(dir: &std::path::Path, records: &[TimedRecord]) -> std::path::PathBuf {
+    let path = dir.join("chunked.mcap");
+    let mut w = LogWriter::create_with_chunk_size(&path, 16 << 10).unwrap();
+    for r in records {
+        w.write_at(r.log_time_ns, &r.record).unwrap();
+    }
+    w.finish().unwrap();
+    path
+}
+
+fn table_of(
+    run: impl FnOnce(&mut TableSink) -> Result<Summary, ReplayError>,
+) -> (Summary, Vec<agv_replay::table::Column>) {
+    let mut sink = TableSink::default();
+    let summary = run(&mut sink).unwrap();
+    (summary, sink.table.columns().to_vec())
+}
+
+/// The streaming entry and the whole-log entry are one driver: the same
+/// summary and the same frame table, row for row, from a log of many
+/// chunks; and a log whose head records come last still replays (its
+/// frames are held until the head is complete).
+#[test]
+fn streamed_replay_equals_the_whole_log_replay() {
+    let records = simulate();
+    let dir = tempfile::tempdir().unwrap();
+    let path = write_chunked(dir.path(), &records);
+    let whole = LogInput::from_records(
+        "run",
+        &LogReader::default().read_path(&path).unwrap().records,
+        None,
+    )
+    .unwrap();
+    let (a, table_a) = table_of(|sink| {
+        replay(&whole, &Overrides::default(), Window::default(), &mut [sink], &mut |_, _| {})
+    });
+    let mut seen = (0, 0);
+    let (b, table_b) = table_of(|sink| {
+        let stream = LogReader::default().open_path(&path).unwrap();
+        agv_replay::replay_stream(
+            stream,
+            &Overrides::default(),
+            Window::default(),
+            &mut [sink],
+            &mut |d, t| seen = (d, t),
+        )
+    });
+    assert_identical(&b, whole.frames.len());
+    assert_eq!(table_a, table_b);
+    let (mut a, mut b) = (a, b);
+    (a.source, b.source) = (String::new(), String::new());
+    assert_eq!(a, b);
+    // The summary's statistics gave the progress total up front.
+    assert_eq!(seen, (whole.frames.len(), whole.frames.len()));
+
+    // The run record moved after the last frame.
+    let last_ns = records.iter().map(|r| r.log_time_ns).max().unwrap();
+    let late: Vec<TimedRecord> = records
+        .iter()
+        .map(|r| match r.record {
+            LogRecord::Run(_) => TimedRecord { log_time_ns: last_ns + 1, record: r.record.clone() },
+            _ => r.clone(),
+        })
+        .collect();
+    let late_dir = tempfile::tempdir().unwrap();
+    let late_path = write_chunked(late_dir.path(), &late);
+    let (c, table_c) = table_of(|sink| {
+        let stream = LogReader::default().open_path(&late_path).unwrap();
+        agv_replay::replay_stream(
+            stream,
+            &Overrides::default(),
+            Window::default(),
+            &mut [sink],
+            &mut |_, _| {},
+        )
+    });
+    assert_identical(&c, whole.frames.len());
+    assert_eq!(table_a, table_c);
+}

@@ -22,25 +22,30 @@ pub struct InfoArgs {
 
 pub fn run(args: InfoArgs) -> Result<Outcome> {
     let name = args.log.display().to_string();
-    let contents = LogReader::default().read_path(&args.log)?;
+    // Streamed: counts and spans need no record kept.
+    let mut stream = LogReader::default().open_path(&args.log)?;
     let mut counts: BTreeMap<&'static str, usize> = BTreeMap::new();
     let (mut first, mut last) = (u64::MAX, 0u64);
     let mut queue = Vec::new();
     let mut boards = Vec::new();
     let mut run = None;
-    for r in &contents.records {
+    let mut records = 0usize;
+    for r in stream.by_ref() {
+        let r = r?;
+        records += 1;
         *counts.entry(r.record.topic().name()).or_default() += 1;
         if r.record.stamp_ns().is_some() {
             first = first.min(r.log_time_ns);
             last = last.max(r.log_time_ns);
         }
-        match &r.record {
-            LogRecord::Commands(q) => queue.clone_from(&q.lines),
-            LogRecord::Boards(b) => boards = b.boards.iter().map(|b| b.name.clone()).collect(),
-            LogRecord::Run(x) => run = Some(x.clone()),
+        match r.record {
+            LogRecord::Commands(q) => queue = q.lines,
+            LogRecord::Boards(b) => boards = b.boards.into_iter().map(|b| b.name).collect(),
+            LogRecord::Run(x) => run = Some(x),
             _ => {}
         }
     }
+    let contents = stream.finish()?;
     let span_s = if first <= last { (last - first) as f64 * 1e-9 } else { 0.0 };
     let issues: Vec<String> = contents.report.issues.iter().map(|i| i.to_string()).collect();
     let import = contents.metadata.get(agv_import::METADATA_IMPORT);
@@ -50,7 +55,7 @@ pub fn run(args: InfoArgs) -> Result<Outcome> {
             "file": name,
             "format_version": contents.report.format_version,
             "read_path": format!("{:?}", contents.report.read_path),
-            "records": contents.records.len(),
+            "records": records,
             "channels": counts,
             "span_s": span_s,
             "queue": queue,
@@ -66,7 +71,7 @@ pub fn run(args: InfoArgs) -> Result<Outcome> {
     println!(
         "{name}: format version {}, {} records over {span_s:.1} s (read via the {:?} path)",
         contents.report.format_version.map_or("?".into(), |v| v.to_string()),
-        contents.records.len(),
+        records,
         contents.report.read_path
     );
     for (topic, n) in &counts {

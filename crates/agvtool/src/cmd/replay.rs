@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use agv_log::LogReader;
 use agv_replay::table::TableSink;
-use agv_replay::{Determinism, LogInput, Overrides, Sink, Summary, Window, replay};
+use agv_replay::{Determinism, Overrides, Sink, Summary, Window, replay_stream};
 use agv_validate::{Variant, variant};
 use anyhow::{Context, Result};
 use clap::Args;
@@ -110,11 +110,10 @@ fn seconds_to_ns(s: Option<f64>, flag: &'static str) -> Result<Option<u64>> {
 
 pub fn run(args: ReplayArgs) -> Result<Outcome> {
     let name = args.log.display().to_string();
-    let contents = LogReader::default().read_path(&args.log)?;
-    for issue in &contents.report.issues {
-        eprintln!("warning: {name}: {issue}");
-    }
-    let input = LogInput::from_records(&name, &contents.records, Some(&contents.report))?;
+    // Streamed: each run (baseline, variants) reads the log again, a
+    // chunk at a time, so memory does not grow with the log.
+    let open = || LogReader::default().open_path(&args.log);
+    let metadata = open()?.metadata().clone();
     let overrides = Overrides {
         config: args.config.as_deref().map(load::vehicle).transpose()?,
         set: match &args.patch {
@@ -142,10 +141,13 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
             t.variant = Some(variant::BASELINE.to_string());
         }
     }
+    let gap_ends = import_gap_ends(&metadata);
+    let mut gap_frames = GapFrames { ends_ns: gap_ends, frames: Default::default() };
     let runs = 1 + variants.len();
     let run_one = |overrides: &Overrides,
                    viewer: Option<&mut agv_viz::RerunSink>,
                    table: Option<&mut TableSink>,
+                   gaps: Option<&mut GapFrames>,
                    label: String|
      -> Result<Summary> {
         let mut sinks: Vec<&mut dyn Sink> = Vec::new();
@@ -155,15 +157,30 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
         if let Some(t) = table {
             sinks.push(t);
         }
-        let bar = progress::bar(input.frames.len() as u64, &label);
-        let summary = replay(&input, overrides, window, &mut sinks, &mut |done, _| {
+        if let Some(g) = gaps {
+            sinks.push(g);
+        }
+        let stream = open()?;
+        let expected = stream.expected_messages(agv_log::Topic::Encoders).unwrap_or(0);
+        let bar = progress::bar(expected, &label);
+        let summary = replay_stream(stream, overrides, window, &mut sinks, &mut |done, total| {
+            bar.set_length(total as u64);
             bar.set_position(done as u64)
         });
         bar.finish_and_clear();
         Ok(summary?)
     };
     let label = |name: &str| if ab { format!("replaying {name}") } else { "replaying".into() };
-    let summary = run_one(&overrides, viewer.as_mut(), table.as_mut(), label(variant::BASELINE))?;
+    let summary = run_one(
+        &overrides,
+        viewer.as_mut(),
+        table.as_mut(),
+        Some(&mut gap_frames),
+        label(variant::BASELINE),
+    )?;
+    for issue in &summary.read_issues {
+        eprintln!("warning: {name}: {issue}");
+    }
     let mut variant_summaries = Vec::new();
     for (i, v) in variants.iter().enumerate() {
         let with_variant = Overrides {
@@ -177,7 +194,7 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
         if let Some(t) = table.as_mut() {
             t.variant = Some(v.name.clone());
         }
-        let s = run_one(&with_variant, viewer.as_mut(), table.as_mut(), label(&v.name))
+        let s = run_one(&with_variant, viewer.as_mut(), table.as_mut(), None, label(&v.name))
             .with_context(|| format!("variant {}", v.name))?;
         variant_summaries.push((v.name.clone(), s));
     }
@@ -199,10 +216,11 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
     let baseline = if overrides.is_empty() {
         None
     } else {
-        Some(replay(&input, &Overrides::default(), window, &mut [], &mut |_, _| {})?)
+        Some(replay_stream(open()?, &Overrides::default(), window, &mut [], &mut |_, _| {})?)
     };
-    print_summary(&summary, baseline.as_ref(), input.states.is_empty());
-    print_import_gaps(&contents.metadata, &input);
+    let no_state = overrides.is_empty() && matches!(summary.determinism, Determinism::NotChecked);
+    print_summary(&summary, baseline.as_ref(), no_state);
+    print_import_gaps(&metadata, &gap_frames);
     if ab {
         print_side_by_side(&summary, &variant_summaries);
     }
@@ -222,16 +240,53 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
     })
 }
 
-/// The encoder gaps `agvtool import` found (its `agvtool.import`
-/// metadata), each with the frame that spans it: that frame's odometry
-/// covers the lost ticks in one step.
+/// The import report of a log imported by `agvtool import` (its
+/// `agvtool.import` metadata), if any.
+fn import_report(
+    metadata: &std::collections::BTreeMap<String, std::collections::BTreeMap<String, String>>,
+) -> Option<agv_import::ImportReport> {
+    metadata.get(agv_import::METADATA_IMPORT).and_then(agv_import::report_from_metadata)
+}
+
+/// Tick times that end the encoder gaps the import listed.
+fn import_gap_ends(
+    metadata: &std::collections::BTreeMap<String, std::collections::BTreeMap<String, String>>,
+) -> std::collections::BTreeSet<u64> {
+    import_report(metadata)
+        .map(|r| r.encoders.gaps.first.iter().map(|g| g.after_ns + g.length_ns).collect())
+        .unwrap_or_default()
+}
+
+/// A sink noting the index of the frames whose ticks end import gaps.
+struct GapFrames {
+    ends_ns: std::collections::BTreeSet<u64>,
+    frames: std::collections::BTreeMap<u64, usize>,
+}
+
+impl Sink for GapFrames {
+    fn begin(&mut self, _: &agv_replay::Scene<'_>) -> Result<(), agv_replay::SinkError> {
+        Ok(())
+    }
+
+    fn end(&mut self, _: &Summary) -> Result<(), agv_replay::SinkError> {
+        Ok(())
+    }
+
+    fn frame(&mut self, f: &agv_replay::FrameRecord<'_>) -> Result<(), agv_replay::SinkError> {
+        if self.ends_ns.contains(&f.frame.stamp_ns) {
+            self.frames.insert(f.frame.stamp_ns, f.index);
+        }
+        Ok(())
+    }
+}
+
+/// The encoder gaps `agvtool import` found, each with the frame that
+/// spans it: that frame's odometry covers the lost ticks in one step.
 fn print_import_gaps(
     metadata: &std::collections::BTreeMap<String, std::collections::BTreeMap<String, String>>,
-    input: &LogInput,
+    found: &GapFrames,
 ) {
-    let Some(report) =
-        metadata.get(agv_import::METADATA_IMPORT).and_then(agv_import::report_from_metadata)
-    else {
+    let Some(report) = import_report(metadata) else {
         return;
     };
     let gaps = &report.encoders.gaps;
@@ -244,7 +299,7 @@ fn print_import_gaps(
     );
     for g in &gaps.first {
         let end_ns = g.after_ns + g.length_ns;
-        let frame = input.frames.iter().position(|f| f.stamp_ns == end_ns);
+        let frame = found.frames.get(&end_ns);
         println!(
             "    frame {} at {:.3} s spans {:.3} s ({} ticks lost)",
             frame.map_or("?".to_string(), |i| i.to_string()),

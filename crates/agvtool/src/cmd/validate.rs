@@ -122,10 +122,11 @@ pub(crate) fn expand(patterns: &[String]) -> Result<Vec<PathBuf>> {
     Ok(out)
 }
 
+/// A log decoded whole, streamed from the file (its records are never all
+/// held).
 pub(crate) fn load(path: &Path) -> Result<LogInput> {
-    let contents = LogReader::default().read_path(path)?;
-    let name = path.display().to_string();
-    Ok(LogInput::from_records(&name, &contents.records, Some(&contents.report))?)
+    let stream = LogReader::default().open_path(path)?;
+    Ok(LogInput::from_stream(&path.display().to_string(), stream)?)
 }
 
 /// Every log of `files`, read in parallel with a progress bar; the first
