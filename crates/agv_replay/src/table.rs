@@ -76,6 +76,20 @@ impl FrameTable {
         &self.columns
     }
 
+    /// Drop the rows, keeping the columns' names and types (after a row
+    /// group was written out).
+    pub fn clear_rows(&mut self) {
+        for c in &mut self.columns {
+            match &mut c.data {
+                ColumnData::F64(v) => v.clear(),
+                ColumnData::U64(v) => v.clear(),
+                ColumnData::Bool(v) => v.clear(),
+                ColumnData::Str(v) => v.clear(),
+            }
+        }
+        self.rows = 0;
+    }
+
     fn f64(&mut self, i: &mut usize, name: &'static str, v: Option<f64>) {
         self.put(
             i,
@@ -265,13 +279,73 @@ impl FrameTable {
     }
 }
 
-/// A sink that builds the [`FrameTable`].
-#[derive(Debug, Default)]
+/// Where a [`TableSink`] hands its rows, a row group at a time (the table
+/// crate's Parquet and CSV writers).
+pub trait RowGroups {
+    /// Append `rows` as one row group.
+    fn write(&mut self, rows: &FrameTable) -> Result<(), SinkError>;
+    /// Complete the output (footer, atomic rename).
+    fn finish(self: Box<Self>) -> Result<(), SinkError>;
+}
+
+/// A sink that builds the [`FrameTable`]: whole (`out` unset), or handed
+/// to `out` every `rows_per_group` rows and at the end of each run, so
+/// that memory holds one row group, not the log.
+#[derive(Default)]
 pub struct TableSink {
     pub table: FrameTable,
     /// Label the rows with this variant (`replay --variant`: set before
     /// each run, the baseline's included).
     pub variant: Option<String>,
+    pub out: Option<Box<dyn RowGroups>>,
+    /// Rows per group handed to `out` (0: only at the end of a run).
+    pub rows_per_group: usize,
+    /// Rows handed to `out` so far.
+    pub rows_written: usize,
+}
+
+impl std::fmt::Debug for TableSink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TableSink")
+            .field("rows", &self.table.rows())
+            .field("variant", &self.variant)
+            .field("streaming", &self.out.is_some())
+            .field("rows_written", &self.rows_written)
+            .finish_non_exhaustive()
+    }
+}
+
+/// Rows per Parquet row group by default (about 1 MiB of a frame table's
+/// ~60 columns).
+pub const ROWS_PER_GROUP: usize = 16_384;
+
+impl TableSink {
+    /// A sink writing row groups of `rows_per_group` rows to `out`.
+    pub fn streaming(out: Box<dyn RowGroups>, rows_per_group: usize) -> Self {
+        Self { out: Some(out), rows_per_group, ..Self::default() }
+    }
+
+    fn flush(&mut self) -> Result<(), SinkError> {
+        if let Some(out) = self.out.as_mut()
+            && self.table.rows() > 0
+        {
+            out.write(&self.table)?;
+            self.rows_written += self.table.rows();
+            self.table.clear_rows();
+        }
+        Ok(())
+    }
+}
+
+impl TableSink {
+    /// Hand on the last rows and complete the output; the rows written.
+    pub fn finish(mut self) -> Result<usize, SinkError> {
+        self.flush()?;
+        if let Some(out) = self.out.take() {
+            out.finish()?;
+        }
+        Ok(self.rows_written)
+    }
 }
 
 impl Sink for TableSink {
@@ -281,10 +355,13 @@ impl Sink for TableSink {
 
     fn frame(&mut self, record: &FrameRecord<'_>) -> Result<(), SinkError> {
         self.table.push_labelled(record, self.variant.as_deref());
+        if self.rows_per_group > 0 && self.table.rows() >= self.rows_per_group {
+            self.flush()?;
+        }
         Ok(())
     }
 
     fn end(&mut self, _summary: &Summary) -> Result<(), SinkError> {
-        Ok(())
+        self.flush()
     }
 }

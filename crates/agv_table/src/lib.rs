@@ -112,6 +112,125 @@ pub fn write_frame_table(table: &FrameTable, path: &Path) -> Result<(), TableErr
     write_columns(table.columns(), table.rows(), path)
 }
 
+/// The batched encoder of an open table file.
+enum Batched {
+    Parquet(Box<polars::io::parquet::write::BatchedWriter<std::fs::File>>),
+    Csv(polars::io::csv::write::BatchedWriter<std::fs::File>),
+}
+
+/// A frame table written a row group at a time as frames arrive (`replay
+/// --out`): memory holds one group, not the log. The file appears
+/// atomically on [`FrameTableWriter::finish`]; dropped before, it leaves
+/// nothing.
+///
+/// Invariant (tested): the file holds the same rows, columns and types as
+/// [`write_frame_table`] of the whole table.
+pub struct FrameTableWriter {
+    path: PathBuf,
+    format: TableFormat,
+    file: agv_fs::AtomicFile,
+    batched: Option<Batched>,
+    /// The columns of an empty group, to write an empty table's header.
+    first: Option<Vec<TableColumn>>,
+}
+
+impl std::fmt::Debug for FrameTableWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("FrameTableWriter")
+            .field("path", &self.path)
+            .field("format", &self.format)
+            .field("open", &self.batched.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
+impl FrameTableWriter {
+    /// Start the table at `path` (`.parquet` or `.csv`).
+    pub fn create(path: &Path) -> Result<Self, TableError> {
+        let format = format_of(path)?;
+        let file = agv_fs::AtomicFile::create(path)?;
+        Ok(Self { path: path.to_path_buf(), format, file, batched: None, first: None })
+    }
+
+    fn encode(&self, source: PolarsError) -> TableError {
+        TableError::Encode { path: self.path.clone(), source }
+    }
+
+    /// Append the rows of `table` as one row group.
+    pub fn write(&mut self, table: &FrameTable) -> Result<(), TableError> {
+        self.write_columns(table.columns(), table.rows())
+    }
+
+    /// Append `rows` rows held as columns (the same columns every time) as
+    /// one row group.
+    pub fn write_columns(
+        &mut self,
+        columns: &[TableColumn],
+        rows: usize,
+    ) -> Result<(), TableError> {
+        if rows == 0 {
+            if self.first.is_none() {
+                self.first = Some(columns.to_vec());
+            }
+            return Ok(());
+        }
+        let df = dataframe(columns, rows)
+            .map_err(|source| TableError::Build { path: self.path.clone(), source })?;
+        if self.batched.is_none() {
+            let handle = self.file.file_mut().try_clone().map_err(|source| TableError::Encode {
+                path: self.path.clone(),
+                source: source.into(),
+            })?;
+            let schema = df.schema();
+            let batched = match self.format {
+                TableFormat::Parquet => ParquetWriter::new(handle)
+                    .batched(schema)
+                    .map(|w| Batched::Parquet(Box::new(w))),
+                TableFormat::Csv => CsvWriter::new(handle).batched(schema).map(Batched::Csv),
+            };
+            self.batched = Some(batched.map_err(|e| self.encode(e))?);
+        }
+        let written = match self.batched.as_mut() {
+            Some(Batched::Parquet(w)) => w.write_batch(&df),
+            Some(Batched::Csv(w)) => w.write_batch(&df),
+            None => Ok(()),
+        };
+        written.map_err(|e| self.encode(e))
+    }
+
+    /// Write the footer and move the file into place.
+    pub fn finish(self) -> Result<(), TableError> {
+        let Self { path, format, mut file, batched, first } = self;
+        let encode = |source| TableError::Encode { path: path.clone(), source };
+        match batched {
+            Some(Batched::Parquet(w)) => w.finish().map(drop).map_err(encode)?,
+            Some(Batched::Csv(mut w)) => w.finish().map_err(encode)?,
+            None => {
+                // No row: the columns (if any were seen) and no data.
+                let mut df = dataframe(&first.unwrap_or_default(), 0)
+                    .map_err(|source| TableError::Build { path: path.clone(), source })?;
+                let handle = file.file_mut();
+                let written = match format {
+                    TableFormat::Csv => CsvWriter::new(handle).finish(&mut df),
+                    TableFormat::Parquet => ParquetWriter::new(handle).finish(&mut df).map(drop),
+                };
+                written.map_err(encode)?;
+            }
+        }
+        Ok(file.commit()?)
+    }
+}
+
+impl agv_replay::table::RowGroups for FrameTableWriter {
+    fn write(&mut self, rows: &FrameTable) -> Result<(), agv_replay::SinkError> {
+        FrameTableWriter::write(self, rows).map_err(|e| agv_replay::SinkError::new("table", e))
+    }
+
+    fn finish(self: Box<Self>) -> Result<(), agv_replay::SinkError> {
+        FrameTableWriter::finish(*self).map_err(|e| agv_replay::SinkError::new("table", e))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -181,6 +300,60 @@ mod tests {
         // Same table, same bytes.
         write_columns(&columns(), 3, &path).unwrap();
         assert_eq!(std::fs::read(&path).unwrap(), bytes);
+    }
+
+    /// Rows `range` of the fixture, as a row group.
+    fn slice(range: std::ops::Range<usize>) -> Vec<TableColumn> {
+        columns()
+            .into_iter()
+            .map(|c| TableColumn {
+                name: c.name,
+                data: match c.data {
+                    ColumnData::F64(v) => ColumnData::F64(v[range.clone()].to_vec()),
+                    ColumnData::U64(v) => ColumnData::U64(v[range.clone()].to_vec()),
+                    ColumnData::Bool(v) => ColumnData::Bool(v[range.clone()].to_vec()),
+                    ColumnData::Str(v) => ColumnData::Str(v[range.clone()].to_vec()),
+                },
+            })
+            .collect()
+    }
+
+    #[test]
+    fn row_groups_written_as_they_come_make_the_whole_table() {
+        let dir = tempfile::tempdir().unwrap();
+        for name in ["groups.parquet", "groups.csv"] {
+            let whole = dir.path().join(format!("whole-{name}"));
+            write_columns(&columns(), 3, &whole).unwrap();
+            let path = dir.path().join(name);
+            let mut w = FrameTableWriter::create(&path).unwrap();
+            w.write_columns(&slice(0..2), 2).unwrap();
+            // Nothing is at the destination until finish.
+            assert!(!path.exists());
+            w.write_columns(&slice(2..3), 1).unwrap();
+            w.finish().unwrap();
+            if name.ends_with(".csv") {
+                assert_eq!(std::fs::read(&path).unwrap(), std::fs::read(&whole).unwrap());
+            } else {
+                let back =
+                    ParquetReader::new(std::fs::File::open(&path).unwrap()).finish().unwrap();
+                assert!(back.equals_missing(&dataframe(&columns(), 3).unwrap()), "{back}");
+                let meta = ParquetReader::new(std::fs::File::open(&path).unwrap())
+                    .get_metadata()
+                    .unwrap()
+                    .row_groups
+                    .len();
+                assert_eq!(meta, 2, "one row group per write");
+            }
+        }
+        // Dropped before finish: nothing left behind.
+        let path = dir.path().join("dropped.parquet");
+        let mut w = FrameTableWriter::create(&path).unwrap();
+        w.write_columns(&slice(0..2), 2).unwrap();
+        drop(w);
+        assert!(!path.exists());
+        let mut names = leftovers(dir.path(), &[]);
+        names.sort();
+        assert_eq!(names.len(), 4, "{names:?}");
     }
 
     #[test]

@@ -1060,3 +1060,91 @@ fn an_imported_characterisation_run_calibrates_as_the_simulated_log_does() {
     };
     assert_eq!(cells(&imported, "from-import"), cells(&simulated, "from-simulation"));
 }
+
+/// Python with `duckdb`, or `None` (the test is skipped unless
+/// `AGVTOOL_REQUIRE_DUCKDB=1`, as CI sets).
+fn duckdb_python() -> Option<&'static str> {
+    let ok = Command::new("python3")
+        .args(["-c", "import duckdb"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ok {
+        return Some("python3");
+    }
+    assert!(
+        std::env::var("AGVTOOL_REQUIRE_DUCKDB").as_deref() != Ok("1"),
+        "AGVTOOL_REQUIRE_DUCKDB=1 but python3 cannot import duckdb (pip install duckdb)"
+    );
+    eprintln!("skipped: python3 cannot import duckdb (pip install duckdb)");
+    None
+}
+
+#[test]
+fn many_logs_replay_into_one_hive_dataset_that_duckdb_reads_per_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.mcap");
+    std::fs::copy(root().join("data/sample-8.10.3.mcap"), &a).unwrap();
+    let b = dir.path().join("b.mcap");
+    let o =
+        agvtool(&["simulate", scenario(dir.path()).to_str().unwrap(), "-o", b.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let out = dir.path().join("frames");
+    let json = dir.path().join("summaries.json");
+    let o = agvtool(&[
+        "replay",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--out",
+        &format!("{}/", out.display()),
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    let (stdout, err) = text(&o);
+    assert_eq!(code(&o), 0, "{stdout}{err}");
+    assert!(
+        out.join("log=a/frames.parquet").is_file() && out.join("log=b/frames.parquet").is_file()
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let frames: Vec<(String, u64)> = v["logs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| {
+            (l["partition"].as_str().unwrap().to_string(), l["summary"]["frames"].as_u64().unwrap())
+        })
+        .collect();
+    assert_eq!(frames.iter().map(|f| f.0.as_str()).collect::<Vec<_>>(), ["a", "b"]);
+    assert_ne!(frames[0].1, frames[1].1, "two different logs");
+    if let Some(python) = duckdb_python() {
+        let query = format!(
+            "import duckdb; print(duckdb.sql(\"select log, count(*) from read_parquet('{}/*/*.parquet', hive_partitioning=true) group by log order by log\").fetchall())",
+            out.display()
+        );
+        let o = Command::new(python).args(["-c", &query]).output().unwrap();
+        let (got, err) = text(&o);
+        assert!(o.status.success(), "{err}");
+        let want = format!("[('a', {}), ('b', {})]", frames[0].1, frames[1].1);
+        assert_eq!(got.trim(), want);
+    }
+
+    // One log that cannot be replayed: named, non-zero exit, no dataset.
+    let bad = dir.path().join("bad.mcap");
+    std::fs::write(&bad, b"not a log").unwrap();
+    let out2 = dir.path().join("frames2");
+    let o = agvtool(&[
+        "replay",
+        a.to_str().unwrap(),
+        bad.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    let (stdout, err) = text(&o);
+    assert_eq!(code(&o), 1, "{stdout}{err}");
+    assert!(err.contains("bad.mcap") && err.contains("nothing written"), "{err}");
+    assert!(!out2.exists());
+    // Several logs and a single-log flag: a usage error naming it.
+    let o = agvtool(&["replay", a.to_str().unwrap(), b.to_str().unwrap(), "--save", "x.rrd"]);
+    assert_ne!(code(&o), 0);
+    assert!(text(&o).1.contains("--save takes one log"), "{:?}", text(&o));
+}

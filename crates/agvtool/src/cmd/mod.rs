@@ -9,6 +9,7 @@ pub mod info;
 pub mod plan;
 pub mod queue;
 pub mod replay;
+pub mod replay_many;
 pub mod simulate;
 pub mod tune;
 pub mod tune_bands;

@@ -17,8 +17,10 @@ use crate::{load, progress};
 #[derive(Debug, Args)]
 #[command(after_help = EXAMPLES)]
 pub struct ReplayArgs {
-    /// The log (MCAP) to replay.
-    pub log: PathBuf,
+    /// The log (MCAP) to replay; several (files, directories of *.mcap or
+    /// glob patterns) replay on all cores into one dataset (--out DIR/).
+    #[arg(required = true, value_name = "LOGS")]
+    pub logs: Vec<PathBuf>,
     /// Replace the log's vehicle configuration (TOML).
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -45,8 +47,12 @@ pub struct ReplayArgs {
     pub to: Option<f64>,
     /// Write one row per frame (estimate and bands, local pose, speeds,
     /// curvatures, fitted end points, notch state, corrections, truth) to
-    /// FILE: `.parquet` or `.csv`.
-    #[arg(long, value_name = "FILE")]
+    /// FILE: `.parquet` or `.csv`, written a row group at a time as frames
+    /// arrive. A directory (a path ending in `/`, an existing directory,
+    /// or any path with several logs) gets a Parquet dataset partitioned
+    /// by log, hive layout: DIR/log=NAME/frames.parquet, one table to
+    /// polars, DuckDB or Spark.
+    #[arg(long, value_name = "FILE|DIR/")]
     pub out: Option<PathBuf>,
     /// Start a Rerun viewer (`rerun` on PATH) and stream the replay to it.
     #[arg(long, conflicts_with_all = ["connect", "save"])]
@@ -77,6 +83,7 @@ Examples:
   agvtool replay run.mcap --set sonar.filter_alpha=0.3 --out frames.parquet
   agvtool replay run.mcap --variant a3:sonar.filter_alpha=0.3 --variant sound:bands.rule=sound --save ab.rrd
   agvtool replay run.mcap --spawn --realtime 2
+  agvtool replay logs/*.mcap --out frames/     # one dataset, log=NAME partitions
 
 Exit codes: 0 success, 1 error (unreadable log, I/O), 2 usage, 3 invalid
 configuration, key or variant, 4 the replay (without overrides) differs
@@ -100,6 +107,27 @@ fn rerun_sink(args: &ReplayArgs) -> Result<Option<agv_viz::RerunSink>> {
     Ok(Some(agv_viz::RerunSink::open(output, opts).context("Rerun viewer")?))
 }
 
+/// The overrides the flags ask for (--config, --patch, --set,
+/// --calibration).
+pub(crate) fn overrides_of(args: &ReplayArgs) -> Result<Overrides> {
+    Ok(Overrides {
+        config: args.config.as_deref().map(load::vehicle).transpose()?,
+        set: match &args.patch {
+            Some(p) => load::patch(p)?.into_iter().chain(args.set.iter().cloned()).collect(),
+            None => args.set.clone(),
+        },
+        calibration: args.calibration.as_deref().map(load::calibration).transpose()?,
+    })
+}
+
+/// The reporting window the flags ask for (--from, --to).
+pub(crate) fn window_of(args: &ReplayArgs) -> Result<Window> {
+    Ok(Window {
+        from_ns: seconds_to_ns(args.from, "--from")?,
+        to_ns: seconds_to_ns(args.to, "--to")?,
+    })
+}
+
 fn seconds_to_ns(s: Option<f64>, flag: &'static str) -> Result<Option<u64>> {
     match s {
         None => Ok(None),
@@ -108,30 +136,38 @@ fn seconds_to_ns(s: Option<f64>, flag: &'static str) -> Result<Option<u64>> {
     }
 }
 
+/// Whether `--out` names a dataset directory rather than one table file.
+pub(crate) fn is_dataset(out: &std::path::Path, logs: usize) -> bool {
+    logs > 1 || out.as_os_str().to_string_lossy().ends_with('/') || out.is_dir()
+}
+
 pub fn run(args: ReplayArgs) -> Result<Outcome> {
-    let name = args.log.display().to_string();
+    let patterns: Vec<String> = args.logs.iter().map(|p| p.display().to_string()).collect();
+    let logs = crate::cmd::validate::expand(&patterns)?;
+    let dataset = args.out.as_deref().is_some_and(|o| is_dataset(o, logs.len()));
+    if logs.len() > 1 || dataset {
+        return crate::cmd::replay_many::run(&args, &logs);
+    }
+    let log = &logs[0];
+    let name = log.display().to_string();
     // Streamed: each run (baseline, variants) reads the log again, a
     // chunk at a time, so memory does not grow with the log.
-    let open = || LogReader::default().open_path(&args.log);
+    let open = || LogReader::default().open_path(log);
     let metadata = open()?.metadata().clone();
-    let overrides = Overrides {
-        config: args.config.as_deref().map(load::vehicle).transpose()?,
-        set: match &args.patch {
-            Some(p) => load::patch(p)?.into_iter().chain(args.set.iter().cloned()).collect(),
-            None => args.set.clone(),
-        },
-        calibration: args.calibration.as_deref().map(load::calibration).transpose()?,
-    };
-    let window = Window {
-        from_ns: seconds_to_ns(args.from, "--from")?,
-        to_ns: seconds_to_ns(args.to, "--to")?,
-    };
+    let overrides = overrides_of(&args)?;
+    let window = window_of(&args)?;
     let variants: Vec<Variant> =
         args.variants.iter().map(|t| Variant::parse(t)).collect::<Result<_, _>>()?;
     // Names checked against each other and the reserved `baseline`.
     let variants: Vec<Variant> = variant::with_baseline(variants)?.into_iter().skip(1).collect();
     let mut viewer = rerun_sink(&args)?;
-    let mut table = args.out.as_ref().map(|_| TableSink::default());
+    let mut table = match &args.out {
+        Some(path) => Some(TableSink::streaming(
+            Box::new(agv_table::FrameTableWriter::create(path)?),
+            agv_replay::table::ROWS_PER_GROUP,
+        )),
+        None => None,
+    };
     let ab = !variants.is_empty();
     if ab {
         if let Some(v) = viewer.as_mut() {
@@ -199,9 +235,9 @@ pub fn run(args: ReplayArgs) -> Result<Outcome> {
         variant_summaries.push((v.name.clone(), s));
     }
     drop(viewer);
-    if let (Some(path), Some(t)) = (&args.out, &table) {
-        agv_table::write_frame_table(&t.table, path)?;
-        eprintln!("wrote {} rows to {}", t.table.rows(), path.display());
+    if let (Some(path), Some(t)) = (&args.out, table) {
+        let rows = t.finish()?;
+        eprintln!("wrote {rows} rows to {}", path.display());
     }
     if let Some(path) = &args.save {
         eprintln!(
@@ -345,7 +381,7 @@ fn print_side_by_side(baseline: &Summary, variants: &[(String, Summary)]) {
 }
 
 /// `no_state`: the log holds no on-board state (an imported rig log).
-fn print_summary(s: &Summary, baseline: Option<&Summary>, no_state: bool) {
+pub(crate) fn print_summary(s: &Summary, baseline: Option<&Summary>, no_state: bool) {
     println!(
         "{}: {} frames, {:.1} s, final status {:?}",
         s.source, s.frames, s.duration_s, s.final_status
