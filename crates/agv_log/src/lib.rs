@@ -21,6 +21,7 @@
 //!   metadata records ([`LogContents::metadata`]).
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+pub mod baseline;
 mod frames;
 mod layout;
 pub mod mutation;

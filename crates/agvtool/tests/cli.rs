@@ -1127,6 +1127,40 @@ fn many_logs_replay_into_one_hive_dataset_that_duckdb_reads_per_log() {
         let want = format!("[('a', {}), ('b', {})]", frames[0].1, frames[1].1);
         assert_eq!(got.trim(), want);
     }
+    // validate's event tables: the same layout, one band row per frame.
+    let events = dir.path().join("events");
+    let o = agvtool(&[
+        "validate",
+        a.to_str().unwrap(),
+        b.to_str().unwrap(),
+        "--events",
+        events.to_str().unwrap(),
+    ]);
+    assert!(code(&o) == 0 || code(&o) == 5, "{:?}", text(&o));
+    for kind in ["passages", "fixes", "bands"] {
+        for log in ["a", "b"] {
+            let f = events.join(format!("{kind}/log={log}/{kind}.parquet"));
+            assert!(f.is_file(), "{}", f.display());
+        }
+    }
+    if let Some(python) = duckdb_python() {
+        let query = format!(
+            "import duckdb; print(duckdb.sql(\"select log, count(*) from read_parquet('{}/bands/*/*.parquet', hive_partitioning=true) group by log order by log\").fetchall())",
+            events.display()
+        );
+        let o = Command::new(python).args(["-c", &query]).output().unwrap();
+        let (got, err) = text(&o);
+        assert!(o.status.success(), "{err}");
+        assert_eq!(got.trim(), format!("[('a', {}), ('b', {})]", frames[0].1, frames[1].1));
+    }
+    // A directory holding something else is not replaced.
+    let other = dir.path().join("other");
+    std::fs::create_dir_all(&other).unwrap();
+    std::fs::write(other.join("keep.txt"), "mine").unwrap();
+    let o = agvtool(&["replay", a.to_str().unwrap(), "--out", &format!("{}/", other.display())]);
+    assert_ne!(code(&o), 0);
+    assert!(text(&o).1.contains("keep.txt"), "{:?}", text(&o));
+    assert_eq!(std::fs::read_to_string(other.join("keep.txt")).unwrap(), "mine");
 
     // One log that cannot be replayed: named, non-zero exit, no dataset.
     let bad = dir.path().join("bad.mcap");

@@ -35,6 +35,39 @@ pub enum ManyError {
     SameName { a: PathBuf, b: PathBuf, name: String },
     #[error("{path}: the file name cannot be a partition value (it contains `=` or `/`)")]
     BadName { path: PathBuf },
+    #[error(
+        "{path}: exists and holds {entry}, which is not part of a dataset this command writes; choose an empty or new directory (it is replaced as a whole)"
+    )]
+    NotADataset { path: PathBuf, entry: String },
+}
+
+/// The partition values of `logs` (their file stems), checked unique.
+pub(crate) fn partitions(logs: &[PathBuf]) -> Result<Vec<String>, ManyError> {
+    let mut names: Vec<String> = Vec::new();
+    for log in logs {
+        let name = partition_name(log)?;
+        if let Some(j) = names.iter().position(|n| *n == name) {
+            return Err(ManyError::SameName { a: logs[j].clone(), b: log.clone(), name });
+        }
+        names.push(name);
+    }
+    Ok(names)
+}
+
+/// A dataset directory is replaced as a whole; refuse to replace one that
+/// holds anything but entries `allowed` accepts (a previous dataset).
+pub(crate) fn check_replaceable(
+    dir: &Path,
+    allowed: impl Fn(&str) -> bool,
+) -> Result<(), ManyError> {
+    let Ok(entries) = std::fs::read_dir(dir) else { return Ok(()) };
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if !allowed(&name) {
+            return Err(ManyError::NotADataset { path: dir.to_path_buf(), entry: name });
+        }
+    }
+    Ok(())
 }
 
 /// The partition value of a log: its file stem.
@@ -64,18 +97,12 @@ pub fn run(args: &ReplayArgs, logs: &[PathBuf]) -> Result<Outcome> {
     {
         bail!(ManyError::NotADirectory { path: out.clone() });
     }
-    let mut names: Vec<(String, &PathBuf)> = Vec::new();
-    for log in logs {
-        let name = partition_name(log)?;
-        if let Some((_, other)) = names.iter().find(|(n, _)| *n == name) {
-            bail!(ManyError::SameName { a: (*other).clone(), b: log.clone(), name });
-        }
-        names.push((name, log));
-    }
+    let names: Vec<(String, &PathBuf)> = partitions(logs)?.into_iter().zip(logs).collect();
     let overrides = overrides_of(args)?;
     let window = window_of(args)?;
     let dataset = match &args.out {
         Some(dir) => {
+            check_replaceable(dir, |e| e.starts_with("log="))?;
             if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
                 std::fs::create_dir_all(parent)
                     .with_context(|| format!("cannot create {}", parent.display()))?;

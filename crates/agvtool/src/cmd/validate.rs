@@ -25,7 +25,7 @@ Examples:
   agvtool validate runs/ --variant printed:correction.interval_sigma=residual --json report.json
   agvtool validate 'runs/*.mcap' --gate data/validation/gate.toml
   agvtool validate runs/ --json now.json --baseline last-week.json
-  agvtool validate runs/ --events events/   (passages, fixes, bands .parquet)
+  agvtool validate runs/ --events events/   (passages/, fixes/, bands/: log=NAME partitions)
   agvtool validate runs/ --report report/   (report.md with PNG plots)
   agvtool validate runs/ --sweep sonar.notch_threshold_scale=0.5,0.75,1,1.5,2 --report pr/
 
@@ -69,7 +69,9 @@ pub struct ValidateArgs {
     pub baseline: Option<PathBuf>,
     /// Write per-event tables to DIR: passages (one row per true notch
     /// passage and its match), fixes (one per correction) and bands (one
-    /// per frame), as Parquet (or CSV with --csv).
+    /// per frame), as Parquet (or CSV with --csv), each a dataset
+    /// partitioned by log (hive layout: DIR/passages/log=NAME/passages.parquet,
+    /// one table to polars, DuckDB or Spark). DIR is replaced as a whole.
     #[arg(long, value_name = "DIR")]
     pub events: Option<PathBuf>,
     /// Write the event tables as CSV instead of Parquet.
@@ -143,6 +145,46 @@ pub(crate) fn load_all(files: &[PathBuf]) -> Result<Vec<LogInput>> {
         .collect::<Result<_>>()?;
     bar.finish_and_clear();
     Ok(inputs)
+}
+
+/// The event tables as datasets partitioned by log (hive layout):
+/// `DIR/{passages,fixes,bands}/log=NAME/KIND.parquet`, each a table of
+/// every variant (column `variant`) over that log; the partition supplies
+/// the `log` column. The directory is replaced as a whole, atomically.
+fn write_events(
+    dir: &Path,
+    files: &[PathBuf],
+    variants: &[Variant],
+    by_variant: &[Vec<Observations>],
+    scoring: &Scoring,
+    csv: bool,
+) -> Result<()> {
+    const KINDS: [&str; 3] = ["passages", "fixes", "bands"];
+    crate::cmd::replay_many::check_replaceable(dir, |e| KINDS.contains(&e))?;
+    if let Some(parent) = dir.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("creating {}", parent.display()))?;
+    }
+    let names = crate::cmd::replay_many::partitions(files)?;
+    let dataset = agv_fs::AtomicDir::create(dir)?;
+    let ext = if csv { "csv" } else { "parquet" };
+    for (l, name) in names.iter().enumerate() {
+        let runs: Vec<(&str, &Observations)> = variants
+            .iter()
+            .zip(by_variant)
+            .filter_map(|(v, logs)| logs.get(l).map(|o| (v.name.as_str(), o)))
+            .collect();
+        let tables = [passage_table(&runs, scoring), fix_table(&runs), band_table(&runs)];
+        for (kind, mut table) in KINDS.iter().zip(tables) {
+            table.columns.retain(|c| c.name != "log");
+            let part = dataset.path().join(kind).join(format!("log={name}"));
+            std::fs::create_dir_all(&part)
+                .with_context(|| format!("creating {}", part.display()))?;
+            write_table(&table, &part.join(format!("{kind}.{ext}")))?;
+        }
+    }
+    dataset.commit()?;
+    Ok(())
 }
 
 fn write_table(table: &EventTable, path: &Path) -> Result<()> {
@@ -233,16 +275,7 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
         write_json(path, &report)?;
     }
     if let Some(dir) = &args.events {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let runs: Vec<(&str, &Observations)> = variants
-            .iter()
-            .zip(&by_variant)
-            .flat_map(|(v, logs)| logs.iter().map(move |o| (v.name.as_str(), o)))
-            .collect();
-        let ext = if args.csv { "csv" } else { "parquet" };
-        write_table(&passage_table(&runs, &scoring), &dir.join(format!("passages.{ext}")))?;
-        write_table(&fix_table(&runs), &dir.join(format!("fixes.{ext}")))?;
-        write_table(&band_table(&runs), &dir.join(format!("bands.{ext}")))?;
+        write_events(dir, &files, &variants, &by_variant, &scoring, args.csv)?;
     }
     if let Some(dir) = &args.report {
         crate::cmd::validate_report::write(dir, &report, &by_variant)
