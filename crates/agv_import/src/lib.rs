@@ -25,6 +25,7 @@
 
 mod csv;
 mod error;
+pub mod mutation;
 mod reader;
 mod report;
 mod run;

@@ -265,49 +265,15 @@ tof_ticks = "tof"
     );
 }
 
-/// The mutation harness over a raw-import sample (issue 13): seeded damage
-/// (agv_log::mutation's truncation, bit flips, inserted and deleted spans,
-/// forged lengths) to one file of the shipped raw sample at a time; every
-/// import ends in a log written or a typed refusal, never a panic, and a
-/// refusal leaves no output.
+/// The mutation harness over a raw-import sample (issue 13; the harness is
+/// `agv_import::mutation`, run at scale by `agvtool bench mutate --raw`).
 #[test]
 fn mutated_raw_files_import_or_are_refused_without_panicking() {
     let sample = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../data/raw/section-8.10.1");
-    let files =
-        ["encoders.csv", "sonar.csv", "queue.txt", "vehicle.toml", "boards.toml", "run.toml"];
     let work = tempfile::tempdir().unwrap();
-    let (mut imported, mut refused) = (0, 0);
-    for seed in 0..120u64 {
-        let dir = work.path().join(format!("case{seed}"));
-        std::fs::create_dir_all(&dir).unwrap();
-        for entry in std::fs::read_dir(&sample).unwrap() {
-            let entry = entry.unwrap();
-            std::fs::copy(entry.path(), dir.join(entry.file_name())).unwrap();
-        }
-        let victim = files[(seed % files.len() as u64) as usize];
-        let good = std::fs::read(dir.join(victim)).unwrap();
-        let (_, damaged) = agv_log::mutation::mutate(&good, seed);
-        std::fs::write(dir.join(victim), damaged).unwrap();
-        // Strict, then --lenient (which skips and counts malformed lines).
-        for lenient in [false, true] {
-            let out = dir.join(format!("run-{lenient}.mcap"));
-            let options = ImportOptions { lenient, ..ImportOptions::default() };
-            let result = std::panic::catch_unwind(|| import(&dir, &out, &options));
-            match result {
-                Ok(Ok(_)) => {
-                    assert!(out.exists(), "seed {seed} ({victim}): no log written");
-                    imported += 1;
-                }
-                Ok(Err(e)) => {
-                    assert!(!out.exists(), "seed {seed} ({victim}): refused but wrote {e}");
-                    assert!(!e.to_string().is_empty());
-                    refused += 1;
-                }
-                Err(_) => panic!("seed {seed} (lenient {lenient}): a damaged {victim} panicked"),
-            }
-        }
-        std::fs::remove_dir_all(&dir).ok();
-    }
-    eprintln!("mutated raw imports: {imported} imported, {refused} refused");
-    assert!(refused > 0 && imported > 0);
+    let t = agv_import::mutation::run(&sample, work.path(), 0..120).unwrap();
+    assert!(t.failures.is_empty(), "{:?}", t.failures);
+    eprintln!("mutated raw imports: {} imported, {} refused", t.imported, t.refused);
+    assert_eq!(t.cases, 240);
+    assert!(t.refused > 0 && t.imported > 0);
 }

@@ -38,7 +38,9 @@ pub enum BenchCommand {
     Stage(StageArgs),
     /// Mutation harness of the log reader: seeded damage (truncation, bit
     /// flips, inserted and deleted spans, forged lengths) to a good log,
-    /// each case read by both paths; fails (exit 1) on any panic.
+    /// each case read by both paths (or, with --raw, to a raw-import
+    /// directory, imported strict and lenient); fails (exit 1) on any
+    /// panic.
     Mutate(MutateBench),
 }
 
@@ -50,11 +52,57 @@ pub struct MutateBench {
     /// Cases (seeds 0..N), each read twice (indexed with fallback, linear).
     #[arg(long, default_value_t = 10_000)]
     pub cases: u64,
+    /// Damage this raw-import directory instead (one file per case,
+    /// imported strict and --lenient).
+    #[arg(long, value_name = "DIR", conflicts_with = "log")]
+    pub raw: Option<std::path::PathBuf>,
+}
+
+/// `bench mutate --raw`: the raw-import harness on all cores.
+fn mutate_raw(args: &MutateBench, sample: &Path) -> Result<Outcome> {
+    use rayon::prelude::*;
+    let work = tempfile_dir()?;
+    let start = Instant::now();
+    let block = 100u64;
+    let blocks: Vec<u64> = (0..args.cases.div_ceil(block)).collect();
+    let tallies: Vec<agv_import::mutation::RawTally> = blocks
+        .par_iter()
+        .map(|b| {
+            let lo = b * block;
+            let dir = work.join(format!("block{b}"));
+            agv_import::mutation::run(sample, &dir, lo..(lo + block).min(args.cases))
+        })
+        .collect::<Result<_, _>>()?;
+    let _ = std::fs::remove_dir_all(&work);
+    let mut t = agv_import::mutation::RawTally::default();
+    for x in tallies {
+        t.cases += x.cases;
+        t.imported += x.imported;
+        t.refused += x.refused;
+        t.failures.extend(x.failures);
+    }
+    println!(
+        "{}: {} mutated imports ({} cases × strict, --lenient) in {:.1} s: {} imported, {} refused, {} broke the invariant",
+        sample.display(),
+        t.cases,
+        args.cases,
+        start.elapsed().as_secs_f64(),
+        t.imported,
+        t.refused,
+        t.failures.len()
+    );
+    if !t.failures.is_empty() {
+        bail!("{}", t.failures.join("; "));
+    }
+    Ok(Outcome::Ok)
 }
 
 /// `bench mutate`: all cores, seeds split into contiguous blocks.
 fn mutate(args: &MutateBench) -> Result<Outcome> {
     use rayon::prelude::*;
+    if let Some(raw) = &args.raw {
+        return mutate_raw(args, raw);
+    }
     let good =
         std::fs::read(&args.log).with_context(|| format!("reading {}", args.log.display()))?;
     let name = args.log.display().to_string();
