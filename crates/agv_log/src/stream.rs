@@ -94,6 +94,31 @@ impl From<SourceError> for LoadError {
     }
 }
 
+/// The records of one loaded unit, sorted, handed on from the front; the
+/// merge's heap orders runs by their head.
+#[derive(Debug)]
+struct Run {
+    head: Pending,
+    rest: std::vec::IntoIter<Pending>,
+}
+
+impl PartialEq for Run {
+    fn eq(&self, other: &Self) -> bool {
+        self.head == other.head
+    }
+}
+impl Eq for Run {}
+impl PartialOrd for Run {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Run {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.head.cmp(&other.head)
+    }
+}
+
 /// Records skipped because a later one had already been handed on.
 #[derive(Debug, Clone, Copy)]
 struct Late {
@@ -111,7 +136,16 @@ pub struct RecordStream<'a> {
     window: usize,
     units: Vec<Unit>,
     next_unit: usize,
-    pending: BinaryHeap<Reverse<Pending>>,
+    /// Loaded units not yet handed on, by their next record.
+    runs: BinaryHeap<Reverse<Run>>,
+    /// Records of the unit being loaded, and its first and last time per
+    /// topic.
+    loading: Vec<Pending>,
+    loading_spans: [Option<(u64, u64)>; Topic::ALL.len()],
+    /// Records in `runs`.
+    pending: usize,
+    /// Channels resolved to an agvtool topic.
+    topics: BTreeMap<u16, Topic>,
     channels: BTreeMap<u16, ChannelInfo>,
     /// Per unit (by file offset) and topic: first and last log time, to
     /// report time going backwards in file order across units.
@@ -137,7 +171,7 @@ impl std::fmt::Debug for RecordStream<'_> {
             .field("read_path", &self.read_path)
             .field("units", &self.units.len())
             .field("next_unit", &self.next_unit)
-            .field("pending", &self.pending.len())
+            .field("pending", &self.pending)
             .field("emitted", &self.emitted)
             .finish_non_exhaustive()
     }
@@ -270,7 +304,11 @@ impl<'a> RecordStream<'a> {
             window: options.reorder_window.max(1),
             units,
             next_unit: 0,
-            pending: BinaryHeap::new(),
+            runs: BinaryHeap::new(),
+            loading: Vec::new(),
+            loading_spans: [None; Topic::ALL.len()],
+            pending: 0,
+            topics: BTreeMap::new(),
             channels,
             spans: BTreeMap::new(),
             seen: [false; Topic::ALL.len()],
@@ -341,13 +379,12 @@ impl<'a> RecordStream<'a> {
 
     fn step(&mut self) -> Option<Result<TimedRecord, ReadError>> {
         loop {
-            let due =
-                self.units.get(self.next_unit).copied().filter(|u| match self.pending.peek() {
-                    None => true,
-                    Some(Reverse(min)) => {
-                        u.start_ns <= min.key.log_time_ns && self.pending.len() < self.window
-                    }
-                });
+            let due = self.units.get(self.next_unit).copied().filter(|u| match self.runs.peek() {
+                None => true,
+                Some(Reverse(min)) => {
+                    u.start_ns <= min.head.key.log_time_ns && self.pending < self.window
+                }
+            });
             let Some(unit) = due else { break };
             self.next_unit += 1;
             if let Err(e) = self.load(unit) {
@@ -355,18 +392,19 @@ impl<'a> RecordStream<'a> {
                 return Some(Err(e));
             }
         }
-        self.peak_pending = self.peak_pending.max(self.pending.len());
-        match self.pending.pop() {
-            Some(Reverse(p)) => {
-                self.last_key = Some(p.key);
-                self.emitted += 1;
-                Some(Ok(TimedRecord { log_time_ns: p.key.log_time_ns, record: p.record }))
-            }
-            None => {
-                self.done = true;
-                self.conclude().map(Err)
-            }
-        }
+        self.peak_pending = self.peak_pending.max(self.pending);
+        let Some(mut top) = self.runs.peek_mut() else {
+            self.done = true;
+            return self.conclude().map(Err);
+        };
+        let p = match top.0.rest.next() {
+            Some(next) => std::mem::replace(&mut top.0.head, next),
+            None => std::collections::binary_heap::PeekMut::pop(top).0.head,
+        };
+        self.pending -= 1;
+        self.last_key = Some(p.key);
+        self.emitted += 1;
+        Some(Ok(TimedRecord { log_time_ns: p.key.log_time_ns, record: p.record }))
     }
 
     /// Frame the unit's record: through the index (checked against it)
@@ -432,6 +470,19 @@ impl<'a> RecordStream<'a> {
             let f = top_level(unit.offset, unit.opcode, &body);
             handle(self, f);
         }
+        // Sorted within the unit (a stable, adaptive sort: linear when the
+        // writer kept time order), then merged with the others by head.
+        let spans = std::mem::replace(&mut self.loading_spans, [None; Topic::ALL.len()]);
+        if spans.iter().any(Option::is_some) {
+            self.spans.insert(unit.offset, spans);
+        }
+        let mut records = std::mem::take(&mut self.loading);
+        records.sort_by_key(|p| p.key);
+        self.pending += records.len();
+        let mut rest = records.into_iter();
+        if let Some(head) = rest.next() {
+            self.runs.push(Reverse(Run { head, rest }));
+        }
         fatal.map_or(Ok(()), Err)
     }
 
@@ -439,17 +490,9 @@ impl<'a> RecordStream<'a> {
     /// `at` holds the message's place; its topic is resolved here.
     fn accept(&mut self, at: Key, channel_id: u16, data: &[u8]) -> Result<(), ReadError> {
         let Key { log_time_ns, unit_offset, .. } = at;
-        let channel = self.channels.get(&channel_id);
-        let topic = match channel {
-            None => Err((None, "no channel record".to_string())),
-            Some(c) => match Topic::from_name(&c.topic) {
-                None => Err((Some(c.topic.clone()), "not an agvtool topic".to_string())),
-                Some(_) if c.encoding != "json" => Err((
-                    Some(c.topic.clone()),
-                    format!("message encoding {:?}, not json", c.encoding),
-                )),
-                Some(t) => Ok(t),
-            },
+        let topic = match self.topics.get(&channel_id) {
+            Some(t) => Ok(*t),
+            None => self.resolve(channel_id),
         };
         let topic = match topic {
             Ok(t) => t,
@@ -458,7 +501,7 @@ impl<'a> RecordStream<'a> {
                 return Ok(());
             }
         };
-        let span = &mut self.spans.entry(unit_offset).or_default()[topic.index()];
+        let span = &mut self.loading_spans[topic.index()];
         match span {
             None => *span = Some((log_time_ns, log_time_ns)),
             Some((_, last)) => {
@@ -526,8 +569,26 @@ impl<'a> RecordStream<'a> {
             late.messages += 1;
             return Ok(());
         }
-        self.pending.push(Reverse(Pending { key, record }));
+        self.loading.push(Pending { key, record });
         Ok(())
+    }
+
+    /// The topic of a channel (cached once known), or why its messages
+    /// are skipped.
+    fn resolve(&mut self, channel_id: u16) -> Result<Topic, (Option<String>, String)> {
+        let topic = match self.channels.get(&channel_id) {
+            None => Err((None, "no channel record".to_string())),
+            Some(c) => match Topic::from_name(&c.topic) {
+                None => Err((Some(c.topic.clone()), "not an agvtool topic".to_string())),
+                Some(_) if c.encoding != "json" => Err((
+                    Some(c.topic.clone()),
+                    format!("message encoding {:?}, not json", c.encoding),
+                )),
+                Some(t) => Ok(t),
+            },
+        }?;
+        self.topics.insert(channel_id, topic);
+        Ok(topic)
     }
 
     /// End-of-stream issues; the error when nothing was readable.
