@@ -212,6 +212,10 @@ pub struct Observations {
     pub final_error_y_m: Option<f64>,
     pub final_error_heading_rad: Option<f64>,
     pub distance_m: f64,
+    /// The on-line calibration's claim against truth at the last frame
+    /// that had both (`adaptation.enabled` and wheel-travel truth).
+    #[serde(default)]
+    pub adaptation: Option<crate::adaptation::AdaptationRecord>,
 }
 
 /// The snake_case name of a notch rejection (as in the JSON).
@@ -279,6 +283,7 @@ pub struct Collector {
     /// Every true pose seen with its stamp, in time order (for the turn
     /// over a passage).
     truth_track: Vec<(u64, Pose)>,
+    adaptation: crate::adaptation::AdaptationTracker,
     pub observations: Observations,
 }
 
@@ -312,6 +317,7 @@ impl Collector {
             geometry: Geometry::default(),
             last_truth: None,
             truth_track: Vec::new(),
+            adaptation: crate::adaptation::AdaptationTracker::default(),
             observations,
         }
     }
@@ -418,6 +424,10 @@ impl Sink for Collector {
         self.queue = Some(scene.queue.clone());
         self.boards = scene.boards.clone();
         self.geometry = scene.config.geometry.clone();
+        self.adaptation = crate::adaptation::AdaptationTracker::new(
+            scene.config.geometry.counter_bits,
+            scene.config.geometry.wheelbase_m,
+        );
         self.spike_threshold_m = scene.config.sonar.spike_threshold_m;
         self.observations.source = scene.source.to_string();
         self.observations.has_truth = scene.has_truth;
@@ -431,6 +441,11 @@ impl Sink for Collector {
         let stamp_ns = record.frame.stamp_ns;
         let obs = &mut self.observations;
         obs.frames += 1;
+        if let Some(r) =
+            self.adaptation.frame(&record.frame.encoders, state.adaptation, record.truth)
+        {
+            obs.adaptation = Some(r);
+        }
         let truth = record.truth.map(|t| t.pose);
         if truth.is_none() {
             obs.frames_without_truth += 1;

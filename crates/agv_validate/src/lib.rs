@@ -18,6 +18,7 @@
 //! are `None` for a log without it, never zero.
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
 
+pub mod adaptation;
 pub mod band_tuning;
 pub mod collect;
 pub mod compare;

@@ -196,6 +196,25 @@ pub struct Metrics {
     pub spikes: Option<SpikeMetrics>,
     pub fixes: Option<FixMetrics>,
     pub bands: Option<BandMetrics>,
+    /// The on-line odometric calibration against truth (`None` unless the
+    /// core adapted and the truth has wheel travel).
+    #[serde(default)]
+    pub adaptation: Option<AdaptationMetrics>,
+}
+
+/// The on-line calibration's σ against truth, one value per log at its
+/// last frame (`crate::adaptation`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AdaptationMetrics {
+    pub logs: u64,
+    /// E_d: estimate − truth, and the NEES check of its σ.
+    pub diameter_ratio_error: Option<ErrorSummary>,
+    pub diameter_ratio_nees: Option<crate::stats::NeesSummary>,
+    pub median_diameter_ratio_sigma: Option<f64>,
+    /// E_b, over the logs whose truth determines it (they turned).
+    pub wheelbase_scale_error: Option<ErrorSummary>,
+    pub wheelbase_scale_nees: Option<crate::stats::NeesSummary>,
+    pub median_wheelbase_scale_sigma: Option<f64>,
 }
 
 /// The matched pairs of one log: `(detection index, passage index, error)`.
@@ -297,6 +316,10 @@ struct Pool {
     b_segments_inside: u64,
     b_half: [Vec<f64>; 3],
     b_err: [Vec<f64>; 3],
+    // adaptation: E_d, E_b errors, NEES, σ
+    a_err: [Vec<f64>; 2],
+    a_nees: [Vec<f64>; 2],
+    a_sigma: [Vec<f64>; 2],
 }
 
 fn verdict_index(v: DetectionVerdict) -> usize {
@@ -426,6 +449,16 @@ impl Pool {
             self.b_segments += 1;
             self.b_segments_inside += u64::from(segment.inside);
         }
+        if let Some(a) = &obs.adaptation {
+            self.a_err[0].push(a.claimed.diameter_ratio - a.true_diameter_ratio);
+            self.a_nees[0].extend(a.nees_diameter_ratio());
+            self.a_sigma[0].push(a.claimed.diameter_ratio_sigma);
+            if let Some(t) = a.true_wheelbase_scale {
+                self.a_err[1].push(a.claimed.wheelbase_scale - t);
+                self.a_nees[1].extend(a.nees_wheelbase_scale());
+                self.a_sigma[1].push(a.claimed.wheelbase_scale_sigma);
+            }
+        }
         for b in &obs.bands {
             self.b_n += 1;
             let all = b.inside_x && b.inside_y && b.inside_heading;
@@ -475,6 +508,7 @@ impl Pool {
                 spikes: None,
                 fixes: None,
                 bands: None,
+                adaptation: None,
             };
         }
         let precision = Proportion::new(self.matched, self.detections);
@@ -561,6 +595,15 @@ impl Pool {
                 error_y_m: ErrorSummary::of(&self.b_err[1]),
                 error_heading_rad: ErrorSummary::of(&self.b_err[2]),
                 nees: None,
+            }),
+            adaptation: (!self.a_err[0].is_empty()).then(|| AdaptationMetrics {
+                logs: self.a_err[0].len() as u64,
+                diameter_ratio_error: ErrorSummary::of(&self.a_err[0]),
+                diameter_ratio_nees: crate::stats::NeesSummary::of(&self.a_nees[0]),
+                median_diameter_ratio_sigma: crate::stats::median(&self.a_sigma[0]),
+                wheelbase_scale_error: ErrorSummary::of(&self.a_err[1]),
+                wheelbase_scale_nees: crate::stats::NeesSummary::of(&self.a_nees[1]),
+                median_wheelbase_scale_sigma: crate::stats::median(&self.a_sigma[1]),
             }),
         }
     }

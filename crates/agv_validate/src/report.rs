@@ -226,6 +226,27 @@ impl Report {
                 format!("{} / {}", t(b.tightness_x), t(b.tightness_y))
             })
         });
+        // Only when some variant adapted (the on-line calibration).
+        if self.variants.iter().any(|v| v.aggregate.adaptation.is_some()) {
+            let nees = |n: Option<crate::stats::NeesSummary>| {
+                n.map_or_else(na, |n| {
+                    format!(
+                        "{:.2} in [{:.2}, {:.2}]{} (n {})",
+                        n.mean_nees,
+                        n.bounds_95[0],
+                        n.bounds_95[1],
+                        if n.consistent { "" } else { " ✗" },
+                        n.n
+                    )
+                })
+            };
+            row("E_d NEES (on line)", &|m| {
+                nees(m.adaptation.as_ref().and_then(|a| a.diameter_ratio_nees))
+            });
+            row("E_b NEES (on line)", &|m| {
+                nees(m.adaptation.as_ref().and_then(|a| a.wheelbase_scale_nees))
+            });
+        }
         row("corrections", &|m| {
             m.outcomes
                 .corrections

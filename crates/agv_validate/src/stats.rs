@@ -222,3 +222,51 @@ mod tests {
         assert_eq!(SignTest::of(&[], false).p_value, 1.0);
     }
 }
+
+/// The consistency check of normalised estimation errors squared: over `n`
+/// independent scalar errors with honest σ, `Σ NEES ~ χ²_n`, so the mean
+/// lies within `[χ²_n(0.025), χ²_n(0.975)] / n` with 95 % probability.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct NeesSummary {
+    pub n: u64,
+    pub mean_nees: f64,
+    /// 95 % bounds of the mean NEES under honest σ.
+    pub bounds_95: [f64; 2],
+    /// `mean_nees` within the bounds.
+    pub consistent: bool,
+}
+
+impl NeesSummary {
+    /// `None` for no values.
+    pub fn of(values: &[f64]) -> Option<Self> {
+        let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
+        let n = finite.len();
+        let chi2 = statrs::distribution::ChiSquared::new(n as f64).ok()?;
+        let mean_nees = finite.iter().sum::<f64>() / n as f64;
+        let bounds_95 = [chi2.inverse_cdf(0.025) / n as f64, chi2.inverse_cdf(0.975) / n as f64];
+        Some(Self {
+            n: n as u64,
+            mean_nees,
+            bounds_95,
+            consistent: (bounds_95[0]..=bounds_95[1]).contains(&mean_nees),
+        })
+    }
+}
+
+#[cfg(test)]
+mod nees_tests {
+    use super::*;
+
+    #[test]
+    fn the_nees_bounds_are_chi_square_quantiles_over_n() {
+        // χ²_50: 32.357 and 71.420 (tables).
+        let s = NeesSummary::of(&[1.0; 50]).unwrap();
+        assert!((s.bounds_95[0] - 32.357 / 50.0).abs() < 1e-3, "{s:?}");
+        assert!((s.bounds_95[1] - 71.420 / 50.0).abs() < 1e-3, "{s:?}");
+        assert!(s.consistent);
+        // Over-confident σ (errors 2σ on average) and over-cautious σ fail.
+        assert!(!NeesSummary::of(&[4.0; 50]).unwrap().consistent);
+        assert!(!NeesSummary::of(&[0.1; 50]).unwrap().consistent);
+        assert_eq!(NeesSummary::of(&[]), None);
+    }
+}

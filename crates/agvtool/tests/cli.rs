@@ -453,9 +453,19 @@ fn validate_meets_the_shipped_gate_on_seeded_runs_and_reports_byte_identically()
         let bytes = std::fs::read(dir.path().join("report").join(file)).unwrap();
         assert!(bytes.len() > 1000, "{file}");
     }
-    for table in ["passages.csv", "fixes.csv", "bands.csv"] {
-        let t = std::fs::read_to_string(events.join(table)).unwrap();
-        assert!(t.lines().count() > 10, "{table}");
+    // One partition per log (hive layout), as CSV with --csv.
+    for kind in ["passages", "fixes", "bands"] {
+        let parts: Vec<_> =
+            std::fs::read_dir(events.join(kind)).unwrap().map(|e| e.unwrap().path()).collect();
+        assert_eq!(parts.len(), 10, "{kind}: {parts:?}");
+        assert!(parts.iter().all(|p| p.file_name().unwrap().to_string_lossy().starts_with("log=")));
+        let rows: usize = parts
+            .iter()
+            .map(|p| {
+                std::fs::read_to_string(p.join(format!("{kind}.csv"))).unwrap().lines().count() - 1
+            })
+            .sum();
+        assert!(rows > 10, "{kind}");
     }
 }
 
@@ -1181,4 +1191,52 @@ fn many_logs_replay_into_one_hive_dataset_that_duckdb_reads_per_log() {
     let o = agvtool(&["replay", a.to_str().unwrap(), b.to_str().unwrap(), "--save", "x.rrd"]);
     assert_ne!(code(&o), 0);
     assert!(text(&o).1.contains("--save takes one log"), "{:?}", text(&o));
+}
+
+/// Issue 11: the on-line calibration's σ is honest in closed loop. Fifty
+/// seeded runs of data/scenarios/adaptation-circuit.toml (known E_d, E_b;
+/// boards on both long sides of a circuit), validated against the
+/// simulator's wheel-travel truth: the mean NEES of E_d and of E_b lies
+/// within the χ²₅₀ 95 % bounds, and the calibrated runs end nearer their
+/// goal than with the adaptation off. (Before the innovation was wrapped
+/// as a whole, E_d's NEES here was 133 and E_b sat in its clamp.)
+#[test]
+fn the_on_line_calibration_sigma_is_consistent_over_fifty_closed_loop_seeds() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("runs");
+    let o = agvtool(&[
+        "simulate",
+        "data/scenarios/adaptation-circuit.toml",
+        "--seeds",
+        "1..50",
+        "-o",
+        &format!("{}/", logs.display()),
+    ]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let json = dir.path().join("v.json");
+    let o = agvtool(&[
+        "validate",
+        logs.to_str().unwrap(),
+        "--variant",
+        "off:adaptation.enabled=false",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(code(&o) == 0, "{:?}", text(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let agg = |i: usize| &v["variants"][i]["aggregate"];
+    let a = &agg(0)["adaptation"];
+    assert_eq!(a["logs"], 50, "{a}");
+    for key in ["diameter_ratio_nees", "wheelbase_scale_nees"] {
+        let n = &a[key];
+        assert_eq!(n["n"], 50, "{key}: {n}");
+        assert_eq!(n["consistent"], true, "{key}: {n}");
+    }
+    // Errors within 0.5 % (E_d) and 1 % (E_b) on every run.
+    assert!(a["diameter_ratio_error"]["worst"].as_f64().unwrap().abs() < 0.005, "{a}");
+    assert!(a["wheelbase_scale_error"]["worst"].as_f64().unwrap().abs() < 0.01, "{a}");
+    assert!(agg(1)["adaptation"].is_null());
+    let final_x = |i: usize| agg(i)["outcomes"]["final_error_x_m"]["rms"].as_f64().unwrap();
+    assert!(final_x(0) < 0.5 * final_x(1), "adapted {} vs off {}", final_x(0), final_x(1));
 }

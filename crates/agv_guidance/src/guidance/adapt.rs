@@ -131,7 +131,10 @@ impl OdometryFilter {
         if self.travel_m < self.config.min_travel_m {
             return;
         }
-        let z = agv_types::angle::angle_diff(fix.heading_rad, anchor.heading_rad) - self.turned_rad;
+        // The innovation wrapped as a whole: across a half turn between
+        // two boards the measured change alone is near ±π, and wrapping it
+        // before subtracting the odometric turn would make it 2π off.
+        let z = agv_types::angle::angle_diff(fix.heading_rad, anchor.heading_rad + self.turned_rad);
         let r = fix.sigma_rad.powi(2)
             + anchor.sigma_rad.powi(2)
             + self.config.heading_sigma_floor_rad.powi(2);
@@ -291,6 +294,64 @@ mod tests {
         let nees = total / runs as f64;
         // χ²(200)/200: 99 % within about [0.77, 1.26].
         assert!((0.77..1.26).contains(&nees), "mean NEES {nees}");
+    }
+
+    /// Boards on opposite sides of a circuit: the window from one to the
+    /// other turns by about π, and the measured headings come wrapped to
+    /// (−π, π]. The innovation must be wrapped as a whole (an earlier
+    /// version wrapped the measured change alone and was driven 2π off,
+    /// into its clamp, found by `validate`'s NEES on
+    /// data/scenarios/adaptation-circuit.toml).
+    #[test]
+    fn half_turns_between_fixes_do_not_wrap_the_innovation_into_the_clamp() {
+        let g = Geometry::default();
+        let truth = [1.004, 1.0097];
+        let tru = Geometry { diameter_ratio: truth[0], wheelbase_scale: truth[1], ..g.clone() };
+        let mut f = filter(0.0);
+        let mut heading = 0.0f64;
+        f.fix(HeadingFix { heading_rad: heading, sigma_rad: 1e-3 });
+        // Drive 2 cm intervals (`k`: half the track over the radius, 0
+        // straight) until `done(travel, turn)`; the measured heading after.
+        let mut drive = |f: &mut OdometryFilter, k: f64, done: &dyn Fn(f64, f64) -> bool| {
+            let counts = 0.02 / g.metres_per_count;
+            let (start, mut travel) = (heading, 0.0);
+            while !done(travel, heading - start) {
+                let (n1, n2) = ((counts * (1.0 + k)).round(), (counts * (1.0 - k)).round());
+                let est = f.geometry(&g);
+                let (t1, t2) =
+                    (n1 * tru.left_metres_per_count(), n2 * tru.right_metres_per_count());
+                heading += (t1 - t2) / tru.effective_wheelbase_m();
+                travel += 0.02;
+                let (e1, e2) =
+                    (n1 * est.left_metres_per_count(), n2 * est.right_metres_per_count());
+                f.accumulate(e1, e2, g.wheelbase_m);
+            }
+            agv_types::angle::wrap_pi(heading)
+        };
+        let fix = |f: &mut OdometryFilter, measured: f64| {
+            f.fix(HeadingFix { heading_rad: measured, sigma_rad: 1e-3 });
+        };
+        let metre = |t: f64, _: f64| t >= 1.0 - 1e-9;
+        for _ in 0..6 {
+            // Along a board: fixes every metre (windows that see E_d
+            // alone); then off it through a right-hand half turn of a
+            // little over π on the truth (the path's π and the steering's
+            // overshoot) to the board opposite: a window that sees both.
+            for _ in 0..4 {
+                let m = drive(&mut f, 0.0, &metre);
+                fix(&mut f, m);
+                fix(&mut f, m);
+            }
+            drive(&mut f, 0.0, &metre);
+            drive(&mut f, 0.4, &|_, turn| turn >= std::f64::consts::PI + 0.02);
+            let m = drive(&mut f, 0.0, &metre);
+            fix(&mut f, m);
+            fix(&mut f, m);
+        }
+        let s = f.state();
+        assert!(s.fixes >= 10, "{s:?}");
+        assert!((s.diameter_ratio - truth[0]).abs() < 5e-4, "{s:?}");
+        assert!((s.wheelbase_scale - truth[1]).abs() < 1e-3, "{s:?}");
     }
 
     #[test]

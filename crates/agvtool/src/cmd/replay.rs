@@ -142,8 +142,17 @@ pub(crate) fn is_dataset(out: &std::path::Path, logs: usize) -> bool {
 }
 
 pub fn run(args: ReplayArgs) -> Result<Outcome> {
-    let patterns: Vec<String> = args.logs.iter().map(|p| p.display().to_string()).collect();
-    let logs = crate::cmd::validate::expand(&patterns)?;
+    // One plain file path: read as given (a missing file is the reader's
+    // I/O error, exit 1); directories, patterns and several paths expand.
+    let logs = match args.logs.as_slice() {
+        [one] if !one.is_dir() && !one.to_string_lossy().contains(['*', '?', '[']) => {
+            vec![one.clone()]
+        }
+        many => {
+            let patterns: Vec<String> = many.iter().map(|p| p.display().to_string()).collect();
+            crate::cmd::validate::expand(&patterns)?
+        }
+    };
     let dataset = args.out.as_deref().is_some_and(|o| is_dataset(o, logs.len()));
     if logs.len() > 1 || dataset {
         return crate::cmd::replay_many::run(&args, &logs);
