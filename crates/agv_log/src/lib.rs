@@ -48,7 +48,7 @@ pub use writer::{LogWriter, WriteError, WriteSummary};
 
 /// Version of the log format (channels, schemas, metadata). Readers accept
 /// files up to this version; see `docs/log-format.md` for the policy.
-pub const FORMAT_VERSION: u32 = 4;
+pub const FORMAT_VERSION: u32 = 5;
 
 /// MCAP header profile of agvtool logs.
 pub const PROFILE: &str = "agvtool";

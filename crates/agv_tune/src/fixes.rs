@@ -123,6 +123,7 @@ mod tests {
                 diameter_ratio_sigma: d_sd,
                 wheelbase_scale_sigma: b_sd,
                 fixes: 10,
+                band_epsilon: None,
             },
             base: [1.0, 1.0],
             prior_sigma: 0.05,

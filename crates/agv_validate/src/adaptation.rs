@@ -165,6 +165,7 @@ mod tests {
             diameter_ratio_sigma: sigma,
             wheelbase_scale_sigma: 0.005,
             fixes: 3,
+            band_epsilon: None,
         }
     }
 

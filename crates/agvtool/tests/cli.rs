@@ -1219,6 +1219,8 @@ fn the_on_line_calibration_sigma_is_consistent_over_fifty_closed_loop_seeds() {
         logs.to_str().unwrap(),
         "--variant",
         "off:adaptation.enabled=false",
+        "--variant",
+        "bands:adaptation.bands=true",
         "--json",
         json.to_str().unwrap(),
     ]);
@@ -1239,4 +1241,10 @@ fn the_on_line_calibration_sigma_is_consistent_over_fifty_closed_loop_seeds() {
     assert!(agg(1)["adaptation"].is_null());
     let final_x = |i: usize| agg(i)["outcomes"]["final_error_x_m"]["rms"].as_f64().unwrap();
     assert!(final_x(0) < 0.5 * final_x(1), "adapted {} vs off {}", final_x(0), final_x(1));
+    // The band constants on line (`adaptation.bands`): tighter bands that
+    // still hold the truth at ≥ 99 % of frames (Clopper–Pearson lower bound).
+    let bands = |i: usize| &agg(i)["bands"];
+    assert!(bands(2)["inside"]["ci_low"].as_f64().unwrap() >= 0.99, "{}", bands(2));
+    let tight = |i: usize| bands(i)["tightness_x"].as_f64().unwrap();
+    assert!(tight(2) < 0.8 * tight(0), "adaptive {} vs fixed {}", tight(2), tight(0));
 }

@@ -35,7 +35,7 @@
 //! symmetric and positive definite; a fix with `H = 0` changes nothing
 //! but restarting `H`.
 
-use agv_types::config::{AdaptationConfig, Geometry};
+use agv_types::config::{AdaptationConfig, BandConfig, Geometry};
 use agv_types::state::AdaptationState;
 
 /// The heading a lateral correction measured, for the filter.
@@ -172,6 +172,27 @@ impl OdometryFilter {
         self.fixes += 1;
     }
 
+    /// The band constants for one odometric step with wheel travels
+    /// `d1_m`, `d2_m` (`adaptation.bands`): `α = 1 + ε`, `β = 1 − ε`,
+    /// `ε = n σ` with `σ² = (σ_Ed/2)² + (σ_Eb τ)²`, `τ = |d₁ − d₂|/(|d₁| + |d₂|)`
+    /// the step's share of turning: an error δ in E_d scales the wheels by
+    /// `∓δ/2` (eq. 5.2 with `c₁ = 2k/(E_d+1)`), and one in E_b scales the
+    /// heading change `(d₁ − d₂)/W` by δ, which the bands' heading spread
+    /// `ε (d₁ + d₂)/W` (eq. 5.4 at the α/β extremes) covers when
+    /// `ε ≥ δ τ`. Clamped to `[band_floor, configured α − 1]` (and β
+    /// alike): never wider than the configuration's bands.
+    pub fn band_constants(&self, d1_m: f64, d2_m: f64, bands: &BandConfig) -> BandConfig {
+        let c = &self.config;
+        let [var_d, var_b] = [self.covariance[0][0].max(0.0), self.covariance[1][1].max(0.0)];
+        let sum = d1_m.abs() + d2_m.abs();
+        let tau = if sum > 0.0 { (d1_m - d2_m).abs() / sum } else { 0.0 };
+        let sigma = (var_d / 4.0 + var_b * tau * tau).sqrt();
+        let eps = c.band_sigmas * sigma;
+        let alpha = 1.0 + eps.clamp(c.band_floor.min(bands.alpha - 1.0), bands.alpha - 1.0);
+        let beta = 1.0 - eps.clamp(c.band_floor.min(1.0 - bands.beta), 1.0 - bands.beta);
+        BandConfig { alpha, beta, ..bands.clone() }
+    }
+
     pub fn state(&self) -> AdaptationState {
         AdaptationState {
             diameter_ratio: self.estimate[0],
@@ -179,6 +200,11 @@ impl OdometryFilter {
             diameter_ratio_sigma: self.covariance[0][0].max(0.0).sqrt(),
             wheelbase_scale_sigma: self.covariance[1][1].max(0.0).sqrt(),
             fixes: self.fixes,
+            band_epsilon: self.config.bands.then(|| {
+                // ε of a straight step (the turning share adds σ_Eb).
+                (self.config.band_sigmas * self.covariance[0][0].max(0.0).sqrt() / 2.0)
+                    .max(self.config.band_floor)
+            }),
         }
     }
 }
@@ -352,6 +378,31 @@ mod tests {
         assert!(s.fixes >= 10, "{s:?}");
         assert!((s.diameter_ratio - truth[0]).abs() < 5e-4, "{s:?}");
         assert!((s.wheelbase_scale - truth[1]).abs() < 1e-3, "{s:?}");
+    }
+
+    #[test]
+    fn band_constants_follow_the_sigma_within_the_floor_and_the_configuration() {
+        let bands = BandConfig::default();
+        let config = AdaptationConfig { bands: true, ..AdaptationConfig::default() };
+        let mut f = OdometryFilter::new(&config, &Geometry::default());
+        // The prior σ 0.005: a straight step gets ε = 3 × 0.005 / 2.
+        let b = f.band_constants(0.02, 0.02, &bands);
+        assert!((b.alpha - 1.0075).abs() < 1e-12 && (b.beta - 0.9925).abs() < 1e-12, "{b:?}");
+        // A spin on the spot (τ = 1) adds σ_Eb: capped at the configured 1.01/0.99.
+        let b = f.band_constants(0.02, -0.02, &bands);
+        assert_eq!((b.alpha, b.beta), (bands.alpha, bands.beta));
+        // Converged: the floor.
+        f.covariance = [[1e-10, 0.0], [0.0, 1e-10]];
+        let b = f.band_constants(0.02, 0.021, &bands);
+        assert!((b.alpha - 1.001).abs() < 1e-12 && (b.beta - 0.999).abs() < 1e-12, "{b:?}");
+        assert_eq!(f.state().band_epsilon, Some(0.001));
+        // Never wider than a configuration tighter than the floor.
+        let tight = BandConfig { alpha: 1.0005, beta: 0.9995, ..bands.clone() };
+        let b = f.band_constants(0.02, 0.02, &tight);
+        assert_eq!((b.alpha, b.beta), (1.0005, 0.9995));
+        // Without `adaptation.bands` the state says nothing of bands.
+        let off = OdometryFilter::new(&AdaptationConfig::default(), &Geometry::default());
+        assert_eq!(off.state().band_epsilon, None);
     }
 
     #[test]

@@ -391,8 +391,16 @@ impl Run {
         let expanded = counts_delta(&prev.encoders, &frame.encoders, geometry.counter_bits)
             .map_err(|e| e.to_string())
             .and_then(|(n1, n2)| {
+                // With `adaptation.bands`, α/β from the calibration's σ.
+                let adapted_bands =
+                    self.adaptation.as_ref().filter(|_| plan.cfg.adaptation.bands).map(|a| {
+                        let d1_m = f64::from(n1) * geometry.left_metres_per_count();
+                        let d2_m = f64::from(n2) * geometry.right_metres_per_count();
+                        a.band_constants(d1_m, d2_m, &plan.cfg.bands)
+                    });
+                let bands = adapted_bands.as_ref().unwrap_or(&plan.cfg.bands);
                 self.estimate
-                    .expand(n1, n2, geometry, &plan.cfg.bands)
+                    .expand(n1, n2, geometry, bands)
                     .map(|()| (n1, n2))
                     .map_err(|e| e.to_string())
             });

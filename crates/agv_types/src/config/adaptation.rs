@@ -27,6 +27,14 @@ pub struct AdaptationConfig {
     /// interval's half-width / 1.96): the odometric random heading error
     /// and what the measurement model leaves out.
     pub heading_sigma_floor_rad: f64,
+    /// Also set the band constants on line (issue 11, §9.3): `α = 1 + ε`,
+    /// `β = 1 − ε` with `ε = band_sigmas × σ` of the wheels' scale that the
+    /// estimates leave uncertain (`σ_Ed / 2` on each wheel, and `σ_Eb`
+    /// times the step's share of turning), never below `band_floor` and
+    /// never beyond the configured `bands.alpha`/`bands.beta`.
+    pub bands: bool,
+    pub band_sigmas: f64,
+    pub band_floor: f64,
 }
 
 impl Default for AdaptationConfig {
@@ -38,6 +46,9 @@ impl Default for AdaptationConfig {
             max_change: 0.03,
             min_travel_m: 0.5,
             heading_sigma_floor_rad: 0.002,
+            bands: false,
+            band_sigmas: 3.0,
+            band_floor: 0.001,
         }
     }
 }
@@ -49,6 +60,8 @@ impl Validate for AdaptationConfig {
         i.in_range("max_change", self.max_change, 1e-6, 0.1);
         i.in_range("min_travel_m", self.min_travel_m, 0.0, 100.0);
         i.in_range("heading_sigma_floor_rad", self.heading_sigma_floor_rad, 1e-6, 0.1);
+        i.in_range("band_sigmas", self.band_sigmas, 0.5, 10.0);
+        i.in_range("band_floor", self.band_floor, 0.0, 0.1);
     }
 }
 

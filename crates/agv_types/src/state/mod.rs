@@ -151,4 +151,9 @@ pub struct AdaptationState {
     pub wheelbase_scale_sigma: f64,
     /// Corrections used so far.
     pub fixes: u64,
+    /// With `adaptation.bands`: the ε of the band constants on a straight
+    /// step (α = 1 + ε, β = 1 − ε; at least `band_floor`, and odometry
+    /// caps it at the configured α − 1 and 1 − β).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub band_epsilon: Option<f64>,
 }
