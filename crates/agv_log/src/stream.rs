@@ -146,6 +146,9 @@ pub struct RecordStream<'a> {
     pending: usize,
     /// Channels resolved to an agvtool topic.
     topics: BTreeMap<u16, Topic>,
+    /// Topics the consumer does not want: framed, not decoded, not handed
+    /// on (`skip_topics`).
+    skipped: [bool; Topic::ALL.len()],
     channels: BTreeMap<u16, ChannelInfo>,
     /// Per unit (by file offset) and topic: first and last log time, to
     /// report time going backwards in file order across units.
@@ -309,6 +312,7 @@ impl<'a> RecordStream<'a> {
             loading_spans: [None; Topic::ALL.len()],
             pending: 0,
             topics: BTreeMap::new(),
+            skipped: [false; Topic::ALL.len()],
             channels,
             spans: BTreeMap::new(),
             seen: [false; Topic::ALL.len()],
@@ -324,6 +328,17 @@ impl<'a> RecordStream<'a> {
             peak_pending: 0,
             done: false,
         })
+    }
+
+    /// Do not decode or hand on messages of `topics` (a consumer that
+    /// does not need them, e.g. replay and the simulator's per-echo
+    /// truth): they are still framed inside their chunks, so damage is
+    /// found as before, but their JSON is never parsed. Call before the
+    /// first record.
+    pub fn skip_topics(&mut self, topics: &[Topic]) {
+        for t in topics {
+            self.skipped[t.index()] = true;
+        }
     }
 
     /// Name of the file (or buffer) read.
@@ -495,6 +510,10 @@ impl<'a> RecordStream<'a> {
             None => self.resolve(channel_id),
         };
         let topic = match topic {
+            Ok(t) if self.skipped[t.index()] => {
+                self.seen[t.index()] = true;
+                return Ok(());
+            }
             Ok(t) => t,
             Err((topic, reason)) => {
                 self.unknown.entry(channel_id).or_insert((topic, 0, reason)).1 += 1;

@@ -87,3 +87,22 @@ fn order_beyond_a_small_window_is_reported_not_invented() {
     assert_eq!(records.len() + skipped, input.len());
     assert_subsequence(&records, &sorted(&input));
 }
+
+#[test]
+fn skipped_topics_are_not_handed_on_and_the_rest_is_unchanged() {
+    use agv_log::Topic;
+    let input = sample_records();
+    let bytes = write_log("skip.mcap", &input, 4096);
+    let mut stream = LogReader::default().open_bytes("skip", &bytes).unwrap();
+    stream.skip_topics(&[Topic::Sonar, Topic::Truth]);
+    let got: Vec<TimedRecord> = stream.by_ref().map(|r| r.unwrap()).collect();
+    let end = stream.finish().unwrap();
+    assert!(end.report.is_clean(), "{:?}", end.report.issues);
+    let want: Vec<TimedRecord> = sorted(&input)
+        .into_iter()
+        .filter(|r| !matches!(r.record.topic(), Topic::Sonar | Topic::Truth))
+        .collect();
+    assert!(want.len() < input.len() && !want.is_empty());
+    assert_same(&got, &want);
+    assert_eq!(end.report.record_count, want.len());
+}

@@ -193,7 +193,7 @@ pub fn replay(
 /// total)` is called after every frame, `total` from the summary's
 /// statistics (0 when the log has none).
 pub fn replay_stream(
-    stream: RecordStream<'_>,
+    mut stream: RecordStream<'_>,
     overrides: &Overrides,
     window: Window,
     sinks: &mut [&mut dyn Sink],
@@ -201,6 +201,9 @@ pub fn replay_stream(
 ) -> Result<Summary, ReplayError> {
     let source = stream.source().to_string();
     let total = stream.expected_messages(Topic::Encoders).unwrap_or(0) as usize;
+    // What the driver never looks at is not decoded (the simulator's
+    // per-transmit and notch truth are half of a simulated log).
+    stream.skip_topics(&[Topic::Echoes, Topic::Passages, Topic::Wheels]);
     let mut frames = LogFrames::new(&source, stream, false);
     let mut held = VecDeque::new();
     let head = loop {
