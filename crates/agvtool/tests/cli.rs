@@ -724,12 +724,27 @@ mod tune {
 
         // Against the ground truth of the same logs: all three constants.
         let truth = dir.path().join("truth.toml");
-        let o = agvtool(&["tune", before.to_str().unwrap(), "-o", truth.to_str().unwrap()]);
+        let report = dir.path().join("report");
+        let o = agvtool(&[
+            "tune",
+            before.to_str().unwrap(),
+            "-o",
+            truth.to_str().unwrap(),
+            "--report",
+            report.to_str().unwrap(),
+        ]);
         let (out, err) = text(&o);
         assert_eq!(code(&o), 0, "{err}");
         assert!(out.contains("95 %") && out.contains("metres_per_count"), "{out}");
         let text_out = std::fs::read_to_string(&truth).unwrap();
         assert!(text_out.contains("metres_per_count = "), "{text_out}");
+        // The report: the patch, the drift before and after, the plots.
+        let md = std::fs::read_to_string(report.join("report.md")).unwrap();
+        assert!(md.contains("`geometry.diameter_ratio`") && md.contains("| tuned (mm) |"), "{md}");
+        for png in ["drift.png", "online.png"] {
+            let bytes = std::fs::read(report.join(png)).unwrap();
+            assert!(bytes.starts_with(b"\x89PNG") && bytes.len() > 10_000, "{png}");
+        }
     }
 
     #[test]

@@ -13,5 +13,6 @@ pub mod replay_many;
 pub mod simulate;
 pub mod tune;
 pub mod tune_bands;
+pub mod tune_report;
 pub mod validate;
 pub mod validate_report;

@@ -39,6 +39,7 @@ Examples:
   agvtool replay run.mcap --patch tuned.toml
   agvtool validate runs/ --variant tuned:@tuned.toml
   agvtool tune runs/ -o tuned.toml --bands         (and α/β, on held-out runs)
+  agvtool tune runs/ -o tuned.toml --report report/ (Markdown + PNG: drift, on-line estimate)
 
 Exit codes: 0 written, 1 unreadable input or output, 2 usage, 3 the logs
 cannot determine the parameters (no truth, straight lines only, too
@@ -86,6 +87,11 @@ pub struct TuneArgs {
     /// truth inside the bands that --bands requires.
     #[arg(long, value_name = "RATE", default_value_t = 0.99, requires = "bands")]
     pub band_target: f64,
+    /// Also write a report to DIR (Markdown + PNG, replaced atomically):
+    /// the drift against truth before and after the patch, the on-line
+    /// estimate's convergence beside the batch values, the estimates.
+    #[arg(long, value_name = "DIR")]
+    pub report: Option<PathBuf>,
 }
 
 /// The JSON output.
@@ -349,17 +355,22 @@ pub fn run(args: TuneArgs) -> Result<Outcome> {
     }
     write_atomic(&args.output, text.as_bytes())?;
     println!("wrote {}", args.output.display());
+    let report = TuneReport {
+        logs: names,
+        method,
+        truth: truth.as_ref(),
+        umbmark: umbmark.as_ref(),
+        fixes: fixes.as_ref(),
+        bands: bands.as_ref().map(|b| &b.0),
+        patch: patch.clone(),
+    };
     if let Some(path) = &args.json {
-        let report = TuneReport {
-            logs: names,
-            method,
-            truth: truth.as_ref(),
-            umbmark: umbmark.as_ref(),
-            fixes: fixes.as_ref(),
-            bands: bands.as_ref().map(|b| &b.0),
-            patch,
-        };
         write_json(path, &report)?;
+    }
+    if let Some(dir) = &args.report {
+        crate::cmd::tune_report::write(dir, &inputs, &patch, &serde_json::to_value(&report)?)
+            .with_context(|| format!("writing the report to {}", dir.display()))?;
+        println!("wrote the report to {}", dir.display());
     }
     Ok(Outcome::Ok)
 }
