@@ -136,6 +136,24 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// SHA-256 of the file at `path` in lower-case hex, and its length.
+fn sha256_of_file(path: &Path) -> std::io::Result<(String, u64)> {
+    use std::io::Read as _;
+    let mut file = std::fs::File::open(path)?;
+    let mut hasher = Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    let mut total = 0u64;
+    loop {
+        let n = file.read(&mut buf)?;
+        if n == 0 {
+            break;
+        }
+        hasher.update(&buf[..n]);
+        total += n as u64;
+    }
+    Ok((hex(&hasher.finalize()), total))
+}
+
 /// SHA-256 of `bytes` in lower-case hex.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     hex(&Sha256::digest(bytes))
@@ -145,9 +163,11 @@ pub fn sha256_hex(bytes: &[u8]) -> String {
 /// manifest entries (possibly none).
 pub fn load_log(path: &Path, log: u32, specs: &[&RunSpec]) -> Result<LogInput, InputError> {
     let name = path.display().to_string();
-    let buf =
-        std::fs::read(path).map_err(|source| InputError::Io { path: name.clone(), source })?;
-    let mut stream = LogReader::default().open_bytes(&name, &buf)?;
+    // Streamed: the file's digest in one pass of 1 MiB reads, its records
+    // a chunk at a time (neither holds the file).
+    let io = |source| InputError::Io { path: name.clone(), source };
+    let (sha256, bytes) = sha256_of_file(path).map_err(io)?;
+    let mut stream = LogReader::default().open_path(path)?;
     let mut config = None;
     let mut boards = BoardMap::default();
     let mut echoes: Vec<SonarEcho> = Vec::new();
@@ -174,8 +194,8 @@ pub fn load_log(path: &Path, log: u32, specs: &[&RunSpec]) -> Result<LogInput, I
     let range = |e: &SonarEcho| ranger.range_m(e, speed).ok();
     let mut input = LogInput {
         path: path.to_path_buf(),
-        sha256: sha256_hex(&buf),
-        bytes: buf.len() as u64,
+        sha256,
+        bytes,
         source: SampleSource::Static,
         config,
         boards,
