@@ -213,12 +213,24 @@ impl MapBuffer {
 /// Duration of one piece of a [`Trail`].
 pub const TRAIL_PIECE_NS: u64 = 2_000_000_000;
 
+/// Recent pieces of a [`Trail`] kept as their own entities before they are
+/// merged into one.
+pub const TRAIL_RECENT_PIECES: usize = 64;
+
 /// A track drawn only up to the time cursor: its points are cut into
-/// pieces of [`TRAIL_PIECE_NS`], each logged as its own entity
-/// (`<root>/00000`, `<root>/00001`, …) at the time of its last point. By
-/// the viewer's latest-at query a piece is drawn from that time on and not
-/// before, so the trail grows with the cursor, with no per-frame copy of
-/// the whole track (the data are linear in the run's length).
+/// pieces of [`TRAIL_PIECE_NS`], each logged at the time of its last point
+/// to one of [`TRAIL_RECENT_PIECES`] entities used in turn
+/// (`<root>/recent/00` … `<root>/recent/63`); every time those are all
+/// used, the group's pieces are also logged, joined, as one entity
+/// `<root>/old/00000`, `<root>/old/00001`, … By the viewer's latest-at
+/// query, at any time the trail shows every piece completed by then: a
+/// recent entity shows its latest piece, and the pieces it held before are
+/// in an `old` entity logged before they were overwritten.
+///
+/// Why not one entity per piece (as before): the SDK keeps state per
+/// entity path, and an 8-hour `--save` grew to 459 MiB with 28 800 of
+/// them (`agvtool bench replay`; 72 MiB at 4 h with ten times fewer);
+/// now the entities grow as 1/64 of the pieces.
 ///
 /// Invariant: consecutive pieces share their joining point, so the drawn
 /// trail has no breaks.
@@ -230,12 +242,32 @@ pub struct Trail {
     piece_start_ns: u64,
     last_ns: u64,
     pieces: usize,
+    /// The points of the group of recent pieces since the last `old` one.
+    group: Vec<[f32; 2]>,
+}
+
+/// The entity paths a trail's piece `index` is logged to: its recent
+/// slot, and the `old` entity of its group when it completes one.
+pub fn trail_paths(root: &str, index: usize) -> (String, Option<String>) {
+    let recent = format!("{root}/recent/{:02}", index % TRAIL_RECENT_PIECES);
+    let old = (index + 1)
+        .is_multiple_of(TRAIL_RECENT_PIECES)
+        .then(|| format!("{root}/old/{:05}", index / TRAIL_RECENT_PIECES));
+    (recent, old)
 }
 
 impl Trail {
     pub fn new(root: impl Into<String>, color: Rgba32) -> Self {
         let root = root.into();
-        Self { root, color, piece: Vec::new(), piece_start_ns: 0, last_ns: 0, pieces: 0 }
+        Self {
+            root,
+            color,
+            piece: Vec::new(),
+            piece_start_ns: 0,
+            last_ns: 0,
+            pieces: 0,
+            group: Vec::new(),
+        }
     }
 
     /// Add a point; when the piece is long enough, log it at the stream's
@@ -257,16 +289,28 @@ impl Trail {
         Ok(())
     }
 
+    fn strip(&self, points: &[[f32; 2]]) -> LineStrips2D {
+        LineStrips2D::new([points.to_vec()])
+            .with_colors([self.color])
+            .with_radii([TRAIL_RADIUS_M])
+            .with_draw_order(TRAIL_DRAW_ORDER)
+    }
+
     /// Log the piece in progress (at the current time) and start the next
     /// at its last point.
     pub fn flush(&mut self, rec: &RecordingStream) -> Result<(), SendError> {
         if self.piece.len() >= 2 {
-            let path = format!("{}/{:05}", self.root, self.pieces);
-            let strip = LineStrips2D::new([self.piece.clone()])
-                .with_colors([self.color])
-                .with_radii([TRAIL_RADIUS_M])
-                .with_draw_order(TRAIL_DRAW_ORDER);
-            rec.log(path.as_str(), &strip).map_err(stream_err(&path))?;
+            let (recent, old) = trail_paths(&self.root, self.pieces);
+            rec.log(recent.as_str(), &self.strip(&self.piece)).map_err(stream_err(&recent))?;
+            // The group's points, joined (pieces share their end points).
+            let skip = usize::from(!self.group.is_empty());
+            self.group.extend(self.piece.iter().skip(skip));
+            if let Some(old) = old {
+                rec.log(old.as_str(), &self.strip(&self.group)).map_err(stream_err(&old))?;
+                let last = self.group[self.group.len() - 1];
+                self.group.clear();
+                self.group.push(last);
+            }
             self.pieces += 1;
             let last = self.piece[self.piece.len() - 1];
             self.piece.clear();
@@ -295,3 +339,24 @@ pub const PATH_DRAW_ORDER: f32 = 10.0;
 pub const TRAIL_DRAW_ORDER: f32 = 20.0;
 pub const VEHICLE_DRAW_ORDER: f32 = 30.0;
 pub const MARKER_DRAW_ORDER: f32 = 40.0;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trail_entities_grow_as_a_sixty_fourth_of_the_pieces() {
+        // Eight hours of 2 s pieces.
+        let pieces = 8 * 3600 / 2;
+        let mut paths = std::collections::BTreeSet::new();
+        for i in 0..pieces {
+            let (recent, old) = trail_paths("t", i);
+            paths.insert(recent);
+            paths.extend(old);
+        }
+        assert_eq!(paths.len(), TRAIL_RECENT_PIECES + pieces / TRAIL_RECENT_PIECES);
+        assert_eq!(trail_paths("t", 0), ("t/recent/00".to_string(), None));
+        assert_eq!(trail_paths("t", 63), ("t/recent/63".to_string(), Some("t/old/00000".into())));
+        assert_eq!(trail_paths("t", 64).0, "t/recent/00");
+    }
+}

@@ -160,7 +160,7 @@ fn a_baseline_and_a_variant_share_one_recording() {
     for entity in [
         "/map/estimate/outline",
         "/map/estimate/a3/outline",
-        "/map/estimate/a3/track/00000",
+        "/map/estimate/a3/track/recent/00",
         "/series/lateral/a3/estimate",
         "/series/range/rear_left/a3/raw",
         "/events/a3/differs",
