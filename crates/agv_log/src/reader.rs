@@ -108,7 +108,11 @@ impl LogReader {
                 limit: self.options.max_file_bytes,
             });
         }
-        RecordStream::open(&name, Box::new(FileSource::new(file, size)), &self.options)
+        let source = Box::new(FileSource::new(file, size));
+        match crate::scan::contained(|| RecordStream::open(&name, source, &self.options)) {
+            Ok(result) => result,
+            Err(p) => Err(ReadError::Panic { path: name, message: p.message }),
+        }
     }
 
     /// Stream a log held in memory; `name` names it in the report and
