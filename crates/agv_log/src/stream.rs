@@ -198,69 +198,10 @@ impl<'a> RecordStream<'a> {
         options: &ReadOptions,
     ) -> Result<Self, ReadError> {
         let s: &mut dyn Source = &mut *src;
-        let io = |source| ReadError::Io { path: name.to_string(), source };
         let header_issue = crate::scan::header(s, name)?;
-        let cap = options.max_chunk_bytes;
-        let mut issues: Vec<ReadIssue> = header_issue.into_iter().collect();
-        let mut metadata_found: Vec<(u64, String, BTreeMap<String, String>)> = Vec::new();
-        let mut channels = BTreeMap::new();
-        let mut units = Vec::new();
-        let (summary, read_path) = match options.mode {
-            ReadMode::IndexedOnly => {
-                let index = crate::scan::summary(s, cap)
-                    .map_err(|source| ReadError::NoSummary { path: name.to_string(), source })?;
-                units.extend(index_units(&index));
-                (Some(index), ReadPath::Indexed)
-            }
-            ReadMode::LinearOnly => {
-                let walk = crate::scan::walk(s).map_err(io)?;
-                units.extend(walk.units.iter().map(walked_unit));
-                channels = walk.channels;
-                metadata_found = walk.metadata;
-                issues.extend(walk.issues);
-                (crate::scan::summary(s, cap).ok(), ReadPath::Linear)
-            }
-            ReadMode::Auto => {
-                let walk = crate::scan::walk(s).map_err(io)?;
-                channels = walk.channels;
-                metadata_found = walk.metadata;
-                match crate::scan::summary(s, cap) {
-                    Err(e) => {
-                        issues.push(ReadIssue::SummaryUnusable { reason: e.to_string() });
-                        units.extend(walk.units.iter().map(walked_unit));
-                        issues.extend(walk.issues);
-                        (None, ReadPath::Linear)
-                    }
-                    Ok(index) => {
-                        let merged = merge_units(&index, &walk.units);
-                        if merged.unindexed.is_empty() && merged.mismatched.is_empty() {
-                            units.extend(index_units(&index));
-                            (Some(index), ReadPath::Indexed)
-                        } else {
-                            issues.push(ReadIssue::SummaryUnusable {
-                                reason: format!(
-                                    "the summary indexes {} chunk(s); the data section holds {} more it does not index{}",
-                                    index.chunk_indexes.len(),
-                                    merged.unindexed.len(),
-                                    if merged.mismatched.is_empty() {
-                                        String::new()
-                                    } else {
-                                        format!(
-                                            ", and {} index entr(ies) disagree with the records",
-                                            merged.mismatched.len()
-                                        )
-                                    }
-                                ),
-                            });
-                            issues.extend(merged.mismatched);
-                            issues.extend(walk.issues);
-                            units = merged.units;
-                            (Some(index), ReadPath::Linear)
-                        }
-                    }
-                }
-            }
-        };
+        let Plan { summary, read_path, mut units, mut channels, mut metadata_found, mut issues } =
+            plan(s, name, options)?;
+        issues.splice(0..0, header_issue);
         let mut expected = BTreeMap::new();
         if let Some(index) = &summary {
             // Channel records live in the chunks; if the one holding them
@@ -676,6 +617,81 @@ impl Iterator for RecordStream<'_> {
             }
         }
     }
+}
+
+/// Which records a read will load, and what planning found.
+struct Plan {
+    summary: Option<SummaryIndex>,
+    read_path: ReadPath,
+    units: Vec<Unit>,
+    channels: BTreeMap<u16, ChannelInfo>,
+    /// (offset, name, entries) of the metadata records the walk found.
+    metadata_found: Vec<(u64, String, BTreeMap<String, String>)>,
+    issues: Vec<ReadIssue>,
+}
+
+/// Choose the path (module docs) and the units to load.
+fn plan(s: &mut dyn Source, name: &str, options: &ReadOptions) -> Result<Plan, ReadError> {
+    let io = |source| ReadError::Io { path: name.to_string(), source };
+    let cap = options.max_chunk_bytes;
+    let mut plan = Plan {
+        summary: None,
+        read_path: ReadPath::Linear,
+        units: Vec::new(),
+        channels: BTreeMap::new(),
+        metadata_found: Vec::new(),
+        issues: Vec::new(),
+    };
+    if options.mode == ReadMode::IndexedOnly {
+        let index = crate::scan::summary(s, cap)
+            .map_err(|source| ReadError::NoSummary { path: name.to_string(), source })?;
+        plan.units.extend(index_units(&index));
+        plan.summary = Some(index);
+        plan.read_path = ReadPath::Indexed;
+        return Ok(plan);
+    }
+    let walk = crate::scan::walk(s).map_err(io)?;
+    plan.channels = walk.channels;
+    plan.metadata_found = walk.metadata;
+    let summary = crate::scan::summary(s, cap);
+    if options.mode == ReadMode::LinearOnly {
+        plan.units.extend(walk.units.iter().map(walked_unit));
+        plan.issues.extend(walk.issues);
+        plan.summary = summary.ok();
+        return Ok(plan);
+    }
+    let index = match summary {
+        Err(e) => {
+            plan.issues.push(ReadIssue::SummaryUnusable { reason: e.to_string() });
+            plan.units.extend(walk.units.iter().map(walked_unit));
+            plan.issues.extend(walk.issues);
+            return Ok(plan);
+        }
+        Ok(index) => index,
+    };
+    let merged = merge_units(&index, &walk.units);
+    if merged.unindexed.is_empty() && merged.mismatched.is_empty() {
+        plan.units.extend(index_units(&index));
+        plan.read_path = ReadPath::Indexed;
+    } else {
+        let disagree = if merged.mismatched.is_empty() {
+            String::new()
+        } else {
+            format!(", and {} index entr(ies) disagree with the records", merged.mismatched.len())
+        };
+        plan.issues.push(ReadIssue::SummaryUnusable {
+            reason: format!(
+                "the summary indexes {} chunk(s); the data section holds {} more it does not index{disagree}",
+                index.chunk_indexes.len(),
+                merged.unindexed.len(),
+            ),
+        });
+        plan.issues.extend(merged.mismatched);
+        plan.issues.extend(walk.issues);
+        plan.units = merged.units;
+    }
+    plan.summary = Some(index);
+    Ok(plan)
 }
 
 fn bad(unit: Unit, reason: String) -> ReadIssue {
