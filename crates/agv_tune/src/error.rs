@@ -34,7 +34,7 @@ pub enum TuneError {
     TooFewWindows { windows: usize, needed: usize, window_travel_m: f64, more_m: f64 },
     /// The wheelbase is not determined: the logs hardly turn.
     #[error(
-        "the wheelbase is not identifiable: the logs turn by {turned_deg:.1}° in total (relative σ of E_b {relative_sd:.2e}); drive a curve or turn of at least {needed_deg:.0}°"
+        "the wheelbase is not identifiable: the logs turn by {turned_deg:.1}° in total (relative σ of E_b {relative_sd:.2e}); drive a curve or turn of at least {needed_deg:.0}°, or hold E_b at the logs' value and estimate k and E_d alone (`tune --hold-wheelbase`)"
     )]
     NoTurn { turned_deg: f64, relative_sd: f64, needed_deg: f64 },
     /// The wheel travel does not determine a parameter well enough.

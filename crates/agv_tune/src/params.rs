@@ -65,4 +65,9 @@ pub struct OdometricEstimate {
     /// Total travel and total absolute turn the windows hold.
     pub travel_m: f64,
     pub turned_rad: f64,
+    /// `E_b` was held at the logs' value, not estimated
+    /// (`TruthOptions::hold_wheelbase`): `wheelbase_scale` and
+    /// `effective_wheelbase_m` are that value with σ 0, and the
+    /// covariance's `E_b` row and column are 0.
+    pub wheelbase_held: bool,
 }

@@ -53,6 +53,26 @@
 //! step 2 on step 1's `E_d` is neglected). Intervals are Student-t with
 //! each fit's residual degrees of freedom.
 //!
+//! # Limits of the stated σ (measured; issue 11 left open on this)
+//!
+//! The quantisation dominates every window (6.3 mm counts) and the random
+//! walk shows only over many windows, so one run hardly determines
+//! `σ_w²`, and the σ of the long-range fit rests on it. On the unit
+//! test's runs (the simulator's noise model, 0.1 % per 0.1 s interval)
+//! the intervals cover 95 / 98 / 90.5 % (E_d / E_b / k, 200 runs); with
+//! twice that noise the σ of E_d and k are too small (mean squared
+//! normalised error about 2). On the simulator's `tune-laps` runs
+//! (`scripts/tune-experiment.sh`, 2026-12-21) they cover only 80 / 89.5 /
+//! 84.5 %, with mean normalised errors of −0.36 (E_d) and +0.57 (k): a
+//! systematic error of those runs that the model lacks, not yet found.
+//! Tried and measured, none good enough: σ_w² by REML (81.5 / 92.5 /
+//! 88.5 % on the simulator's runs; its maximum is at 0 in about half the
+//! runs), the upper end of its ½-log-likelihood interval (100 % on all
+//! three, σ twice too large); on the unit test's runs, its posterior
+//! mean under a flat prior, a delete-a-group jackknife (which breaks the
+//! telescoping chain) and Newey–West on the window scores (mean squared
+//! normalised errors 0.2 to 0.4, or far off).
+//!
 //! # Identifiability
 //!
 //! Straight lines give `N₁x₁ ≈ N₂x₂` in every window: the scale `x₁ + x₂`,
@@ -61,6 +81,9 @@
 //! heading fit's information matrix is ill-conditioned, when there are
 //! too few windows, or when a parameter's relative σ exceeds its limit in
 //! [`TruthOptions`].
+//! With [`TruthOptions::hold_wheelbase`] the wheelbase is held at the
+//! logs' value and straight runs determine `k` and `E_d` (the ratio of the
+//! counts at zero turn): a route that never turns needs no `E_b`.
 //!
 //! Invariants: pure; the runs must share one vehicle (the nominal
 //! geometry keys are compared exactly); headings are unwrapped sample to
@@ -107,6 +130,10 @@ pub struct TruthOptions {
     pub max_relative_sd_wheelbase: f64,
     /// Confidence of the intervals.
     pub confidence: f64,
+    /// Hold `E_b` at the logs' `geometry.wheelbase_scale` and estimate `k`
+    /// and `E_d` alone: what straight runs determine (module docs,
+    /// "Identifiability").
+    pub hold_wheelbase: bool,
 }
 
 impl Default for TruthOptions {
@@ -118,6 +145,7 @@ impl Default for TruthOptions {
             max_relative_sd_diameter_ratio: 1e-3,
             max_relative_sd_wheelbase: 5e-3,
             confidence: 0.95,
+            hold_wheelbase: false,
         }
     }
 }
@@ -290,6 +318,8 @@ struct GlsRow {
 struct GlsFit {
     beta: [f64; 2],
     cov: [[f64; 2]; 2],
+    /// The random variance the fit was made at.
+    sigma_w2: f64,
 }
 
 /// Solve the tridiagonal `Σ z = r` (diagonal `d`, off-diagonal `o`,
@@ -345,7 +375,7 @@ fn gls_at(rows: &[GlsRow], p: usize, sigma_w2: f64) -> Option<(GlsFit, f64)> {
     };
     let resid: Vec<f64> = rows.iter().map(|r| r.y - predict(r, beta)).collect();
     let zr = tridiagonal_solve(&d, &o, &resid)?;
-    Some((GlsFit { beta, cov }, dot(&resid, &zr)))
+    Some((GlsFit { beta, cov, sigma_w2 }, dot(&resid, &zr)))
 }
 
 /// Generalised least squares of `rows` (`p` = 1 or 2 unknowns), with the
@@ -369,111 +399,19 @@ fn gls(rows: &[GlsRow], p: usize, start: [f64; 2]) -> Option<GlsFit> {
     let (fit, chi2) = gls_at(rows, p, sigma_w2)?;
     let scale = (chi2 / dof).max(1.0);
     let cov = fit.cov.map(|row| row.map(|v| v * scale));
-    let fit = GlsFit { beta: fit.beta, cov };
+    let fit = GlsFit { cov, ..fit };
     fit.beta.iter().chain(fit.cov.iter().flatten()).all(|v| v.is_finite()).then_some(fit)
 }
 
-/// Estimate `k`, `E_d`, `E_b` from runs with ground truth (module docs).
-pub fn estimate(runs: &[TruthRun], options: &TruthOptions) -> Result<OdometricEstimate, TuneError> {
-    let geometry = common_geometry(runs)?;
-    let k_nominal = geometry.metres_per_count;
-    if !(k_nominal.is_finite() && k_nominal > 0.0 && geometry.wheelbase_m > 0.0) {
-        return Err(TuneError::IllConditioned {
-            what: "geometry",
-            detail: format!("metres_per_count {k_nominal}, wheelbase_m {}", geometry.wheelbase_m),
-        });
-    }
-    let mut all = Vec::new();
-    for (i, run) in runs.iter().enumerate() {
-        all.extend(windows(run, i, options.window_travel_m)?);
-    }
-    let m = all.len();
-    let travel_m: f64 = all.iter().map(|w| w.mean_counts * k_nominal).sum();
-    let turned_rad: f64 = all.iter().map(|w| w.turn_rad.abs()).sum();
+/// Step 2 (module docs): the along-track travel `= k |T|` of the windows
+/// given `E_d`; the fit and its number of windows.
+fn translation_fit(
+    all: &[Window],
+    e_d: f64,
+    k_nominal: f64,
+    options: &TruthOptions,
+) -> Result<(GlsFit, usize), TuneError> {
     let needed = options.min_windows.max(3);
-    // Straight lines only: say so first, whatever else is short.
-    if turned_rad.to_degrees() < MIN_TURN_DEG {
-        return Err(TuneError::NoTurn {
-            turned_deg: turned_rad.to_degrees(),
-            relative_sd: f64::INFINITY,
-            needed_deg: 90.0,
-        });
-    }
-    if m < needed {
-        return Err(TuneError::TooFewWindows {
-            windows: m,
-            needed,
-            window_travel_m: options.window_travel_m,
-            more_m: (needed - m) as f64 * options.window_travel_m * 1.05,
-        });
-    }
-
-    // Step 1: Δθ = N₁ x₁ − N₂ x₂ (eq. 5.4), ordinary least squares.
-    let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
-    for w in &all {
-        let (r1, r2) = (w.left_counts, -w.right_counts);
-        a11 += r1 * r1;
-        a12 += r1 * r2;
-        a22 += r2 * r2;
-        b1 += r1 * w.turn_rad;
-        b2 += r2 * w.turn_rad;
-    }
-    let turned_deg = turned_rad.to_degrees();
-    let Some(inv) = inverse_2x2(a11, a12, a22, MIN_RCOND) else {
-        return Err(TuneError::NoTurn { turned_deg, relative_sd: f64::INFINITY, needed_deg: 90.0 });
-    };
-    let ols = [inv[0][0] * b1 + inv[0][1] * b2, inv[1][0] * b1 + inv[1][1] * b2];
-    // Generalised least squares with the quantisation of the shared end
-    // samples (module docs): per end sample the heading error is
-    // x₁e₁ − x₂e₂, e uniform on a count, variance (x₁² + x₂²)/12.
-    let q1 = (ols[0] * ols[0] + ols[1] * ols[1]) / 12.0;
-    let heading_rows: Vec<GlsRow> = all
-        .iter()
-        .enumerate()
-        .map(|(j, w)| GlsRow {
-            a: [w.left_counts, -w.right_counts],
-            y: w.turn_rad,
-            travel_m: w.travel_m,
-            quantisation_own: 2.0 * q1,
-            quantisation_next: match all.get(j + 1) {
-                Some(n) if adjacent(w, n) => -q1,
-                _ => 0.0,
-            },
-        })
-        .collect();
-    let turned_deg = turned_rad.to_degrees();
-    let Some(fit1) = gls(&heading_rows, 2, ols) else {
-        return Err(TuneError::NoTurn { turned_deg, relative_sd: f64::INFINITY, needed_deg: 90.0 });
-    };
-    let [x1, x2] = fit1.beta;
-    let cov_x = fit1.cov;
-    let dof1 = m - 2;
-    // The scale x₁ + x₂ = 2k/W is what turning determines: its relative σ
-    // is the wheelbase's (to first order).
-    let sum = x1 + x2;
-    let sd_sum = (cov_x[0][0] + 2.0 * cov_x[0][1] + cov_x[1][1]).max(0.0).sqrt();
-    let rel_sum = sd_sum / sum;
-    if !(sum > 0.0 && rel_sum <= options.max_relative_sd_wheelbase) {
-        let needed_deg = if rel_sum.is_finite() && turned_deg > 1.0 {
-            (turned_deg * rel_sum / options.max_relative_sd_wheelbase).max(90.0)
-        } else {
-            90.0
-        };
-        return Err(TuneError::NoTurn {
-            turned_deg,
-            relative_sd: rel_sum,
-            needed_deg: needed_deg.ceil(),
-        });
-    }
-    if !(x1 > 0.0 && x2 > 0.0) {
-        return Err(TuneError::IllConditioned {
-            what: "heading fit",
-            detail: format!("c₁/W = {x1:e}, c₂/W = {x2:e}, rcond {:e}", rcond_2x2(a11, a12, a22)),
-        });
-    }
-    let e_d = x2 / x1;
-
-    // Step 2: along-track travel = k |T| given E_d.
     let (c1, c2) = (2.0 / (1.0 + e_d), 2.0 * e_d / (1.0 + e_d));
     // Windows that hardly translate (turns on the spot) carry no
     // information on k; left in, their zero residuals would shrink s².
@@ -527,48 +465,267 @@ pub fn estimate(runs: &[TruthRun], options: &TruthOptions) -> Result<OdometricEs
         what: "translation fit",
         detail: format!("{m2} windows"),
     })?;
-    let k = fit2.beta[0];
-    let dof2 = m2 - 1;
-    let var_k = fit2.cov[0][0];
+    Ok((fit2, m2))
+}
 
-    // (k, E_d, E_b) and their covariance (first order).
-    let w_eff = 2.0 * k / sum;
-    let e_b = w_eff / geometry.wheelbase_m;
-    let cov_in =
-        [[var_k, 0.0, 0.0], [0.0, cov_x[0][0], cov_x[0][1]], [0.0, cov_x[1][0], cov_x[1][1]]];
-    let db = -2.0 * k / (sum * sum) / geometry.wheelbase_m;
-    let jac = [
-        [1.0, 0.0, 0.0],
-        [0.0, -x2 / (x1 * x1), 1.0 / x1],
-        [2.0 / sum / geometry.wheelbase_m, db, db],
+/// The point estimate of one set of windows.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Point {
+    metres_per_count: f64,
+    diameter_ratio: f64,
+    wheelbase_scale: f64,
+    /// Covariance of (k, E_d, E_b), first order.
+    covariance: [[f64; 3]; 3],
+    /// Residual degrees of freedom of the heading and translation fits.
+    heading_dof: usize,
+    translation_dof: usize,
+    /// Windows of the translation fit.
+    translation_windows: usize,
+}
+
+impl Point {
+    fn values(&self) -> [f64; 3] {
+        [self.metres_per_count, self.diameter_ratio, self.wheelbase_scale]
+    }
+}
+
+/// Steps 1 and 2 (module docs) on `all`, with the identifiability checks
+/// that the fits themselves give (the heading fit's scale, the signs).
+fn point(
+    all: &[Window],
+    geometry: &Geometry,
+    options: &TruthOptions,
+    turned_deg: f64,
+) -> Result<Point, TuneError> {
+    if options.hold_wheelbase {
+        return point_held(all, geometry, options);
+    }
+    let k_nominal = geometry.metres_per_count;
+    let no_turn = || TuneError::NoTurn { turned_deg, relative_sd: f64::INFINITY, needed_deg: 90.0 };
+    // Step 1: Δθ = N₁ x₁ − N₂ x₂ (eq. 5.4), ordinary least squares.
+    let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for w in all {
+        let (r1, r2) = (w.left_counts, -w.right_counts);
+        a11 += r1 * r1;
+        a12 += r1 * r2;
+        a22 += r2 * r2;
+        b1 += r1 * w.turn_rad;
+        b2 += r2 * w.turn_rad;
+    }
+    let inv = inverse_2x2(a11, a12, a22, MIN_RCOND).ok_or_else(no_turn)?;
+    let ols = [inv[0][0] * b1 + inv[0][1] * b2, inv[1][0] * b1 + inv[1][1] * b2];
+    // Generalised least squares with the quantisation of the shared end
+    // samples (module docs): per end sample the heading error is
+    // x₁e₁ − x₂e₂, e uniform on a count, variance (x₁² + x₂²)/12.
+    let q1 = (ols[0] * ols[0] + ols[1] * ols[1]) / 12.0;
+    let heading_rows: Vec<GlsRow> = all
+        .iter()
+        .enumerate()
+        .map(|(j, w)| GlsRow {
+            a: [w.left_counts, -w.right_counts],
+            y: w.turn_rad,
+            travel_m: w.travel_m,
+            quantisation_own: 2.0 * q1,
+            quantisation_next: match all.get(j + 1) {
+                Some(n) if adjacent(w, n) => -q1,
+                _ => 0.0,
+            },
+        })
+        .collect();
+    let fit1 = gls(&heading_rows, 2, ols).ok_or_else(no_turn)?;
+    let [x1, x2] = fit1.beta;
+    let cov_x = fit1.cov;
+    // The scale x₁ + x₂ = 2k/W is what turning determines: its relative σ
+    // (the fit's own, a first check before the jackknife) is the
+    // wheelbase's to first order.
+    let sum = x1 + x2;
+    let sd_sum = (cov_x[0][0] + 2.0 * cov_x[0][1] + cov_x[1][1]).max(0.0).sqrt();
+    let rel_sum = sd_sum / sum;
+    if !(sum > 0.0 && rel_sum <= options.max_relative_sd_wheelbase) {
+        return Err(no_turn_needing(turned_deg, rel_sum, options));
+    }
+    if !(x1 > 0.0 && x2 > 0.0) {
+        return Err(TuneError::IllConditioned {
+            what: "heading fit",
+            detail: format!("c₁/W = {x1:e}, c₂/W = {x2:e}, rcond {:e}", rcond_2x2(a11, a12, a22)),
+        });
+    }
+    let e_d = x2 / x1;
+    // Step 2: along-track travel = k |T| given E_d.
+    let (fit2, m2) = translation_fit(all, e_d, k_nominal, options)?;
+    let k = fit2.beta[0];
+    // (k, E_d, E_b) and their covariance, first order (the small
+    // dependence of step 2 on step 1's E_d neglected).
+    let w_b = geometry.wheelbase_m;
+    let cov_in = [
+        [fit2.cov[0][0], 0.0, 0.0],
+        [0.0, cov_x[0][0], cov_x[0][1]],
+        [0.0, cov_x[1][0], cov_x[1][1]],
     ];
-    let cov = sandwich(&jac, &cov_in);
+    let db = -2.0 * k / (sum * sum) / w_b;
+    let jac = [[1.0, 0.0, 0.0], [0.0, -x2 / (x1 * x1), 1.0 / x1], [2.0 / sum / w_b, db, db]];
+    Ok(Point {
+        metres_per_count: k,
+        diameter_ratio: e_d,
+        wheelbase_scale: 2.0 * k / sum / w_b,
+        covariance: sandwich(&jac, &cov_in),
+        heading_dof: all.len() - 2,
+        translation_dof: m2 - 1,
+        translation_windows: m2,
+    })
+}
+
+/// [`TuneError::NoTurn`] with the turn that would bring E_b's relative σ
+/// to its limit.
+fn no_turn_needing(turned_deg: f64, relative_sd: f64, options: &TruthOptions) -> TuneError {
+    let needed_deg = if relative_sd.is_finite() && turned_deg > 1.0 {
+        (turned_deg * relative_sd / options.max_relative_sd_wheelbase).max(90.0)
+    } else {
+        90.0
+    };
+    TuneError::NoTurn { turned_deg, relative_sd, needed_deg: needed_deg.ceil() }
+}
+
+/// `E_b` held at the logs' value ([`TruthOptions::hold_wheelbase`]): `k`
+/// from the translation fit (step 2), then, with the heading scale
+/// `s = x₁ + x₂ = 2k/(W_b E_b)` fixed, `x₁` from the heading windows
+/// `Δθ + N₂ s = (N₁ + N₂) x₁` (eq. 5.4 with `x₂ = s − x₁`) and
+/// `E_d = (s − x₁)/x₁`; three rounds, since step 2 takes `E_d`. On a
+/// straight, `E_d ≈ N₁/N₂` whatever `s`.
+fn point_held(
+    all: &[Window],
+    geometry: &Geometry,
+    options: &TruthOptions,
+) -> Result<Point, TuneError> {
+    let k_nominal = geometry.metres_per_count;
+    let w_eff = geometry.wheelbase_m * geometry.wheelbase_scale;
+    let ill = |detail: String| TuneError::IllConditioned { what: "heading fit", detail };
+    let mut e_d = geometry.diameter_ratio;
+    let mut out = None;
+    for _ in 0..3 {
+        let (fit2, m2) = translation_fit(all, e_d, k_nominal, options)?;
+        let k = fit2.beta[0];
+        let s = 2.0 * k / w_eff;
+        let x1_prior = s / (1.0 + e_d);
+        let q1 = (x1_prior * x1_prior + (s - x1_prior) * (s - x1_prior)) / 12.0;
+        let rows: Vec<GlsRow> = all
+            .iter()
+            .enumerate()
+            .map(|(j, w)| GlsRow {
+                a: [w.left_counts + w.right_counts, 0.0],
+                y: w.turn_rad + w.right_counts * s,
+                travel_m: w.travel_m,
+                quantisation_own: 2.0 * q1,
+                quantisation_next: match all.get(j + 1) {
+                    Some(n) if adjacent(w, n) => -q1,
+                    _ => 0.0,
+                },
+            })
+            .collect();
+        let saa: f64 = rows.iter().map(|r| r.a[0] * r.a[0]).sum();
+        let x1_ols = rows.iter().map(|r| r.a[0] * r.y).sum::<f64>() / saa;
+        let fit1 = gls(&rows, 1, [x1_ols, 0.0])
+            .ok_or_else(|| ill(format!("{} windows, E_b held", all.len())))?;
+        let x1 = fit1.beta[0];
+        if !(x1 > 0.0 && x1 < s) {
+            return Err(ill(format!("c₁/W = {x1:e} outside (0, {s:e})")));
+        }
+        e_d = (s - x1) / x1;
+        // E_d = s/x₁ − 1 with x₁ = x₁(s): dx₁/ds is the same linear
+        // estimator applied to y = N₂, at the same weights.
+        let sens: Vec<GlsRow> =
+            rows.iter().zip(all).map(|(r, w)| GlsRow { y: w.right_counts, ..*r }).collect();
+        let g = gls_at(&sens, 1, fit1.sigma_w2)
+            .ok_or_else(|| ill("the sensitivity to the scale".into()))?
+            .0
+            .beta[0];
+        let var_k = fit2.cov[0][0];
+        let var_s = (2.0 / w_eff).powi(2) * var_k;
+        let (ded_dx1, ded_ds) = (-s / (x1 * x1), 1.0 / x1 - s * g / (x1 * x1));
+        let var_ed = ded_dx1 * ded_dx1 * fit1.cov[0][0] + ded_ds * ded_ds * var_s;
+        let cov_k_ed = ded_ds * (2.0 / w_eff) * var_k;
+        out = Some(Point {
+            metres_per_count: k,
+            diameter_ratio: e_d,
+            wheelbase_scale: geometry.wheelbase_scale,
+            covariance: [[var_k, cov_k_ed, 0.0], [cov_k_ed, var_ed, 0.0], [0.0, 0.0, 0.0]],
+            heading_dof: all.len() - 1,
+            translation_dof: m2 - 1,
+            translation_windows: m2,
+        });
+    }
+    out.ok_or_else(|| ill("no round".into()))
+}
+
+/// Estimate `k`, `E_d`, `E_b` from runs with ground truth (module docs).
+///
+/// [`point`] on all windows, with its first-order covariance.
+pub fn estimate(runs: &[TruthRun], options: &TruthOptions) -> Result<OdometricEstimate, TuneError> {
+    let geometry = common_geometry(runs)?;
+    let k_nominal = geometry.metres_per_count;
+    if !(k_nominal.is_finite() && k_nominal > 0.0 && geometry.wheelbase_m > 0.0) {
+        return Err(TuneError::IllConditioned {
+            what: "geometry",
+            detail: format!("metres_per_count {k_nominal}, wheelbase_m {}", geometry.wheelbase_m),
+        });
+    }
+    let mut all = Vec::new();
+    for (i, run) in runs.iter().enumerate() {
+        all.extend(windows(run, i, options.window_travel_m)?);
+    }
+    let m = all.len();
+    let travel_m: f64 = all.iter().map(|w| w.mean_counts * k_nominal).sum();
+    let turned_rad: f64 = all.iter().map(|w| w.turn_rad.abs()).sum();
+    let turned_deg = turned_rad.to_degrees();
+    let needed = options.min_windows.max(3);
+    // Straight lines only: say so first, whatever else is short.
+    if !options.hold_wheelbase && turned_deg < MIN_TURN_DEG {
+        return Err(TuneError::NoTurn { turned_deg, relative_sd: f64::INFINITY, needed_deg: 90.0 });
+    }
+    if m < needed {
+        return Err(TuneError::TooFewWindows {
+            windows: m,
+            needed,
+            window_travel_m: options.window_travel_m,
+            more_m: (needed - m) as f64 * options.window_travel_m * 1.05,
+        });
+    }
+    let full = point(&all, &geometry, options, turned_deg)?;
+
+    let cov = full.covariance;
     let sd = |i: usize| cov[i][i].max(0.0).sqrt();
     let conf = options.confidence;
     let ill = |what: &'static str| TuneError::IllConditioned {
         what,
-        detail: format!("estimate or σ not finite (rcond {:e})", rcond_2x2(a11, a12, a22)),
+        detail: "estimate or σ not finite".into(),
     };
+    let [k, e_d, e_b] = full.values();
+    let (dof1, dof2) = (full.heading_dof, full.translation_dof);
     let metres_per_count =
         Estimate::with_interval(k, sd(0), dof2, conf).ok_or_else(|| ill("metres_per_count"))?;
     let diameter_ratio =
         Estimate::with_interval(e_d, sd(1), dof1, conf).ok_or_else(|| ill("diameter_ratio"))?;
-    let dof_b = dof1.min(dof2);
-    let wheelbase_scale =
-        Estimate::with_interval(e_b, sd(2), dof_b, conf).ok_or_else(|| ill("wheelbase_scale"))?;
-    let effective_wheelbase_m =
-        Estimate::with_interval(w_eff, sd(2) * geometry.wheelbase_m, dof_b, conf)
-            .ok_or_else(|| ill("effective wheelbase"))?;
+    let held = options.hold_wheelbase;
+    let wheelbase_scale = if held {
+        Estimate { value: e_b, sd: 0.0, lo: e_b, hi: e_b }
+    } else {
+        Estimate::with_interval(e_b, sd(2), dof1.min(dof2), conf)
+            .ok_or_else(|| ill("wheelbase_scale"))?
+    };
+    let w_b = geometry.wheelbase_m;
+    let effective_wheelbase_m = Estimate {
+        value: wheelbase_scale.value * w_b,
+        sd: wheelbase_scale.sd * w_b,
+        lo: wheelbase_scale.lo * w_b,
+        hi: wheelbase_scale.hi * w_b,
+    };
 
     // Identifiability: refuse what the data does not determine.
-    let rel_b = wheelbase_scale.relative_sd();
-    if rel_b.is_nan() || rel_b > options.max_relative_sd_wheelbase {
-        let needed_deg = (turned_deg * rel_b / options.max_relative_sd_wheelbase).max(90.0);
-        return Err(TuneError::NoTurn {
-            turned_deg,
-            relative_sd: rel_b,
-            needed_deg: needed_deg.ceil(),
-        });
+    if !held {
+        let rel_b = wheelbase_scale.relative_sd();
+        if rel_b.is_nan() || rel_b > options.max_relative_sd_wheelbase {
+            return Err(no_turn_needing(turned_deg, rel_b, options));
+        }
     }
     for (parameter, est, limit) in [
         ("diameter_ratio (E_d)", &diameter_ratio, options.max_relative_sd_diameter_ratio),
@@ -589,9 +746,10 @@ pub fn estimate(runs: &[TruthRun], options: &TruthOptions) -> Result<OdometricEs
         covariance: cov,
         confidence: conf,
         heading_windows: m,
-        translation_windows: m2,
+        translation_windows: full.translation_windows,
         travel_m,
         turned_rad,
+        wheelbase_held: held,
     })
 }
 
@@ -616,8 +774,10 @@ mod tests {
 
     /// Drive `legs` of (speed m/s, curvature 1/m, seconds) in 0.1 s frames
     /// with true per-count distances `c1`, `c2` and wheelbase `w`;
-    /// encoder counts are the floor of the true rotation, plus a random
-    /// per-frame travel error of σ `sigma` on each wheel.
+    /// encoder counts are the floor of the wheels' rotation, and the
+    /// ground travel departs from the rotation by a random per-frame
+    /// fraction of σ `sigma` on each wheel (the simulator's
+    /// `random_travel_sigma`).
     fn drive(
         legs: &[(f64, f64, f64)],
         c1: f64,
@@ -628,14 +788,17 @@ mod tests {
     ) -> Vec<CountedPose> {
         let mut noise = Noise(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
         let mut pose = Pose::new(0.0, 0.0, 0.0);
-        let (mut r1, mut r2) = (0.3, 0.7); // fractional counts at the start
+        // The wheels' fractional counts at the start.
+        let (mut r1, mut r2) = (noise.uniform(), noise.uniform());
         let mut out =
             vec![CountedPose { stamp_ns: 0, left_counts: 0, right_counts: 0, true_pose: pose }];
         let mut t = 0u64;
         for &(v, k, secs) in legs {
             for _ in 0..(secs / 0.1).round() as usize {
-                let d1 = v * 0.1 * (1.0 + 0.5 * w * k) * (1.0 + sigma * noise.gaussian());
-                let d2 = v * 0.1 * (1.0 - 0.5 * w * k) * (1.0 + sigma * noise.gaussian());
+                let roll1 = v * 0.1 * (1.0 + 0.5 * w * k);
+                let roll2 = v * 0.1 * (1.0 - 0.5 * w * k);
+                let d1 = roll1 * (1.0 + sigma * noise.gaussian());
+                let d2 = roll2 * (1.0 + sigma * noise.gaussian());
                 let dth = (d1 - d2) / w;
                 let chord = 0.5 * (d1 + d2) * sinc(0.5 * dth);
                 let mid = pose.heading_rad + 0.5 * dth;
@@ -644,8 +807,8 @@ mod tests {
                     y_m: pose.y_m + chord * mid.sin(),
                     heading_rad: agv_types::angle::wrap_two_pi(pose.heading_rad + dth),
                 };
-                r1 += d1 / c1;
-                r2 += d2 / c2;
+                r1 += roll1 / c1;
+                r2 += roll2 / c2;
                 t += 100_000_000;
                 out.push(CountedPose {
                     stamp_ns: t,
@@ -683,7 +846,7 @@ mod tests {
         for seed in 0..seeds {
             let tour = [TOUR, TOUR].concat();
             let est = estimate(
-                &[run("a", drive(&tour, c1, c2, w, 0.002, seed))],
+                &[run("a", drive(&tour, c1, c2, w, 0.001, seed))],
                 &TruthOptions::default(),
             )
             .unwrap();
@@ -700,6 +863,41 @@ mod tests {
         // 95 % intervals: at least 32 of 40 (a loose check; the issue's
         // measurement is the seeded experiment in scripts/).
         assert!(covered.iter().all(|&c| c >= 32), "{covered:?}");
+    }
+
+    /// The mean of `((estimate − truth)/σ)²` over seeds: 1 when σ is right.
+    fn mean_square_z(samples: &[(Estimate, f64)]) -> f64 {
+        samples.iter().map(|(e, t)| ((e.value - t) / e.sd).powi(2)).sum::<f64>()
+            / samples.len() as f64
+    }
+
+    #[test]
+    fn straight_runs_with_the_wheelbase_held_give_k_and_e_d() {
+        let g = Geometry::default();
+        let (e_d, k) = (1.003, g.metres_per_count * 0.998);
+        let (c1, c2) = (k * 2.0 / (1.0 + e_d), k * 2.0 * e_d / (1.0 + e_d));
+        let options = TruthOptions { hold_wheelbase: true, ..TruthOptions::default() };
+        let (mut d, mut m) = (Vec::new(), Vec::new());
+        for seed in 0..60 {
+            // 40 m on one straight, no turn at all.
+            let legs = [(0.2, 0.0, 200.0)];
+            let samples = drive(&legs, c1, c2, g.wheelbase_m, 0.001, 500 + seed);
+            let est = estimate(&[run("straight.mcap", samples)], &options).unwrap();
+            assert!(est.wheelbase_held);
+            assert_eq!(est.wheelbase_scale.value, g.wheelbase_scale);
+            assert_eq!(est.wheelbase_scale.sd, 0.0);
+            assert!((est.diameter_ratio.value / e_d - 1.0).abs() < 5e-4, "{est:?}");
+            assert!((est.metres_per_count.value / k - 1.0).abs() < 5e-4, "{est:?}");
+            d.push((est.diameter_ratio, e_d));
+            m.push((est.metres_per_count, k));
+        }
+        for (name, z2) in [("E_d", mean_square_z(&d)), ("k", mean_square_z(&m))] {
+            assert!((0.6..=1.6).contains(&z2), "{name}: mean square z {z2}");
+        }
+        // Without the hold, the same run is refused, naming the way out.
+        let samples = drive(&[(0.2, 0.0, 100.0)], c1, c2, g.wheelbase_m, 0.0, 1);
+        let e = estimate(&[run("straight.mcap", samples)], &TruthOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("--hold-wheelbase"), "{e}");
     }
 
     #[test]

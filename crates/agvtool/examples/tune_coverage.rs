@@ -32,6 +32,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     for (key, t, target) in params {
         let mut errors = Vec::new();
+        let mut z = Vec::new();
         let mut covered = 0u64;
         for r in &reports {
             let e = &r["truth"][key];
@@ -41,6 +42,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 e["hi"].as_f64().ok_or("hi")?,
             );
             errors.push(value / t - 1.0);
+            z.push((value - t) / e["sd"].as_f64().ok_or("sd")?);
             covered += u64::from((lo..=hi).contains(&t));
         }
         let n = errors.len() as f64;
@@ -49,6 +51,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let max = errors.iter().fold(0.0f64, |m, e| m.max(e.abs()));
         let within = errors.iter().filter(|e| e.abs() <= target).count() as u64;
         let cov = Proportion::new(covered, errors.len() as u64);
+        // (value − truth)/σ: mean ≈ 0 and mean square ≈ 1 when σ is right
+        // (a mean square above 1: σ too small, intervals too narrow).
+        let z_mean = z.iter().sum::<f64>() / n;
+        let z2 = z.iter().map(|v| v * v).sum::<f64>() / n;
         println!(
             "{key:<17} {t:<11.7} {mean:+.3e}   {rms:.3e}    {max:.3e}    {within}/{} ≤ {:.2} %     {}/{} = {:.1} % [{:.1}, {:.1}] %",
             errors.len(),
@@ -59,6 +65,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             100.0 * cov.ci_low,
             100.0 * cov.ci_high
         );
+        println!("{:<17} (value − truth)/σ: mean {z_mean:+.3}, mean square {z2:.3}", "");
     }
     Ok(())
 }

@@ -34,6 +34,7 @@ Examples:
   agvtool simulate data/scenarios/umbmark-ccw.toml --seeds 1..5 -o runs/
   agvtool tune runs/ -o tuned.toml                 (against ground truth)
   agvtool tune runs/ -o tuned.toml --umbmark       (Borenstein & Feng's UMBmark)
+  agvtool tune straight/ -o tuned.toml --hold-wheelbase  (straight runs: k and E_d, E_b held)
   agvtool tune rig/ -o tuned.toml --fixes          (no truth: the corrections' headings)
   agvtool simulate data/scenarios/umbmark-cw.toml --seeds 1..5 --patch tuned.toml -o after/
   agvtool replay run.mcap --patch tuned.toml
@@ -67,6 +68,11 @@ pub struct TuneArgs {
     /// are combined. E_b needs turns between two boards.
     #[arg(long)]
     pub fixes: bool,
+    /// Against ground truth, hold E_b at the logs' `wheelbase_scale` and
+    /// estimate `metres_per_count` and `diameter_ratio` alone: what
+    /// straight runs determine (a route without turns needs no E_b).
+    #[arg(long, conflicts_with_all = ["fixes", "umbmark"])]
+    pub hold_wheelbase: bool,
     /// The UMBmark square's side (m), for the paper's formulas.
     #[arg(long, value_name = "METRES", default_value_t = 4.0)]
     pub side: f64,
@@ -275,7 +281,11 @@ pub fn run(args: TuneArgs) -> Result<Outcome> {
     } else {
         let runs: Vec<TruthRun> = inputs.iter().map(truth_run).collect::<Result<_>>()?;
         let geometry = agv_tune::truth::common_geometry(&runs)?;
-        let options = TruthOptions { window_travel_m: args.window, ..TruthOptions::default() };
+        let options = TruthOptions {
+            window_travel_m: args.window,
+            hold_wheelbase: args.hold_wheelbase,
+            ..TruthOptions::default()
+        };
         let e = agv_tune::truth::estimate(&runs, &options)?;
         println!(
             "odometric calibration against ground truth (Antonelli et al. 2005) from {} log(s): {} heading and {} translation windows, {:.1} m, {:.0}° turned",
@@ -295,17 +305,24 @@ pub fn run(args: TuneArgs) -> Result<Outcome> {
             interval(&e.diameter_ratio),
             geometry.diameter_ratio
         );
-        println!(
-            "  wheelbase_scale  {}   (logs: {}; effective wheelbase {:.5} m)",
-            interval(&e.wheelbase_scale),
-            geometry.wheelbase_scale,
-            e.effective_wheelbase_m.value
-        );
-        let patch = vec![
+        let mut patch = vec![
             ("geometry.metres_per_count".to_string(), e.metres_per_count.value),
             ("geometry.diameter_ratio".to_string(), e.diameter_ratio.value),
-            ("geometry.wheelbase_scale".to_string(), e.wheelbase_scale.value),
         ];
+        if e.wheelbase_held {
+            println!(
+                "  wheelbase_scale  held at the logs' {} (--hold-wheelbase; not in the patch)",
+                geometry.wheelbase_scale
+            );
+        } else {
+            println!(
+                "  wheelbase_scale  {}   (logs: {}; effective wheelbase {:.5} m)",
+                interval(&e.wheelbase_scale),
+                geometry.wheelbase_scale,
+                e.effective_wheelbase_m.value
+            );
+            patch.push(("geometry.wheelbase_scale".to_string(), e.wheelbase_scale.value));
+        }
         (patch, Some(e), None)
     };
 
