@@ -8,9 +8,16 @@
 //! * `E_d = (Δg₂/Δn₂) / (Δg₁/Δn₁)` over the trailing [`TRUE_WINDOW_M`] of
 //!   travel (so that a tyre change is followed), `g` the true ground
 //!   travel and `n` the unwrapped counts of each wheel;
-//! * `E_b = (Δg₁ − Δg₂) / (Δθ W_b)` over the whole run (eq. 5.4 with the
+//! * `E_b = (Δg₁ − Δg₂) / (Δθ W_b λ)` over the whole run (eq. 5.4 with the
 //!   true travels, θ clockwise), only once the run has turned by at least
 //!   [`MIN_TURN_RAD`] (straight lines do not determine the wheelbase).
+//!   `λ` is the wheels' true mean travel per count over the trailing
+//!   window divided by the configured `k` (`metres_per_count`): the core
+//!   holds `k` and adapts E_d and E_b only, so when one wheel's diameter
+//!   changes (a tyre change) the mean travel per count moves by `λ` and
+//!   the core's turns come out right only with `E_b / λ`. That, not the
+//!   physical wheelbase ratio, is the value the core's E_b claims
+//!   (`λ = 1` while `k` is right).
 //!
 //! The per-log normalised estimation error squared, `(ê − e)²/σ²`, is
 //! taken at the last frame; over N logs its mean should lie within the
@@ -80,6 +87,7 @@ struct Travelled {
 pub struct AdaptationTracker {
     counter_bits: u32,
     wheelbase_m: f64,
+    metres_per_count: f64,
     previous_encoders: Option<EncoderSample>,
     counts: (i64, i64),
     /// Unwrapped true heading and the last wrapped one.
@@ -89,8 +97,9 @@ pub struct AdaptationTracker {
 }
 
 impl AdaptationTracker {
-    pub fn new(counter_bits: u32, wheelbase_m: f64) -> Self {
-        Self { counter_bits, wheelbase_m, ..Self::default() }
+    /// From the configured geometry: the counter width, `W_b` and `k`.
+    pub fn new(counter_bits: u32, wheelbase_m: f64, metres_per_count: f64) -> Self {
+        Self { counter_bits, wheelbase_m, metres_per_count, ..Self::default() }
     }
 
     /// One frame: its encoders, the core's claim (if adapting) and the
@@ -139,10 +148,14 @@ impl AdaptationTracker {
         let left = per_count(now.left_m - start.left_m, now.left_counts - start.left_counts)?;
         let right = per_count(now.right_m - start.right_m, now.right_counts - start.right_counts)?;
         let turn = now.heading_rad - first.heading_rad;
-        let true_wheelbase_scale =
-            (turn.abs() >= MIN_TURN_RAD && self.wheelbase_m > 0.0).then(|| {
+        let lambda = 0.5 * (left + right) / self.metres_per_count;
+        let true_wheelbase_scale = (turn.abs() >= MIN_TURN_RAD
+            && self.wheelbase_m > 0.0
+            && lambda.is_finite()
+            && lambda > 0.0)
+            .then(|| {
                 ((now.left_m - first.left_m) - (now.right_m - first.right_m))
-                    / (turn * self.wheelbase_m)
+                    / (turn * self.wheelbase_m * lambda)
             });
         Some(AdaptationRecord {
             stamp_ns: truth.stamp_ns,
@@ -175,8 +188,13 @@ mod tests {
     #[test]
     fn the_true_factors_come_back_from_travel_and_counts() {
         let (w_true, w_b) = (0.51, 0.5);
-        let mut t = AdaptationTracker::new(16, w_b);
         let (m1, m2) = (1e-4, 1.003e-4);
+        // The configured k is the true mean travel per count (λ = 1).
+        let mut t = AdaptationTracker::new(16, w_b, 0.5 * (m1 + m2));
+        // A configured k 0.2 % short of the true mean (λ = 1.002, as after
+        // a tyre change): the core's E_b must absorb 1/λ.
+        let mut short = AdaptationTracker::new(16, w_b, 0.5 * (m1 + m2) / 1.002);
+        let mut short_last = None;
         let (r, dphi) = (2.0, 0.002);
         let mut last = None;
         for k in 0..5000u64 {
@@ -197,17 +215,20 @@ mod tests {
                 right_wheel_distance_m: Some(g2),
             };
             last = t.frame(&enc, Some(state(1.003, 1e-3)), Some(&truth)).or(last);
+            short_last = short.frame(&enc, Some(state(1.003, 1e-3)), Some(&truth)).or(short_last);
         }
         let rec = last.expect("a record once 5 m are travelled");
         assert!((rec.true_diameter_ratio - 1.003).abs() < 2e-5, "{rec:?}");
         let e_b = rec.true_wheelbase_scale.expect("the run turned");
         assert!((e_b - w_true / w_b).abs() < 1e-3, "{e_b}");
+        let e_b_short = short_last.and_then(|r| r.true_wheelbase_scale).expect("the run turned");
+        assert!((e_b_short * 1.002 - e_b).abs() < 1e-9, "{e_b_short} vs {e_b}");
         assert!(rec.nees_diameter_ratio().unwrap() < 1e-3);
         // A claim 2 σ off has NEES 4.
         let off = AdaptationRecord { claimed: state(1.003 + 2e-3, 1e-3), ..rec };
         assert!((off.nees_diameter_ratio().unwrap() - 4.0).abs() < 0.1);
         // No adaptation or no wheel truth: nothing.
-        let mut t = AdaptationTracker::new(16, w_b);
+        let mut t = AdaptationTracker::new(16, w_b, 1e-4);
         let enc = EncoderSample { stamp_ns: 0, left_counter: 0, right_counter: 0 };
         let bare = TruthSample { left_wheel_distance_m: None, ..TruthSample::default() };
         assert_eq!(t.frame(&enc, Some(state(1.0, 1e-3)), Some(&bare)), None);

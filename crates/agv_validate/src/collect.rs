@@ -427,6 +427,7 @@ impl Sink for Collector {
         self.adaptation = crate::adaptation::AdaptationTracker::new(
             scene.config.geometry.counter_bits,
             scene.config.geometry.wheelbase_m,
+            scene.config.geometry.metres_per_count,
         );
         self.spike_threshold_m = scene.config.sonar.spike_threshold_m;
         self.observations.source = scene.source.to_string();

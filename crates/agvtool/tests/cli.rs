@@ -808,6 +808,57 @@ mod tune {
         assert!(!again.exists());
     }
 
+    /// `--hold-wheelbase`: straight runs give k and E_d (the §8.10.1
+    /// vehicle: left wheel 0.3 % small, so E_d = 1/0.997 and k = 0.9985 of
+    /// the nominal 6.31 mm), E_b stays out of the patch.
+    #[test]
+    fn straight_runs_calibrate_k_and_e_d_with_the_wheelbase_held() {
+        let dir = tempfile::tempdir().unwrap();
+        let src =
+            std::fs::read_to_string(root().join("data/scenarios/section-8.10.1-uncorrected.toml"))
+                .unwrap()
+                .replace("\"../boards/", &format!("\"{}/", root().join("data/boards").display()))
+                .replace("\"LF,F,0.2,0.0,5.0,0.0\"", "\"LF,F,0.2,0.0,20.0,0.0\"")
+                .replace("duration_s = 40.0", "duration_s = 110.0")
+                .replace("amplitude = 0.01", "amplitude = 0.0");
+        let scenario = dir.path().join("straight-20m.toml");
+        std::fs::write(&scenario, src).unwrap();
+        let runs = dir.path().join("runs");
+        let o = agvtool(&[
+            "simulate",
+            scenario.to_str().unwrap(),
+            "--seeds",
+            "1..2",
+            "-o",
+            &format!("{}/", runs.display()),
+        ]);
+        assert_eq!(code(&o), 0, "{:?}", text(&o));
+        let patch = dir.path().join("k.toml");
+        let json = dir.path().join("k.json");
+        let o = agvtool(&[
+            "tune",
+            runs.to_str().unwrap(),
+            "--hold-wheelbase",
+            "-o",
+            patch.to_str().unwrap(),
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        let (out, err) = text(&o);
+        assert_eq!(code(&o), 0, "{out}{err}");
+        assert!(out.contains("held at the logs'"), "{out}");
+        let text = std::fs::read_to_string(&patch).unwrap();
+        assert!(text.contains("metres_per_count") && text.contains("diameter_ratio"), "{text}");
+        assert!(!text.contains("wheelbase_scale"), "{text}");
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        let t = &v["truth"];
+        assert_eq!(t["wheelbase_held"], true, "{t}");
+        let value = |key: &str| t[key]["value"].as_f64().unwrap();
+        assert!((value("diameter_ratio") * 0.997 - 1.0).abs() < 3e-4, "{t}");
+        assert!((value("metres_per_count") / (0.00631 * 0.9985) - 1.0).abs() < 1e-3, "{t}");
+    }
+
     #[test]
     fn bad_input_is_refused_naming_it_and_nothing_is_written() {
         let dir = tempfile::tempdir().unwrap();
@@ -846,7 +897,15 @@ mod tune {
             straight.to_str().unwrap(),
         ]);
         assert_eq!(code(&o), 0, "{:?}", text(&o));
-        refused(&[straight.to_str().unwrap()], &["wheelbase is not identifiable", "drive a curve"]);
+        refused(
+            &[straight.to_str().unwrap()],
+            &["wheelbase is not identifiable", "drive a curve", "--hold-wheelbase"],
+        );
+        // Holding E_b, the 5 m run is still too short to say E_d and k.
+        refused(
+            &[straight.to_str().unwrap(), "--hold-wheelbase"],
+            &["too little motion", "m more"],
+        );
         // Logs of two vehicles.
         let patch = dir.path().join("p.toml");
         std::fs::write(&patch, "[geometry]\nwheelbase_scale = 1.01\n").unwrap();
@@ -1206,6 +1265,52 @@ fn many_logs_replay_into_one_hive_dataset_that_duckdb_reads_per_log() {
     let o = agvtool(&["replay", a.to_str().unwrap(), b.to_str().unwrap(), "--save", "x.rrd"]);
     assert_ne!(code(&o), 0);
     assert!(text(&o).1.contains("--save takes one log"), "{:?}", text(&o));
+}
+
+/// Issue 11: the on-line calibration follows a tyre change. Twenty seeded
+/// runs of data/scenarios/adaptation-step.toml (the circuit five times,
+/// the left wheel 0.5 % larger from 120 s: true E_d 1.00401 → 0.99902),
+/// validated against the wheel-travel truth at the last frame, 3½ laps
+/// after the step: E_d within 0.5 % of its new value on every run, its
+/// NEES and E_b's (in the core's terms, λ-corrected: see
+/// agv_validate::adaptation) within the χ²₂₀ 95 % bounds, and the final
+/// error in x smaller than with the adaptation off. (50 seeds:
+/// scripts/adaptation-experiment.sh.)
+#[test]
+fn the_on_line_calibration_follows_a_half_percent_tyre_change() {
+    let dir = tempfile::tempdir().unwrap();
+    let logs = dir.path().join("runs");
+    let o = agvtool(&[
+        "simulate",
+        "data/scenarios/adaptation-step.toml",
+        "--seeds",
+        "1..20",
+        "-o",
+        &format!("{}/", logs.display()),
+    ]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let json = dir.path().join("v.json");
+    let o = agvtool(&[
+        "validate",
+        logs.to_str().unwrap(),
+        "--variant",
+        "off:adaptation.enabled=false",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    assert!(code(&o) == 0, "{:?}", text(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let agg = |i: usize| &v["variants"][i]["aggregate"];
+    let a = &agg(0)["adaptation"];
+    assert_eq!(a["logs"], 20, "{a}");
+    for key in ["diameter_ratio_nees", "wheelbase_scale_nees"] {
+        assert_eq!(a[key]["consistent"], true, "{key}: {}", a[key]);
+    }
+    // The step is 0.005 in E_d: every run followed it.
+    assert!(a["diameter_ratio_error"]["worst"].as_f64().unwrap().abs() < 0.005, "{a}");
+    let final_x = |i: usize| agg(i)["outcomes"]["final_error_x_m"]["rms"].as_f64().unwrap();
+    assert!(final_x(0) < final_x(1), "adapted {} vs off {}", final_x(0), final_x(1));
 }
 
 /// Issue 11: the on-line calibration's σ is honest in closed loop. Fifty
