@@ -518,26 +518,12 @@ fn point(
     // samples (module docs): per end sample the heading error is
     // x₁e₁ − x₂e₂, e uniform on a count, variance (x₁² + x₂²)/12.
     let q1 = (ols[0] * ols[0] + ols[1] * ols[1]) / 12.0;
-    let heading_rows: Vec<GlsRow> = all
-        .iter()
-        .enumerate()
-        .map(|(j, w)| GlsRow {
-            a: [w.left_counts, -w.right_counts],
-            y: w.turn_rad,
-            travel_m: w.travel_m,
-            quantisation_own: 2.0 * q1,
-            quantisation_next: match all.get(j + 1) {
-                Some(n) if adjacent(w, n) => -q1,
-                _ => 0.0,
-            },
-        })
-        .collect();
+    let heading_rows = heading_rows(all, q1, |w| ([w.left_counts, -w.right_counts], w.turn_rad));
     let fit1 = gls(&heading_rows, 2, ols).ok_or_else(no_turn)?;
     let [x1, x2] = fit1.beta;
     let cov_x = fit1.cov;
     // The scale x₁ + x₂ = 2k/W is what turning determines: its relative σ
-    // (the fit's own, a first check before the jackknife) is the
-    // wheelbase's to first order.
+    // is the wheelbase's to first order.
     let sum = x1 + x2;
     let sd_sum = (cov_x[0][0] + 2.0 * cov_x[0][1] + cov_x[1][1]).max(0.0).sqrt();
     let rel_sum = sd_sum / sum;
@@ -575,6 +561,29 @@ fn point(
     })
 }
 
+/// Step 1's rows over `all`: each window's regressors and observation
+/// from `row`, with the quantisation of the end samples (variance `q1`
+/// per end sample, shared with the adjacent window with the opposite
+/// sign; module docs).
+fn heading_rows(all: &[Window], q1: f64, row: impl Fn(&Window) -> ([f64; 2], f64)) -> Vec<GlsRow> {
+    all.iter()
+        .enumerate()
+        .map(|(j, w)| {
+            let (a, y) = row(w);
+            GlsRow {
+                a,
+                y,
+                travel_m: w.travel_m,
+                quantisation_own: 2.0 * q1,
+                quantisation_next: match all.get(j + 1) {
+                    Some(n) if adjacent(w, n) => -q1,
+                    _ => 0.0,
+                },
+            }
+        })
+        .collect()
+}
+
 /// [`TuneError::NoTurn`] with the turn that would bring E_b's relative σ
 /// to its limit.
 fn no_turn_needing(turned_deg: f64, relative_sd: f64, options: &TruthOptions) -> TuneError {
@@ -608,20 +617,9 @@ fn point_held(
         let s = 2.0 * k / w_eff;
         let x1_prior = s / (1.0 + e_d);
         let q1 = (x1_prior * x1_prior + (s - x1_prior) * (s - x1_prior)) / 12.0;
-        let rows: Vec<GlsRow> = all
-            .iter()
-            .enumerate()
-            .map(|(j, w)| GlsRow {
-                a: [w.left_counts + w.right_counts, 0.0],
-                y: w.turn_rad + w.right_counts * s,
-                travel_m: w.travel_m,
-                quantisation_own: 2.0 * q1,
-                quantisation_next: match all.get(j + 1) {
-                    Some(n) if adjacent(w, n) => -q1,
-                    _ => 0.0,
-                },
-            })
-            .collect();
+        let rows = heading_rows(all, q1, |w| {
+            ([w.left_counts + w.right_counts, 0.0], w.turn_rad + w.right_counts * s)
+        });
         let saa: f64 = rows.iter().map(|r| r.a[0] * r.a[0]).sum();
         let x1_ols = rows.iter().map(|r| r.a[0] * r.y).sum::<f64>() / saa;
         let fit1 = gls(&rows, 1, [x1_ols, 0.0])

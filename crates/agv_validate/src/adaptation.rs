@@ -12,7 +12,8 @@
 //!   true travels, θ clockwise), only once the run has turned by at least
 //!   [`MIN_TURN_RAD`] (straight lines do not determine the wheelbase).
 //!   `λ` is the wheels' true mean travel per count over the trailing
-//!   window divided by the configured `k` (`metres_per_count`): the core
+//!   [`LAMBDA_WINDOW_M`] (or the run so far, if shorter) divided by the
+//!   configured `k` (`metres_per_count`): the core
 //!   holds `k` and adapts E_d and E_b only, so when one wheel's diameter
 //!   changes (a tyre change) the mean travel per count moves by `λ` and
 //!   the core's turns come out right only with `E_b / λ`. That, not the
@@ -36,6 +37,12 @@ use serde::{Deserialize, Serialize};
 
 /// Travel over which the true E_d is taken (m, mean of the wheels).
 pub const TRUE_WINDOW_M: f64 = 5.0;
+
+/// Travel over which the true mean travel per count (`λ`) is taken (m):
+/// longer than [`TRUE_WINDOW_M`], since one count in 5 m of an inner
+/// wheel on a curve is 0.2 % (it raised the circuit's E_b NEES from 1.36
+/// to 1.52 with the 5 m window), short enough to follow a tyre change.
+pub const LAMBDA_WINDOW_M: f64 = 20.0;
 
 /// Turn before the true E_b counts as determined (rad).
 pub const MIN_TURN_RAD: f64 = 1.0;
@@ -94,6 +101,7 @@ pub struct AdaptationTracker {
     heading: Option<(f64, f64)>,
     first: Option<Travelled>,
     window: VecDeque<Travelled>,
+    lambda_window: VecDeque<Travelled>,
 }
 
 impl AdaptationTracker {
@@ -139,6 +147,12 @@ impl AdaptationTracker {
         while self.window.len() > 2 && travel(&self.window[1], &now) >= TRUE_WINDOW_M {
             self.window.pop_front();
         }
+        self.lambda_window.push_back(now);
+        while self.lambda_window.len() > 2
+            && travel(&self.lambda_window[1], &now) >= LAMBDA_WINDOW_M
+        {
+            self.lambda_window.pop_front();
+        }
         let claimed = claimed?;
         let start = self.window.front()?;
         if travel(start, &now) < TRUE_WINDOW_M {
@@ -148,7 +162,11 @@ impl AdaptationTracker {
         let left = per_count(now.left_m - start.left_m, now.left_counts - start.left_counts)?;
         let right = per_count(now.right_m - start.right_m, now.right_counts - start.right_counts)?;
         let turn = now.heading_rad - first.heading_rad;
-        let lambda = 0.5 * (left + right) / self.metres_per_count;
+        let long = self.lambda_window.front()?;
+        let lambda = 0.5
+            * (per_count(now.left_m - long.left_m, now.left_counts - long.left_counts)?
+                + per_count(now.right_m - long.right_m, now.right_counts - long.right_counts)?)
+            / self.metres_per_count;
         let true_wheelbase_scale = (turn.abs() >= MIN_TURN_RAD
             && self.wheelbase_m > 0.0
             && lambda.is_finite()
