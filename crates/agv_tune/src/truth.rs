@@ -403,6 +403,29 @@ fn gls(rows: &[GlsRow], p: usize, start: [f64; 2]) -> Option<GlsFit> {
     fit.beta.iter().chain(fit.cov.iter().flatten()).all(|v| v.is_finite()).then_some(fit)
 }
 
+/// The fewest windows a fit takes.
+fn min_windows(options: &TruthOptions) -> usize {
+    options.min_windows.max(3)
+}
+
+/// [`TuneError::TooFewWindows`] for a fit with `windows`, with the travel
+/// that would bring it to [`min_windows`].
+fn too_few_windows(windows: usize, options: &TruthOptions) -> TuneError {
+    let needed = min_windows(options);
+    TuneError::TooFewWindows {
+        windows,
+        needed,
+        window_travel_m: options.window_travel_m,
+        more_m: needed.saturating_sub(windows) as f64 * options.window_travel_m * 1.05,
+    }
+}
+
+/// The ordinary least-squares estimate of a one-unknown fit (GLS's start).
+fn ols_one(rows: &[GlsRow]) -> f64 {
+    let saa: f64 = rows.iter().map(|r| r.a[0] * r.a[0]).sum();
+    rows.iter().map(|r| r.a[0] * r.y).sum::<f64>() / saa
+}
+
 /// Step 2 (module docs): the along-track travel `= k |T|` of the windows
 /// given `E_d`; the fit and its number of windows.
 fn translation_fit(
@@ -411,7 +434,7 @@ fn translation_fit(
     k_nominal: f64,
     options: &TruthOptions,
 ) -> Result<(GlsFit, usize), TuneError> {
-    let needed = options.min_windows.max(3);
+    let needed = min_windows(options);
     let (c1, c2) = (2.0 / (1.0 + e_d), 2.0 * e_d / (1.0 + e_d));
     // Windows that hardly translate (turns on the spot) carry no
     // information on k; left in, their zero residuals would shrink s².
@@ -452,16 +475,9 @@ fn translation_fit(
     }
     let m2 = rows.len();
     if m2 < needed {
-        return Err(TuneError::TooFewWindows {
-            windows: m2,
-            needed,
-            window_travel_m: options.window_travel_m,
-            more_m: (needed - m2) as f64 * options.window_travel_m * 1.05,
-        });
+        return Err(too_few_windows(m2, options));
     }
-    let stt: f64 = rows.iter().map(|r| r.a[0] * r.a[0]).sum();
-    let k_ols = rows.iter().map(|r| r.a[0] * r.y).sum::<f64>() / stt;
-    let fit2 = gls(&rows, 1, [k_ols, 0.0]).ok_or_else(|| TuneError::IllConditioned {
+    let fit2 = gls(&rows, 1, [ols_one(&rows), 0.0]).ok_or_else(|| TuneError::IllConditioned {
         what: "translation fit",
         detail: format!("{m2} windows"),
     })?;
@@ -620,9 +636,7 @@ fn point_held(
         let rows = heading_rows(all, q1, |w| {
             ([w.left_counts + w.right_counts, 0.0], w.turn_rad + w.right_counts * s)
         });
-        let saa: f64 = rows.iter().map(|r| r.a[0] * r.a[0]).sum();
-        let x1_ols = rows.iter().map(|r| r.a[0] * r.y).sum::<f64>() / saa;
-        let fit1 = gls(&rows, 1, [x1_ols, 0.0])
+        let fit1 = gls(&rows, 1, [ols_one(&rows), 0.0])
             .ok_or_else(|| ill(format!("{} windows, E_b held", all.len())))?;
         let x1 = fit1.beta[0];
         if !(x1 > 0.0 && x1 < s) {
@@ -675,18 +689,13 @@ pub fn estimate(runs: &[TruthRun], options: &TruthOptions) -> Result<OdometricEs
     let travel_m: f64 = all.iter().map(|w| w.mean_counts * k_nominal).sum();
     let turned_rad: f64 = all.iter().map(|w| w.turn_rad.abs()).sum();
     let turned_deg = turned_rad.to_degrees();
-    let needed = options.min_windows.max(3);
+    let needed = min_windows(options);
     // Straight lines only: say so first, whatever else is short.
     if !options.hold_wheelbase && turned_deg < MIN_TURN_DEG {
         return Err(TuneError::NoTurn { turned_deg, relative_sd: f64::INFINITY, needed_deg: 90.0 });
     }
     if m < needed {
-        return Err(TuneError::TooFewWindows {
-            windows: m,
-            needed,
-            window_travel_m: options.window_travel_m,
-            more_m: (needed - m) as f64 * options.window_travel_m * 1.05,
-        });
+        return Err(too_few_windows(m, options));
     }
     let full = point(&all, &geometry, options, turned_deg)?;
 
