@@ -19,6 +19,7 @@ pub(crate) mod stream {
     pub const ODOMETRY_LEFT: u64 = 1;
     pub const ODOMETRY_RIGHT: u64 = 2;
     pub const UNEVENNESS: u64 = 3;
+    pub const ENCODER_PHASE: u64 = 4;
     /// Sonar sensor `k` (index in `SensorId::ALL`) uses `SONAR_BASE + k`.
     pub const SONAR_BASE: u64 = 16;
 }

@@ -175,6 +175,12 @@ pub struct OdometryErrors {
     /// σ of an independent per-interval fractional error of each wheel's
     /// ground travel (not repeatable between runs with different seeds).
     pub random_travel_sigma: f64,
+    /// Start each wheel at a seeded random fraction of a count (its
+    /// angular position at power-up), not at a count's edge: without it,
+    /// runs of one route with different seeds share the encoders'
+    /// quantisation, and seeds are not independent trials of anything
+    /// the quantisation limits (a calibration's interval coverage).
+    pub random_encoder_phase: bool,
     pub stall: Option<StallConfig>,
     /// One wheel's diameter changes at a given time.
     pub diameter_step: Option<DiameterStep>,
@@ -190,6 +196,7 @@ impl Default for OdometryErrors {
             slip_max_fraction: 0.5,
             unevenness: Unevenness::default(),
             random_travel_sigma: 0.0,
+            random_encoder_phase: false,
             stall: None,
             diameter_step: None,
         }

@@ -22,6 +22,7 @@ use agv_types::{
 
 use crate::encoders::{Encoder, Wheel};
 use crate::faults::Faults;
+use crate::rng::{SimRng, stream};
 use crate::scenario::validate_board;
 use crate::sonar::{Characterisation, Face, Foot, Reflector, SonarArray, SonarNoise};
 use crate::vehicle::{Drive, OdometryErrors};
@@ -99,6 +100,8 @@ pub struct Rig {
     drive: Drive,
     left_encoder: Encoder,
     right_encoder: Encoder,
+    /// Each wheel's rotation at power-up past a count edge (revolutions).
+    encoder_phase_rev: [f64; 2],
     sonar: SonarArray,
     boards: Vec<Reflector>,
     faults: Faults,
@@ -150,8 +153,17 @@ impl Rig {
             v.geometry.counter_bits,
             setup.initial_counters.1,
         );
-        left_encoder.latch(0.0, false);
-        right_encoder.latch(0.0, false);
+        // The wheels' rotation at power-up, in revolutions past a count
+        // edge (`OdometryErrors::random_encoder_phase`).
+        let encoder_phase_rev = if setup.odometry.random_encoder_phase {
+            let mut rng = SimRng::stream(setup.seed, stream::ENCODER_PHASE);
+            let per_count = 1.0 / f64::from(v.geometry.counts_per_rev.max(1));
+            [rng.uniform() * per_count, rng.uniform() * per_count]
+        } else {
+            [0.0; 2]
+        };
+        left_encoder.latch(encoder_phase_rev[0], false);
+        right_encoder.latch(encoder_phase_rev[1], false);
         let last = Truth {
             stamp_ns: 0,
             pose: drive.pose(),
@@ -167,6 +179,7 @@ impl Rig {
             drive,
             left_encoder,
             right_encoder,
+            encoder_phase_rev,
             sonar: SonarArray::new(&v.geometry, &v.timing, &v.sonar, &setup.sonar, setup.seed),
             boards: setup
                 .boards
@@ -339,8 +352,11 @@ impl Rig {
 
         let (from_s, to_s) = (ns_to_s(start_ns), ns_to_s(end_ns));
         let (left_rev, right_rev) = self.drive.wheel_revolutions();
-        self.left_encoder.latch(left_rev, self.faults.encoder_frozen(Wheel::Left, from_s, to_s));
-        self.right_encoder.latch(right_rev, self.faults.encoder_frozen(Wheel::Right, from_s, to_s));
+        let [left_phase, right_phase] = self.encoder_phase_rev;
+        self.left_encoder
+            .latch(left_rev + left_phase, self.faults.encoder_frozen(Wheel::Left, from_s, to_s));
+        self.right_encoder
+            .latch(right_rev + right_phase, self.faults.encoder_frozen(Wheel::Right, from_s, to_s));
         self.stamp_ns = end_ns;
 
         let (left_rolled_m, right_rolled_m) = self.drive.rolled_m();
@@ -462,6 +478,39 @@ mod tests {
             c.iter().map(|f| &f.0).collect::<Vec<_>>()
         );
         assert_ne!(a.last().unwrap().1.pose, c.last().unwrap().1.pose);
+    }
+
+    /// `random_encoder_phase`: the counts are the floor of the rotation
+    /// plus a seeded phase under one count, so a seed moves each count's
+    /// edges; off, they are the floor of the rotation (the default).
+    #[test]
+    fn a_random_encoder_phase_moves_the_count_edges_by_seed() {
+        let counts = |seed: u64, phase: bool| -> Vec<(u32, f64)> {
+            let mut setup = noisy_setup(seed);
+            setup.odometry.random_travel_sigma = 0.0;
+            setup.odometry.random_encoder_phase = phase;
+            let k_dr = setup.vehicle.geometry.metres_per_count;
+            let mut r = rig(&setup);
+            assert_eq!(r.initial_frame().encoders.left_counter, 0, "a phase under one count");
+            (0..40)
+                .map(|_| {
+                    let (frame, truth) = r.step(straight(0.37 * v02()));
+                    (frame.encoders.left_counter, truth.left_rolled_m / k_dr)
+                })
+                .collect()
+        };
+        let (off, a, b) = (counts(1, false), counts(1, true), counts(2, true));
+        for (c, rolled) in &off {
+            assert_eq!(f64::from(*c), rolled.floor(), "off: the floor of the rotation");
+        }
+        for run in [&a, &b] {
+            for (c, rolled) in run.iter() {
+                let c = f64::from(*c);
+                assert!(c >= rolled.floor() && c <= rolled.floor() + 1.0, "{c} vs {rolled}");
+            }
+        }
+        assert_ne!(a, b, "two seeds, two phases");
+        assert_ne!(a, off);
     }
 
     #[test]

@@ -62,9 +62,11 @@
 //! the intervals cover 95 / 98 / 90.5 % (E_d / E_b / k, 200 runs); with
 //! twice that noise the σ of E_d and k are too small (mean squared
 //! normalised error about 2). On the simulator's `tune-laps` runs
-//! (`scripts/tune-experiment.sh`, 2026-12-21) they cover only 80 / 89.5 /
-//! 84.5 %, with mean normalised errors of −0.36 (E_d) and +0.57 (k): a
-//! systematic error of those runs that the model lacks, not yet found.
+//! (`scripts/tune-experiment.sh`, 2026-12-21) they cover 82 / 92.5 /
+//! 81.5 % with mean squared normalised errors 2.0 / 1.1 / 2.6: σ of E_d
+//! and k too small by a factor of about one and a half. (Before the scenario drew a random encoder
+//! phase per seed, the 200 seeds shared one quantisation draw, which
+//! showed as mean normalised errors of −0.36 and +0.57.)
 //! Tried and measured, none good enough: σ_w² by REML (81.5 / 92.5 /
 //! 88.5 % on the simulator's runs; its maximum is at 0 in about half the
 //! runs), the upper end of its ½-log-likelihood interval (100 % on all
