@@ -494,17 +494,10 @@ struct Point {
     wheelbase_scale: f64,
     /// Covariance of (k, E_d, E_b), first order.
     covariance: [[f64; 3]; 3],
-    /// Residual degrees of freedom of the heading and translation fits.
+    /// Residual degrees of freedom of the heading fit.
     heading_dof: usize,
-    translation_dof: usize,
-    /// Windows of the translation fit.
+    /// Windows of the translation fit (one unknown).
     translation_windows: usize,
-}
-
-impl Point {
-    fn values(&self) -> [f64; 3] {
-        [self.metres_per_count, self.diameter_ratio, self.wheelbase_scale]
-    }
 }
 
 /// Steps 1 and 2 (module docs) on `all`, with the identifiability checks
@@ -574,7 +567,6 @@ fn point(
         wheelbase_scale: 2.0 * k / sum / w_b,
         covariance: sandwich(&jac, &cov_in),
         heading_dof: all.len() - 2,
-        translation_dof: m2 - 1,
         translation_windows: m2,
     })
 }
@@ -627,12 +619,12 @@ fn point_held(
     let k_nominal = geometry.metres_per_count;
     let w_eff = geometry.wheelbase_m * geometry.wheelbase_scale;
     let ill = |detail: String| TuneError::IllConditioned { what: "heading fit", detail };
+    // Three rounds: step 2 takes E_d, E_d takes step 2's k.
     let mut e_d = geometry.diameter_ratio;
-    let mut out = None;
+    let mut round = None;
     for _ in 0..3 {
         let (fit2, m2) = translation_fit(all, e_d, k_nominal, options)?;
-        let k = fit2.beta[0];
-        let s = 2.0 * k / w_eff;
+        let s = 2.0 * fit2.beta[0] / w_eff;
         let x1_prior = s / (1.0 + e_d);
         let q1 = (x1_prior * x1_prior + (s - x1_prior) * (s - x1_prior)) / 12.0;
         let rows = heading_rows(all, q1, |w| {
@@ -645,30 +637,34 @@ fn point_held(
             return Err(ill(format!("c₁/W = {x1:e} outside (0, {s:e})")));
         }
         e_d = (s - x1) / x1;
-        // E_d = s/x₁ − 1 with x₁ = x₁(s): dx₁/ds is the same linear
-        // estimator applied to y = N₂, at the same weights.
-        let sens: Vec<GlsRow> =
-            rows.iter().zip(all).map(|(r, w)| GlsRow { y: w.right_counts, ..*r }).collect();
-        let g = gls_at(&sens, 1, fit1.sigma_w2)
-            .ok_or_else(|| ill("the sensitivity to the scale".into()))?
-            .0
-            .beta[0];
-        let var_k = fit2.cov[0][0];
-        let var_s = (2.0 / w_eff).powi(2) * var_k;
-        let (ded_dx1, ded_ds) = (-s / (x1 * x1), 1.0 / x1 - s * g / (x1 * x1));
-        let var_ed = ded_dx1 * ded_dx1 * fit1.cov[0][0] + ded_ds * ded_ds * var_s;
-        let cov_k_ed = ded_ds * (2.0 / w_eff) * var_k;
-        out = Some(Point {
-            metres_per_count: k,
-            diameter_ratio: e_d,
-            wheelbase_scale: geometry.wheelbase_scale,
-            covariance: [[var_k, cov_k_ed, 0.0], [cov_k_ed, var_ed, 0.0], [0.0, 0.0, 0.0]],
-            heading_dof: all.len() - 1,
-            translation_dof: m2 - 1,
-            translation_windows: m2,
-        });
+        round = Some((fit1, fit2, m2, rows));
     }
-    out.ok_or_else(|| ill("no round".into()))
+    let Some((fit1, fit2, m2, rows)) = round else {
+        return Err(ill("no round".into()));
+    };
+    let (k, x1) = (fit2.beta[0], fit1.beta[0]);
+    let s = 2.0 * k / w_eff;
+    // E_d = s/x₁ − 1 with x₁ = x₁(s): dx₁/ds is the same linear estimator
+    // applied to y = N₂, at the same weights.
+    let sens: Vec<GlsRow> =
+        rows.iter().zip(all).map(|(r, w)| GlsRow { y: w.right_counts, ..*r }).collect();
+    let g = gls_at(&sens, 1, fit1.sigma_w2)
+        .ok_or_else(|| ill("the sensitivity to the scale".into()))?
+        .0
+        .beta[0];
+    let var_k = fit2.cov[0][0];
+    let var_s = (2.0 / w_eff).powi(2) * var_k;
+    let (ded_dx1, ded_ds) = (-s / (x1 * x1), 1.0 / x1 - s * g / (x1 * x1));
+    let var_ed = ded_dx1 * ded_dx1 * fit1.cov[0][0] + ded_ds * ded_ds * var_s;
+    let cov_k_ed = ded_ds * (2.0 / w_eff) * var_k;
+    Ok(Point {
+        metres_per_count: k,
+        diameter_ratio: e_d,
+        wheelbase_scale: geometry.wheelbase_scale,
+        covariance: [[var_k, cov_k_ed, 0.0], [cov_k_ed, var_ed, 0.0], [0.0, 0.0, 0.0]],
+        heading_dof: all.len() - 1,
+        translation_windows: m2,
+    })
 }
 
 /// Estimate `k`, `E_d`, `E_b` from runs with ground truth (module docs).
@@ -708,8 +704,8 @@ pub fn estimate(runs: &[TruthRun], options: &TruthOptions) -> Result<OdometricEs
         what,
         detail: "estimate or σ not finite".into(),
     };
-    let [k, e_d, e_b] = full.values();
-    let (dof1, dof2) = (full.heading_dof, full.translation_dof);
+    let (k, e_d, e_b) = (full.metres_per_count, full.diameter_ratio, full.wheelbase_scale);
+    let (dof1, dof2) = (full.heading_dof, full.translation_windows - 1);
     let metres_per_count =
         Estimate::with_interval(k, sd(0), dof2, conf).ok_or_else(|| ill("metres_per_count"))?;
     let diameter_ratio =

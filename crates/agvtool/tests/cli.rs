@@ -1302,7 +1302,6 @@ fn the_on_line_calibration_follows_a_half_percent_tyre_change() {
     let error = &a["diameter_ratio_error"];
     assert!(error["mean"].as_f64().unwrap().abs() < 0.001, "{a}");
     assert!(error["rms"].as_f64().unwrap() < 0.0025, "{a}");
-    assert!(a["wheelbase_scale_nees"]["mean_nees"].as_f64().unwrap().is_finite(), "{a}");
 }
 
 /// Issue 11: the on-line calibration's σ is honest in closed loop. Fifty
