@@ -9,8 +9,10 @@
 //!   simulator's `/sim/truth`, or external truth of a rig), in the style
 //!   of Antonelli, Chiaverini & Fusco (2005): the heading change of a
 //!   window is linear in `k₁/W_b`, `k₂/W_b` (eq. 5.4), then its
-//!   translation is linear in `k` given those; covariance and confidence
-//!   intervals from the residual variance (statrs' Student t).
+//!   translation is linear in `k` given those, by generalised least
+//!   squares under the counts' quantisation and the wheels' random travel
+//!   noise (given, or by restricted maximum likelihood pooled over the
+//!   runs); covariance and Student-t confidence intervals (statrs).
 //! * [`umbmark`]: Borenstein & Feng's (1996) UMBmark from the return
 //!   errors of clockwise and anticlockwise squares, by the paper's
 //!   formulas and by their first-order generalisation to the curved
@@ -40,4 +42,4 @@ pub mod truth;
 pub mod umbmark;
 
 pub use error::TuneError;
-pub use params::{Estimate, OdometricEstimate};
+pub use params::{Estimate, OdometricEstimate, WheelNoise};

@@ -12,7 +12,7 @@ use statrs::distribution::{ContinuousCDF, StudentsT};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Estimate {
     pub value: f64,
-    /// Standard deviation (from the residual variance).
+    /// Standard deviation (from the fit's noise model).
     pub sd: f64,
     /// The confidence interval.
     pub lo: f64,
@@ -70,4 +70,31 @@ pub struct OdometricEstimate {
     /// `effective_wheelbase_m` are that value with σ 0, and the
     /// covariance's `E_b` row and column are 0.
     pub wheelbase_held: bool,
+    /// The wheels' random travel noise the intervals rest on.
+    pub wheel_noise: WheelNoise,
+    /// `χ²/dof` of the heading and the translation fit at that noise: about
+    /// 1 when the noise model holds (far above 1 with a given noise that
+    /// is too small for these runs).
+    pub heading_chi2_per_dof: f64,
+    pub translation_chi2_per_dof: f64,
+}
+
+/// The random part of the wheels' travel (a random walk: each wheel's
+/// ground travel departs from its rotation by a variance proportional to
+/// the distance travelled), given or estimated (`agv_tune::truth`, module
+/// docs "Wheel noise").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct WheelNoise {
+    /// σ per √metre travelled, each wheel.
+    pub sd_m_per_sqrt_m: f64,
+    /// The likelihood-ratio interval at the estimate's confidence (`None`
+    /// when given); its lower end is 0 when the runs cannot tell the
+    /// noise from none.
+    pub interval_m_per_sqrt_m: Option<[f64; 2]>,
+    /// Given (`TruthOptions::wheel_noise_m_per_sqrt_m`), not estimated.
+    pub given: bool,
+    /// σ per √metre of the travel both wheels share (floor texture and
+    /// tiles: it moves the vehicle along, it does not turn it), estimated
+    /// from the translation residuals beyond the wheels' own noise.
+    pub common_sd_m_per_sqrt_m: f64,
 }

@@ -42,39 +42,61 @@
 //! on each wheel: `(x₁² + x₂²)/12` for the heading, `k²(c₁'² + c₂'²)/48`
 //! along the track, times the projections), shared with the neighbouring
 //! window with the opposite sign, plus an independent random part
-//! `σ_w² × travel` (wheel travel noise, a random walk), `σ_w²` estimated
-//! from the ordinary least-squares residuals. Each step is then solved by
-//! generalised least squares (Aitken; the tridiagonal system by the
-//! Thomas algorithm), which uses the long-range information that the
-//! telescoping quantisation leaves (a window's error does not grow with
-//! its length). The parameter covariance is `(AᵀΣ⁻¹A)⁻¹`, scaled up (never
-//! down) by `χ²/(m − p)` when the residuals exceed the model, and is
+//! `σ_w² × travel` from the wheel noise (below). Each step is solved by
+//! generalised least squares (Aitken; the tridiagonal `Σ` factored as
+//! `LDLᵀ` by the Thomas algorithm), which uses the long-range information
+//! that the telescoping quantisation leaves (a window's error does not
+//! grow with its length). The parameter covariance is `(AᵀΣ⁻¹A)⁻¹`,
 //! propagated to (k, E_d, E_b) to first order (the small dependence of
 //! step 2 on step 1's `E_d` is neglected). Intervals are Student-t with
 //! each fit's residual degrees of freedom.
 //!
-//! # Limits of the stated σ (measured; issue 11 left open on this)
+//! # Wheel noise
+//!
+//! Each wheel's ground travel departs from its rotation by a random walk
+//! of variance `σ_d²` per metre, independently of the other (slip, tyre;
+//! the simulator's `random_travel_sigma`), plus travel that both wheels
+//! share, `σ_c²` per metre (floor texture and tiles, §4.4.1 item 1: it
+//! moves the vehicle along and does not turn it). The wheels' travels sum
+//! to twice the centre's, so per metre of centre travel the heading fit's
+//! random variance is `σ_w² = 2σ_d²/W²` and the translation fit's
+//! `σ_d²/2 + σ_c²` (the mean of the two wheels). `σ_d` is taken as given
+//! ([`TruthOptions::wheel_noise_m_per_sqrt_m`]) or estimated by restricted
+//! maximum likelihood (REML: Patterson & Thompson 1971) of both fits
+//! jointly, pooled over all the runs of the call, on a grid of 0.05
+//! decade, with its profile-likelihood interval; `σ_c` always from the
+//! translation fit, as the part of its noise beyond `σ_d²/2`. (One shared
+//! parameter without `σ_c` let the tiles of §8.10.3's floor, seen in the
+//! translation, inflate the heading fit's σ: three runs there no longer
+//! determined E_d.)
 //!
 //! The quantisation dominates every window (6.3 mm counts) and the random
-//! walk shows only over many windows, so one run hardly determines
-//! `σ_w²`, and the σ of the long-range fit rests on it. On the unit
-//! test's runs (the simulator's noise model, 0.1 % per 0.1 s interval)
-//! the intervals cover 95 / 98 / 90.5 % (E_d / E_b / k, 200 runs); with
-//! twice that noise the σ of E_d and k are too small (mean squared
-//! normalised error about 2). On the simulator's `tune-laps` runs
-//! (`scripts/tune-experiment.sh`, 2026-12-21) they cover 82 / 92.5 /
-//! 81.5 % with mean squared normalised errors 2.0 / 1.1 / 2.6: σ of E_d
-//! and k too small by a factor of about one and a half. (Before the scenario drew a random encoder
-//! phase per seed, the 200 seeds shared one quantisation draw, which
-//! showed as mean normalised errors of −0.36 and +0.57.)
-//! Tried and measured, none good enough: σ_w² by REML (81.5 / 92.5 /
-//! 88.5 % on the simulator's runs; its maximum is at 0 in about half the
-//! runs), the upper end of its ½-log-likelihood interval (100 % on all
-//! three, σ twice too large); on the unit test's runs, its posterior
-//! mean under a flat prior, a delete-a-group jackknife (which breaks the
-//! telescoping chain) and Newey–West on the window scores (mean squared
-//! normalised errors 0.2 to 0.4, or far off).
+//! walk shows only over many windows, so **one run hardly determines
+//! σ_d²** (its interval usually reaches 0), yet the σ of the long-range
+//! fit rests on it. Measured on the simulator's `tune-laps` runs
+//! (`scripts/tune-experiment.sh`, 2026-12-22), the intervals cover the
+//! truth (E_d / E_b / k) in
 //!
+//! * 83.5 / 95 / 87 % of 200 runs each estimated alone (mean squared
+//!   normalised errors 1.92 / 1.20 / 1.78: σ of E_d and k too small by
+//!   ~1.4; with `σ_d` shared by both fits and no `σ_c`, 90.5 / 96 /
+//!   85.5 %);
+//! * 95.5 / 96.5 / 97.5 % of the same runs each with the wheel noise of
+//!   50 held-out runs pooled (0.133 mm/√m, 95 % [0.106, 0.159]; mean
+//!   squares 0.90 / 0.97 / 0.76),
+//!
+//! so the way to trustworthy intervals from one run is `--wheel-noise`
+//! from a calibration set of the same vehicle; the CLI warns when the
+//! logs hardly determine the noise. (Before, σ_w² came from each fit's
+//! ordinary residuals and the covariance was scaled up by `χ²/(m − p)`:
+//! 82 / 92.5 / 81.5 %. Rejected earlier, each measured: choosing σ_w² so
+//! that `χ² = m − p`; REML on each fit separately; the upper end of its
+//! likelihood interval (σ twice too large); a posterior mean under a flat
+//! prior; a delete-a-group jackknife, which breaks the telescoping chain;
+//! Newey–West on the window scores. And the 200 seeds had shared one
+//! quantisation draw until the scenario drew each wheel's encoder phase:
+//! a common offset of −0.36 / +0.57 σ in the mean errors.)
+
 //! # Identifiability
 //!
 //! Straight lines give `N₁x₁ ≈ N₂x₂` in every window: the scale `x₁ + x₂`,
@@ -97,7 +119,9 @@ use agv_types::config::Geometry;
 
 use crate::TuneError;
 use crate::linalg::{inverse_2x2, rcond_2x2, sandwich};
-use crate::params::{Estimate, OdometricEstimate};
+use statrs::distribution::{ChiSquared, ContinuousCDF};
+
+use crate::params::{Estimate, OdometricEstimate, WheelNoise};
 
 /// One truth sample of a run: cumulative encoder counts since the run's
 /// first sample (unwrapped) and the true pose at the same stamp.
@@ -136,6 +160,11 @@ pub struct TruthOptions {
     /// and `E_d` alone: what straight runs determine (module docs,
     /// "Identifiability").
     pub hold_wheelbase: bool,
+    /// The wheels' random travel noise, σ of each wheel's ground travel
+    /// against its rotation per √metre (module docs, "Wheel noise"); `None`
+    /// estimates it from the runs (restricted maximum likelihood, pooled
+    /// over all of them).
+    pub wheel_noise_m_per_sqrt_m: Option<f64>,
 }
 
 impl Default for TruthOptions {
@@ -148,6 +177,7 @@ impl Default for TruthOptions {
             max_relative_sd_wheelbase: 5e-3,
             confidence: 0.95,
             hold_wheelbase: false,
+            wheel_noise_m_per_sqrt_m: None,
         }
     }
 }
@@ -305,7 +335,7 @@ fn adjacent(a: &Window, b: &Window) -> bool {
 /// unused for 1), with its error's quantisation part: variance
 /// `quantisation_own`, covariance `quantisation_next` with the next row
 /// (a shared end sample; 0 when not adjacent); the random part has
-/// variance `σ_w² travel_m`, `σ_w²` estimated.
+/// variance `σ_w² travel_m` (module docs, "Wheel noise").
 #[derive(Debug, Clone, Copy)]
 struct GlsRow {
     a: [f64; 2],
@@ -315,94 +345,225 @@ struct GlsRow {
     quantisation_next: f64,
 }
 
-/// A GLS fit: estimate and its covariance.
+/// A GLS fit: estimate, its covariance and the fit's restricted
+/// likelihood.
 #[derive(Debug, Clone, Copy)]
 struct GlsFit {
     beta: [f64; 2],
     cov: [[f64; 2]; 2],
-    /// The random variance the fit was made at.
+    /// The random variance per metre the fit was made at.
     sigma_w2: f64,
+    /// `rᵀΣ⁻¹r` of the residuals, and the residual degrees of freedom.
+    chi2: f64,
+    dof: usize,
+    /// The restricted (REML) log-likelihood of `sigma_w2`, up to a
+    /// constant: `−½(log|Σ| + log|AᵀΣ⁻¹A| + χ²)` (Patterson & Thompson
+    /// 1971; Harville 1977).
+    restricted_log_likelihood: f64,
 }
 
-/// Solve the tridiagonal `Σ z = r` (diagonal `d`, off-diagonal `o`,
-/// `o[j]` between `j` and `j + 1`) by the Thomas algorithm; `None` when a
-/// pivot is not positive.
-fn tridiagonal_solve(d: &[f64], o: &[f64], r: &[f64]) -> Option<Vec<f64>> {
-    let n = d.len();
-    let mut c = vec![0.0; n];
-    let mut z = vec![0.0; n];
-    let mut prev_c = 0.0;
-    let mut prev_z = 0.0;
-    for j in 0..n {
-        let sub = if j > 0 { o[j - 1] } else { 0.0 };
-        let pivot = d[j] - sub * prev_c;
-        if pivot.is_nan() || pivot <= 0.0 {
-            return None;
+/// A symmetric positive definite tridiagonal matrix factored as `LDLᵀ`
+/// (the Thomas algorithm): `Σ` of one fit's rows.
+struct Tridiagonal {
+    /// `D` (the pivots) and `o[j]/D[j]` (the multipliers), per row.
+    pivot: Vec<f64>,
+    multiplier: Vec<f64>,
+    /// The off-diagonal, `o[j]` between rows `j` and `j + 1`.
+    off: Vec<f64>,
+}
+
+impl Tridiagonal {
+    /// Factor the matrix of diagonal `d` and off-diagonal `o`; `None` when
+    /// a pivot is not positive (not positive definite).
+    fn factor(d: &[f64], o: &[f64]) -> Option<Self> {
+        let n = d.len();
+        let (mut pivot, mut multiplier) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        let mut prev_m = 0.0;
+        for j in 0..n {
+            let sub = if j > 0 { o[j - 1] } else { 0.0 };
+            let p = d[j] - sub * prev_m;
+            if p.is_nan() || p <= 0.0 {
+                return None;
+            }
+            prev_m = o.get(j).copied().unwrap_or(0.0) / p;
+            pivot.push(p);
+            multiplier.push(prev_m);
         }
-        c[j] = o.get(j).copied().unwrap_or(0.0) / pivot;
-        z[j] = (r[j] - sub * prev_z) / pivot;
-        prev_c = c[j];
-        prev_z = z[j];
+        Some(Self { pivot, multiplier, off: o.to_vec() })
     }
-    for j in (0..n.saturating_sub(1)).rev() {
-        z[j] -= c[j] * z[j + 1];
+
+    /// `Σ⁻¹ r`.
+    fn solve(&self, r: &[f64]) -> Vec<f64> {
+        let n = self.pivot.len();
+        let mut z = vec![0.0; n];
+        let mut prev_z = 0.0;
+        for j in 0..n {
+            let sub = if j > 0 { self.off[j - 1] } else { 0.0 };
+            z[j] = (r[j] - sub * prev_z) / self.pivot[j];
+            prev_z = z[j];
+        }
+        for j in (0..n.saturating_sub(1)).rev() {
+            z[j] -= self.multiplier[j] * z[j + 1];
+        }
+        z
     }
-    Some(z)
+
+    /// `log |Σ|`, the sum of the pivots' logarithms.
+    fn log_det(&self) -> f64 {
+        self.pivot.iter().map(|p| p.ln()).sum()
+    }
 }
 
-/// The GLS fit of `rows` for a random variance `sigma_w2`, with its χ².
-fn gls_at(rows: &[GlsRow], p: usize, sigma_w2: f64) -> Option<(GlsFit, f64)> {
+/// The GLS fit of `rows` (`p` = 1 or 2 unknowns) for a random variance
+/// per metre `sigma_w2`: Aitken's estimator, its covariance `(AᵀΣ⁻¹A)⁻¹`
+/// and the restricted likelihood of `sigma_w2`. `None` when the noise
+/// model or the information matrix is singular or a number not finite.
+fn gls(rows: &[GlsRow], p: usize, sigma_w2: f64) -> Option<GlsFit> {
+    let m = rows.len();
+    if m <= p {
+        return None;
+    }
     let predict =
         |r: &GlsRow, b: [f64; 2]| r.a[0] * b[0] + if p == 2 { r.a[1] * b[1] } else { 0.0 };
     let d: Vec<f64> = rows.iter().map(|r| r.quantisation_own + sigma_w2 * r.travel_m).collect();
     let o: Vec<f64> = rows.iter().map(|r| r.quantisation_next).collect();
+    let sigma = Tridiagonal::factor(&d, &o)?;
     let col = |i: usize| -> Vec<f64> { rows.iter().map(|r| r.a[i]).collect() };
     let y: Vec<f64> = rows.iter().map(|r| r.y).collect();
-    let z0 = tridiagonal_solve(&d, &o, &col(0))?;
-    let zy = tridiagonal_solve(&d, &o, &y)?;
+    let z0 = sigma.solve(&col(0));
+    let zy = sigma.solve(&y);
     let dot = |u: &[f64], v: &[f64]| u.iter().zip(v).map(|(a, b)| a * b).sum::<f64>();
-    let (beta, cov) = if p == 2 {
-        let z1 = tridiagonal_solve(&d, &o, &col(1))?;
+    let (beta, cov, log_det_information) = if p == 2 {
+        let z1 = sigma.solve(&col(1));
         let (a0, a1) = (col(0), col(1));
         let (m00, m01, m11) = (dot(&a0, &z0), dot(&a0, &z1), dot(&a1, &z1));
         let inv = inverse_2x2(m00, m01, m11, MIN_RCOND)?;
         let (v0, v1) = (dot(&a0, &zy), dot(&a1, &zy));
-        ([inv[0][0] * v0 + inv[0][1] * v1, inv[1][0] * v0 + inv[1][1] * v1], inv)
+        let beta = [inv[0][0] * v0 + inv[0][1] * v1, inv[1][0] * v0 + inv[1][1] * v1];
+        (beta, inv, (m00 * m11 - m01 * m01).ln())
     } else {
         let m00 = dot(&col(0), &z0);
         if m00.is_nan() || m00 <= 0.0 {
             return None;
         }
-        ([dot(&col(0), &zy) / m00, 0.0], [[1.0 / m00, 0.0], [0.0, 0.0]])
+        ([dot(&col(0), &zy) / m00, 0.0], [[1.0 / m00, 0.0], [0.0, 0.0]], m00.ln())
     };
     let resid: Vec<f64> = rows.iter().map(|r| r.y - predict(r, beta)).collect();
-    let zr = tridiagonal_solve(&d, &o, &resid)?;
-    Some((GlsFit { beta, cov, sigma_w2 }, dot(&resid, &zr)))
+    let chi2 = dot(&resid, &sigma.solve(&resid));
+    let restricted_log_likelihood = -0.5 * (sigma.log_det() + log_det_information + chi2);
+    let fit = GlsFit { beta, cov, sigma_w2, chi2, dof: m - p, restricted_log_likelihood };
+    let finite = fit.beta.iter().chain(fit.cov.iter().flatten()).all(|v| v.is_finite());
+    (finite && restricted_log_likelihood.is_finite()).then_some(fit)
 }
 
-/// Generalised least squares of `rows` (`p` = 1 or 2 unknowns), with the
-/// random variance from the residuals of the ordinary estimate `start`:
-/// `σ_w² = max(0, (RSS·m/(m−p) − Σ quantisation)/Σ travel)`. The
-/// covariance `(AᵀΣ⁻¹A)⁻¹` is scaled up (never down) by `χ²/(m − p)` when
-/// the residuals exceed the noise model. (Choosing `σ_w²` instead so that
-/// `χ² = m − p` covered the truth less often in the seeded experiment:
-/// the quantisation swamps the random part in χ².)
-fn gls(rows: &[GlsRow], p: usize, start: [f64; 2]) -> Option<GlsFit> {
-    let m = rows.len();
-    if m <= p {
-        return None;
+/// The random travel noise chosen for the fits (module docs, "Wheel
+/// noise"): variances per metre travelled.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct NoiseChoice {
+    /// `σ_d²` of each wheel, independently (m²/m).
+    wheel_m2_per_m: f64,
+    /// `σ_d²`'s profile-likelihood interval (`None` when given).
+    wheel_interval_m2_per_m: Option<[f64; 2]>,
+    /// `σ_c²` of the travel both wheels share (m²/m; the translation only).
+    common_m2_per_m: f64,
+}
+
+impl NoiseChoice {
+    /// The heading fit's `σ_w²` (rad²/m): both wheels' independent travel
+    /// noise over the wheelbase, `Var(δd₁ − δd₂)/W² = 2σ_d²/W²` per metre
+    /// of centre travel (the wheels' travels sum to twice the centre's);
+    /// common travel does not turn.
+    fn heading_sigma_w2(&self, wheelbase_m: f64) -> f64 {
+        2.0 * self.wheel_m2_per_m / (wheelbase_m * wheelbase_m)
     }
-    let dof = (m - p) as f64;
-    let predict = |r: &GlsRow| r.a[0] * start[0] + if p == 2 { r.a[1] * start[1] } else { 0.0 };
-    let rss: f64 = rows.iter().map(|r| (r.y - predict(r)).powi(2)).sum();
-    let quant: f64 = rows.iter().map(|r| r.quantisation_own).sum();
-    let travel: f64 = rows.iter().map(|r| r.travel_m).sum::<f64>().max(1e-9);
-    let sigma_w2 = ((rss * m as f64 / dof - quant) / travel).max(0.0);
-    let (fit, chi2) = gls_at(rows, p, sigma_w2)?;
-    let scale = (chi2 / dof).max(1.0);
-    let cov = fit.cov.map(|row| row.map(|v| v * scale));
-    let fit = GlsFit { cov, ..fit };
-    fit.beta.iter().chain(fit.cov.iter().flatten()).all(|v| v.is_finite()).then_some(fit)
+
+    /// The translation fit's `σ_w²` (m²/m): the mean of the two wheels,
+    /// `σ_d²/2 + σ_c²` per metre.
+    fn translation_sigma_w2(&self) -> f64 {
+        0.5 * self.wheel_m2_per_m + self.common_m2_per_m
+    }
+}
+
+/// Grid of `σ²/k²` (per metre) the restricted likelihood is searched
+/// on: 0, then 10⁻¹⁰ to 10² in steps of 0.05 decade; ascending.
+fn noise_grid() -> Vec<f64> {
+    std::iter::once(0.0).chain((-200..=40).map(|e| 10f64.powf(f64::from(e) / 20.0))).collect()
+}
+
+/// The noise given ([`TruthOptions::wheel_noise_m_per_sqrt_m`]) or by
+/// maximum restricted likelihood over the heading rows (`p_h` unknowns)
+/// and the translation rows jointly, on [`noise_grid`]: the heading fit
+/// sees `σ_d²` alone, the translation fit `σ_t² = σ_d²/2 + σ_c²`, so for
+/// each `σ_d²` the translation's best `σ_t² ≥ σ_d²/2` is taken (its
+/// likelihood on the grid, maximised over the grid's upper part), and
+/// `σ_d²`'s interval is where that profile is within `½χ²₁(confidence)`
+/// of its maximum.
+fn wheel_noise(
+    heading: &[GlsRow],
+    p_h: usize,
+    translation: &[GlsRow],
+    wheelbase_m: f64,
+    k_m: f64,
+    options: &TruthOptions,
+) -> Result<NoiseChoice, TuneError> {
+    let ill = |detail: String| TuneError::IllConditioned { what: "wheel noise", detail };
+    let given = match options.wheel_noise_m_per_sqrt_m {
+        Some(sd) if !(sd.is_finite() && sd >= 0.0) => {
+            return Err(ill(format!("{sd} m/√m given: a finite σ ≥ 0 is needed")));
+        }
+        other => other.map(|sd| sd * sd),
+    };
+    let grid: Vec<f64> = noise_grid().into_iter().map(|r| r * k_m * k_m).collect();
+    let at = |wheel: f64, common: f64| NoiseChoice {
+        wheel_m2_per_m: wheel,
+        wheel_interval_m2_per_m: None,
+        common_m2_per_m: common,
+    };
+    // The translation's restricted likelihood at each σ_t² of the grid,
+    // and its best at or above each grid point (suffix maxima).
+    let translation_ll: Vec<f64> = grid
+        .iter()
+        .map(|&t| gls(translation, 1, t).map_or(f64::NEG_INFINITY, |f| f.restricted_log_likelihood))
+        .collect();
+    let mut best_above = vec![(f64::NEG_INFINITY, 0usize); grid.len()];
+    for j in (0..grid.len()).rev() {
+        let next = best_above.get(j + 1).copied().unwrap_or((f64::NEG_INFINITY, j));
+        best_above[j] = if translation_ll[j] >= next.0 { (translation_ll[j], j) } else { next };
+    }
+    // The translation's best σ_t² ≥ σ_d²/2: (log-likelihood, σ_c²).
+    let translation_best = |wheel: f64| {
+        let j0 = grid.partition_point(|&t| t < 0.5 * wheel).min(grid.len() - 1);
+        let (ll, j) = best_above[j0];
+        (ll, (grid[j] - 0.5 * wheel).max(0.0))
+    };
+    if let Some(wheel) = given {
+        let (ll, common) = translation_best(wheel);
+        if !ll.is_finite() {
+            return Err(ill("no common travel noise gives a regular translation fit".into()));
+        }
+        return Ok(at(wheel, common));
+    }
+    let profile: Vec<(f64, f64, f64)> = grid
+        .iter()
+        .filter_map(|&wheel| {
+            let h = gls(heading, p_h, at(wheel, 0.0).heading_sigma_w2(wheelbase_m))?;
+            let (t_ll, common) = translation_best(wheel);
+            let ll = h.restricted_log_likelihood + t_ll;
+            ll.is_finite().then_some((wheel, common, ll))
+        })
+        .collect();
+    let Some(&(wheel, common, best_ll)) = profile.iter().max_by(|a, b| a.2.total_cmp(&b.2)) else {
+        return Err(ill("no noise level gives a regular fit".into()));
+    };
+    // −2 log Λ ≤ χ²₁(confidence): the likelihood-ratio interval.
+    let drop = 0.5
+        * ChiSquared::new(1.0)
+            .map(|c| c.inverse_cdf(options.confidence))
+            .unwrap_or(3.841_458_820_694_124);
+    let inside = profile.iter().filter(|p| p.2 >= best_ll - drop).map(|p| p.0);
+    let lo = inside.clone().fold(f64::INFINITY, f64::min);
+    let hi = inside.fold(0.0, f64::max);
+    Ok(NoiseChoice { wheel_interval_m2_per_m: Some([lo, hi]), ..at(wheel, common) })
 }
 
 /// The fewest windows a fit takes.
@@ -422,20 +583,22 @@ fn too_few_windows(windows: usize, options: &TruthOptions) -> TuneError {
     }
 }
 
-/// The ordinary least-squares estimate of a one-unknown fit (GLS's start).
+/// The ordinary least-squares estimate of a one-unknown fit (the held
+/// fit's first scale).
 fn ols_one(rows: &[GlsRow]) -> f64 {
     let saa: f64 = rows.iter().map(|r| r.a[0] * r.a[0]).sum();
     rows.iter().map(|r| r.a[0] * r.y).sum::<f64>() / saa
 }
 
-/// Step 2 (module docs): the along-track travel `= k |T|` of the windows
-/// given `E_d`; the fit and its number of windows.
-fn translation_fit(
+/// Step 2's rows (module docs): the along-track travel `= k |T|` of the
+/// windows given `E_d`, with their quantisation; refused when too few
+/// windows translate.
+fn translation_rows(
     all: &[Window],
     e_d: f64,
     k_nominal: f64,
     options: &TruthOptions,
-) -> Result<(GlsFit, usize), TuneError> {
+) -> Result<Vec<GlsRow>, TuneError> {
     let needed = min_windows(options);
     let (c1, c2) = (2.0 / (1.0 + e_d), 2.0 * e_d / (1.0 + e_d));
     // Windows that hardly translate (turns on the spot) carry no
@@ -475,15 +638,18 @@ fn translation_fit(
             quantisation_next: next,
         });
     }
-    let m2 = rows.len();
-    if m2 < needed {
-        return Err(too_few_windows(m2, options));
+    if rows.len() < needed {
+        return Err(too_few_windows(rows.len(), options));
     }
-    let fit2 = gls(&rows, 1, [ols_one(&rows), 0.0]).ok_or_else(|| TuneError::IllConditioned {
+    Ok(rows)
+}
+
+/// Step 2's fit of `rows` at the translation noise of `noise`.
+fn translation_fit(rows: &[GlsRow], noise: &NoiseChoice) -> Result<GlsFit, TuneError> {
+    gls(rows, 1, noise.translation_sigma_w2()).ok_or_else(|| TuneError::IllConditioned {
         what: "translation fit",
-        detail: format!("{m2} windows"),
-    })?;
-    Ok((fit2, m2))
+        detail: format!("{} windows", rows.len()),
+    })
 }
 
 /// The point estimate of one set of windows.
@@ -498,6 +664,15 @@ struct Point {
     heading_dof: usize,
     /// Windows of the translation fit (one unknown).
     translation_windows: usize,
+    /// The wheel noise the fits were made at.
+    noise: NoiseChoice,
+    /// `χ²/dof` of the heading and the translation fit at that noise.
+    heading_chi2_per_dof: f64,
+    translation_chi2_per_dof: f64,
+}
+
+fn chi2_per_dof(fit: &GlsFit) -> f64 {
+    fit.chi2 / fit.dof as f64
 }
 
 /// Steps 1 and 2 (module docs) on `all`, with the identifiability checks
@@ -512,6 +687,7 @@ fn point(
         return point_held(all, geometry, options);
     }
     let k_nominal = geometry.metres_per_count;
+    let w_eff = geometry.wheelbase_m * geometry.wheelbase_scale;
     let no_turn = || TuneError::NoTurn { turned_deg, relative_sd: f64::INFINITY, needed_deg: 90.0 };
     // Step 1: Δθ = N₁ x₁ − N₂ x₂ (eq. 5.4), ordinary least squares.
     let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
@@ -530,7 +706,12 @@ fn point(
     // x₁e₁ − x₂e₂, e uniform on a count, variance (x₁² + x₂²)/12.
     let q1 = (ols[0] * ols[0] + ols[1] * ols[1]) / 12.0;
     let heading_rows = heading_rows(all, q1, |w| ([w.left_counts, -w.right_counts], w.turn_rad));
-    let fit1 = gls(&heading_rows, 2, ols).ok_or_else(no_turn)?;
+    // The wheel noise, jointly from both fits (the translation rows at the
+    // ordinary estimate's E_d; they hardly depend on it).
+    let e_d_start = if ols[0] > 0.0 && ols[1] > 0.0 { ols[1] / ols[0] } else { 1.0 };
+    let rows_start = translation_rows(all, e_d_start, k_nominal, options)?;
+    let noise = wheel_noise(&heading_rows, 2, &rows_start, w_eff, k_nominal, options)?;
+    let fit1 = gls(&heading_rows, 2, noise.heading_sigma_w2(w_eff)).ok_or_else(no_turn)?;
     let [x1, x2] = fit1.beta;
     let cov_x = fit1.cov;
     // The scale x₁ + x₂ = 2k/W is what turning determines: its relative σ
@@ -549,7 +730,8 @@ fn point(
     }
     let e_d = x2 / x1;
     // Step 2: along-track travel = k |T| given E_d.
-    let (fit2, m2) = translation_fit(all, e_d, k_nominal, options)?;
+    let rows2 = translation_rows(all, e_d, k_nominal, options)?;
+    let fit2 = translation_fit(&rows2, &noise)?;
     let k = fit2.beta[0];
     // (k, E_d, E_b) and their covariance, first order (the small
     // dependence of step 2 on step 1's E_d neglected).
@@ -566,8 +748,11 @@ fn point(
         diameter_ratio: e_d,
         wheelbase_scale: 2.0 * k / sum / w_b,
         covariance: sandwich(&jac, &cov_in),
-        heading_dof: all.len() - 2,
-        translation_windows: m2,
+        heading_dof: fit1.dof,
+        translation_windows: rows2.len(),
+        noise,
+        heading_chi2_per_dof: chi2_per_dof(&fit1),
+        translation_chi2_per_dof: chi2_per_dof(&fit2),
     })
 }
 
@@ -610,7 +795,8 @@ fn no_turn_needing(turned_deg: f64, relative_sd: f64, options: &TruthOptions) ->
 /// `s = x₁ + x₂ = 2k/(W_b E_b)` fixed, `x₁` from the heading windows
 /// `Δθ + N₂ s = (N₁ + N₂) x₁` (eq. 5.4 with `x₂ = s − x₁`) and
 /// `E_d = (s − x₁)/x₁`; three rounds, since step 2 takes `E_d`. On a
-/// straight, `E_d ≈ N₁/N₂` whatever `s`.
+/// straight, `E_d ≈ N₁/N₂` whatever `s`. The wheel noise is chosen once,
+/// on the first round's rows.
 fn point_held(
     all: &[Window],
     geometry: &Geometry,
@@ -619,25 +805,32 @@ fn point_held(
     let k_nominal = geometry.metres_per_count;
     let w_eff = geometry.wheelbase_m * geometry.wheelbase_scale;
     let ill = |detail: String| TuneError::IllConditioned { what: "heading fit", detail };
-    // Three rounds: step 2 takes E_d, E_d takes step 2's k.
-    let mut e_d = geometry.diameter_ratio;
-    let mut round = None;
-    for _ in 0..3 {
-        let (fit2, m2) = translation_fit(all, e_d, k_nominal, options)?;
-        let s = 2.0 * fit2.beta[0] / w_eff;
+    let held_rows = |s: f64, e_d: f64| {
         let x1_prior = s / (1.0 + e_d);
         let q1 = (x1_prior * x1_prior + (s - x1_prior) * (s - x1_prior)) / 12.0;
-        let rows = heading_rows(all, q1, |w| {
+        heading_rows(all, q1, |w| {
             ([w.left_counts + w.right_counts, 0.0], w.turn_rad + w.right_counts * s)
-        });
-        let fit1 = gls(&rows, 1, [ols_one(&rows), 0.0])
+        })
+    };
+    let mut e_d = geometry.diameter_ratio;
+    let rows_start = translation_rows(all, e_d, k_nominal, options)?;
+    let s_start = 2.0 * ols_one(&rows_start) / w_eff;
+    let noise = wheel_noise(&held_rows(s_start, e_d), 1, &rows_start, w_eff, k_nominal, options)?;
+    // Three rounds: step 2 takes E_d, E_d takes step 2's k.
+    let mut round = None;
+    for _ in 0..3 {
+        let rows2 = translation_rows(all, e_d, k_nominal, options)?;
+        let fit2 = translation_fit(&rows2, &noise)?;
+        let s = 2.0 * fit2.beta[0] / w_eff;
+        let rows = held_rows(s, e_d);
+        let fit1 = gls(&rows, 1, noise.heading_sigma_w2(w_eff))
             .ok_or_else(|| ill(format!("{} windows, E_b held", all.len())))?;
         let x1 = fit1.beta[0];
         if !(x1 > 0.0 && x1 < s) {
             return Err(ill(format!("c₁/W = {x1:e} outside (0, {s:e})")));
         }
         e_d = (s - x1) / x1;
-        round = Some((fit1, fit2, m2, rows));
+        round = Some((fit1, fit2, rows2.len(), rows));
     }
     let Some((fit1, fit2, m2, rows)) = round else {
         return Err(ill("no round".into()));
@@ -648,9 +841,8 @@ fn point_held(
     // applied to y = N₂, at the same weights.
     let sens: Vec<GlsRow> =
         rows.iter().zip(all).map(|(r, w)| GlsRow { y: w.right_counts, ..*r }).collect();
-    let g = gls_at(&sens, 1, fit1.sigma_w2)
+    let g = gls(&sens, 1, fit1.sigma_w2)
         .ok_or_else(|| ill("the sensitivity to the scale".into()))?
-        .0
         .beta[0];
     let var_k = fit2.cov[0][0];
     let var_s = (2.0 / w_eff).powi(2) * var_k;
@@ -662,8 +854,11 @@ fn point_held(
         diameter_ratio: e_d,
         wheelbase_scale: geometry.wheelbase_scale,
         covariance: [[var_k, cov_k_ed, 0.0], [cov_k_ed, var_ed, 0.0], [0.0, 0.0, 0.0]],
-        heading_dof: all.len() - 1,
+        heading_dof: fit1.dof,
         translation_windows: m2,
+        noise,
+        heading_chi2_per_dof: chi2_per_dof(&fit1),
+        translation_chi2_per_dof: chi2_per_dof(&fit2),
     })
 }
 
@@ -755,6 +950,17 @@ pub fn estimate(runs: &[TruthRun], options: &TruthOptions) -> Result<OdometricEs
         travel_m,
         turned_rad,
         wheelbase_held: held,
+        wheel_noise: WheelNoise {
+            sd_m_per_sqrt_m: full.noise.wheel_m2_per_m.sqrt(),
+            interval_m_per_sqrt_m: full
+                .noise
+                .wheel_interval_m2_per_m
+                .map(|[lo, hi]| [lo.sqrt(), hi.sqrt()]),
+            given: full.noise.wheel_interval_m2_per_m.is_none(),
+            common_sd_m_per_sqrt_m: full.noise.common_m2_per_m.sqrt(),
+        },
+        heading_chi2_per_dof: full.heading_chi2_per_dof,
+        translation_chi2_per_dof: full.translation_chi2_per_dof,
     })
 }
 
@@ -791,6 +997,21 @@ mod tests {
         sigma: f64,
         seed: u64,
     ) -> Vec<CountedPose> {
+        drive_with_common(legs, c1, c2, w, sigma, 0.0, seed)
+    }
+
+    /// [`drive`], and both wheels travel the same extra `common` σ of the
+    /// frame's centre travel (a floor's texture: it moves the vehicle
+    /// along and does not turn it).
+    fn drive_with_common(
+        legs: &[(f64, f64, f64)],
+        c1: f64,
+        c2: f64,
+        w: f64,
+        sigma: f64,
+        common: f64,
+        seed: u64,
+    ) -> Vec<CountedPose> {
         let mut noise = Noise(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
         let mut pose = Pose::new(0.0, 0.0, 0.0);
         // The wheels' fractional counts at the start.
@@ -802,8 +1023,9 @@ mod tests {
             for _ in 0..(secs / 0.1).round() as usize {
                 let roll1 = v * 0.1 * (1.0 + 0.5 * w * k);
                 let roll2 = v * 0.1 * (1.0 - 0.5 * w * k);
-                let d1 = roll1 * (1.0 + sigma * noise.gaussian());
-                let d2 = roll2 * (1.0 + sigma * noise.gaussian());
+                let shared = if common > 0.0 { common * v * 0.1 * noise.gaussian() } else { 0.0 };
+                let d1 = roll1 * (1.0 + sigma * noise.gaussian()) + shared;
+                let d2 = roll2 * (1.0 + sigma * noise.gaussian()) + shared;
                 let dth = (d1 - d2) / w;
                 let chord = 0.5 * (d1 + d2) * sinc(0.5 * dth);
                 let mid = pose.heading_rad + 0.5 * dth;
@@ -870,6 +1092,116 @@ mod tests {
         assert!(covered.iter().all(|&c| c >= 32), "{covered:?}");
     }
 
+    /// [`drive`]'s wheel noise as a density (m²/m): per 0.1 s frame each
+    /// wheel's travel `r = 0.1 v (1 ± Wκ/2)` gets a variance `(σ r)²`; per
+    /// metre of centre travel, `1/(0.1 v)` frames, the mean of the two
+    /// wheels is `0.1 v σ² (1 + (Wκ/2)²)`, weighted by each leg's travel.
+    fn drive_noise_m2_per_m(legs: &[(f64, f64, f64)], w: f64, sigma: f64) -> f64 {
+        let (mut var, mut travel) = (0.0, 0.0);
+        for &(v, k, secs) in legs {
+            let metres = v * secs;
+            var += metres * 0.1 * v * sigma * sigma * (1.0 + (0.5 * w * k).powi(2));
+            travel += metres;
+        }
+        var / travel
+    }
+
+    #[test]
+    fn the_wheel_noise_is_recovered_by_restricted_likelihood_and_with_it_the_intervals_hold() {
+        // Twice the noise of the test above: there the quantisation alone
+        // nearly explains the residuals; here a σ without the noise covers
+        // E_d in 31 of 40 runs.
+        let g = Geometry::default();
+        let (e_d, e_b, k) = (0.997, 0.995, g.metres_per_count * 0.999);
+        let (c1, c2) = (k * 2.0 / (1.0 + e_d), k * 2.0 * e_d / (1.0 + e_d));
+        let w = g.wheelbase_m * e_b;
+        let tour = [TOUR, TOUR].concat();
+        let truth = drive_noise_m2_per_m(&tour, w, 0.002).sqrt();
+        let runs: Vec<TruthRun> = (0..40)
+            .map(|seed| run(&format!("{seed}.mcap"), drive(&tour, c1, c2, w, 0.002, 900 + seed)))
+            .collect();
+        // Pooled over the 40 runs: the density within a fifth, inside its
+        // interval.
+        let pooled = estimate(&runs, &TruthOptions::default()).unwrap();
+        let n = pooled.wheel_noise;
+        assert!(!n.given);
+        let [lo, hi] = n.interval_m_per_sqrt_m.unwrap();
+        assert!((n.sd_m_per_sqrt_m / truth - 1.0).abs() < 0.2, "{n:?} vs {truth}");
+        assert!(lo <= truth && truth <= hi, "{n:?} vs {truth}");
+        // Each run at that noise: the intervals cover.
+        let options = TruthOptions {
+            wheel_noise_m_per_sqrt_m: Some(n.sd_m_per_sqrt_m),
+            ..TruthOptions::default()
+        };
+        let mut covered = [0usize; 3];
+        let mut z = [Vec::new(), Vec::new(), Vec::new()];
+        for r in &runs {
+            let est = estimate(std::slice::from_ref(r), &options).unwrap();
+            assert!(est.wheel_noise.given && est.wheel_noise.interval_m_per_sqrt_m.is_none());
+            for (i, (e, t)) in
+                [(est.diameter_ratio, e_d), (est.wheelbase_scale, e_b), (est.metres_per_count, k)]
+                    .into_iter()
+                    .enumerate()
+            {
+                covered[i] += usize::from(e.contains(t));
+                z[i].push((e, t));
+            }
+        }
+        // (With the noise taken as 0 they cover 30, 35 and 27 of 40, with
+        // mean squared normalised errors of 2.60, 1.52 and 4.68.)
+        assert!(covered.iter().all(|&c| c >= 34), "{covered:?} of 40");
+        for (name, z) in ["E_d", "E_b", "k"].iter().zip(&z) {
+            let z2 = mean_square_z(z);
+            assert!((0.5..=1.6).contains(&z2), "{name}: mean square z {z2}");
+        }
+        // A noise that is not a σ is refused.
+        let bad = TruthOptions { wheel_noise_m_per_sqrt_m: Some(-1.0), ..TruthOptions::default() };
+        let e = estimate(&runs[..1], &bad).unwrap_err();
+        assert!(e.to_string().contains("wheel noise"), "{e}");
+    }
+
+    #[test]
+    fn travel_both_wheels_share_is_told_from_the_wheels_own_and_does_not_widen_the_heading() {
+        let g = Geometry::default();
+        let (e_d, e_b, k) = (1.002, 1.004, g.metres_per_count);
+        let (c1, c2) = (k * 2.0 / (1.0 + e_d), k * 2.0 * e_d / (1.0 + e_d));
+        let w = g.wheelbase_m * e_b;
+        let tour = [TOUR, TOUR].concat();
+        let (sigma, common) = (0.001, 0.01);
+        let wheel_truth = drive_noise_m2_per_m(&tour, w, sigma).sqrt();
+        // Common travel per metre: 0.1 v σ_c², travel-weighted.
+        let metres: f64 = tour.iter().map(|l| l.0 * l.2).sum();
+        let common_truth =
+            (tour.iter().map(|l| l.0 * l.2 * 0.1 * l.0 * common * common).sum::<f64>() / metres)
+                .sqrt();
+        let runs = |shared: f64| -> Vec<TruthRun> {
+            (0..40)
+                .map(|seed| {
+                    let s = drive_with_common(&tour, c1, c2, w, sigma, shared, 300 + seed);
+                    run(&format!("{seed}.mcap"), s)
+                })
+                .collect()
+        };
+        let with = estimate(&runs(common), &TruthOptions::default()).unwrap();
+        let n = with.wheel_noise;
+        assert!(
+            (n.common_sd_m_per_sqrt_m / common_truth - 1.0).abs() < 0.25,
+            "{n:?} vs {common_truth}"
+        );
+        let [lo, hi] = n.interval_m_per_sqrt_m.unwrap();
+        assert!(lo <= wheel_truth && wheel_truth <= hi, "{n:?} vs {wheel_truth}");
+        // Without the shared travel: the heading's σ (E_d) about the same,
+        // k's far smaller.
+        let without = estimate(&runs(0.0), &TruthOptions::default()).unwrap();
+        let ratio = with.diameter_ratio.sd / without.diameter_ratio.sd;
+        assert!((0.8..1.25).contains(&ratio), "E_d σ {ratio}× with the shared travel");
+        assert!(with.metres_per_count.sd > 3.0 * without.metres_per_count.sd, "{with:?}");
+        assert!(without.wheel_noise.common_sd_m_per_sqrt_m < 0.2 * common_truth, "{without:?}");
+        for e in [&with, &without] {
+            assert!(e.diameter_ratio.contains(e_d) && e.metres_per_count.contains(k), "{e:?}");
+        }
+    }
+
     /// The mean of `((estimate − truth)/σ)²` over seeds: 1 when σ is right.
     fn mean_square_z(samples: &[(Estimate, f64)]) -> f64 {
         samples.iter().map(|(e, t)| ((e.value - t) / e.sd).powi(2)).sum::<f64>()
@@ -906,10 +1238,11 @@ mod tests {
     }
 
     #[test]
-    fn the_tridiagonal_solve_inverts_the_noise_model() {
+    fn the_tridiagonal_factor_inverts_the_noise_model_and_gives_its_determinant() {
         let d = [2.0, 2.5, 3.0, 2.0];
         let o = [-1.0, -0.5, 0.0, 0.0];
-        let z = tridiagonal_solve(&d, &o, &[1.0, 2.0, 3.0, 4.0]).unwrap();
+        let sigma = Tridiagonal::factor(&d, &o).unwrap();
+        let z = sigma.solve(&[1.0, 2.0, 3.0, 4.0]);
         let back = [
             d[0] * z[0] + o[0] * z[1],
             o[0] * z[0] + d[1] * z[1] + o[1] * z[2],
@@ -919,7 +1252,13 @@ mod tests {
         for (b, r) in back.iter().zip([1.0, 2.0, 3.0, 4.0]) {
             assert!((b - r).abs() < 1e-12, "{back:?}");
         }
-        assert!(tridiagonal_solve(&[1.0, 1.0], &[-2.0, 0.0], &[1.0, 1.0]).is_none());
+        // The determinant by the continuant recurrence fₙ = dₙfₙ₋₁ − oₙ₋₁²fₙ₋₂.
+        let (mut f0, mut f1) = (1.0, d[0]);
+        for j in 1..4 {
+            (f0, f1) = (f1, d[j] * f1 - o[j - 1] * o[j - 1] * f0);
+        }
+        assert!((sigma.log_det() - f1.ln()).abs() < 1e-12, "{} vs {}", sigma.log_det(), f1.ln());
+        assert!(Tridiagonal::factor(&[1.0, 1.0], &[-2.0, 0.0]).is_none());
     }
 
     #[test]

@@ -736,6 +736,42 @@ mod tune {
         let (out, err) = text(&o);
         assert_eq!(code(&o), 0, "{err}");
         assert!(out.contains("95 %") && out.contains("metres_per_count"), "{out}");
+        // Two noise-free squares cannot tell the wheel noise from none: said.
+        assert!(out.contains("restricted likelihood over 2 log(s)"), "{out}");
+        assert!(out.contains("warning: these logs hardly determine the wheel noise"), "{out}");
+        // The wheel noise given: in the JSON as given, with no interval; a
+        // noise that is not a σ is a usage error, and nothing is written.
+        let json = dir.path().join("given.json");
+        let given = dir.path().join("given.toml");
+        let o = agvtool(&[
+            "tune",
+            before.to_str().unwrap(),
+            "-o",
+            given.to_str().unwrap(),
+            "--wheel-noise",
+            "1.3e-4",
+            "--json",
+            json.to_str().unwrap(),
+        ]);
+        assert_eq!(code(&o), 0, "{:?}", text(&o));
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        let noise = &v["truth"]["wheel_noise"];
+        assert_eq!(noise["given"], true, "{noise}");
+        assert_eq!(noise["sd_m_per_sqrt_m"], 1.3e-4, "{noise}");
+        assert!(noise["interval_m_per_sqrt_m"].is_null(), "{noise}");
+        let bad = dir.path().join("bad.toml");
+        let o = agvtool(&[
+            "tune",
+            before.to_str().unwrap(),
+            "-o",
+            bad.to_str().unwrap(),
+            "--wheel-noise=-1",
+        ]);
+        let (_, err) = text(&o);
+        assert_eq!(code(&o), 2, "{err}");
+        assert!(err.contains("wheel noise is a finite σ ≥ 0"), "{err}");
+        assert!(!bad.exists());
         let text_out = std::fs::read_to_string(&truth).unwrap();
         assert!(text_out.contains("metres_per_count = "), "{text_out}");
         // The report: the patch, the drift before and after, the plots.
@@ -755,7 +791,7 @@ mod tune {
             "simulate",
             "data/scenarios/section-8.10.3-complex.toml",
             "--seeds",
-            "1..3",
+            "1..4",
             "-o",
             runs.to_str().unwrap(),
         ]);
@@ -773,9 +809,10 @@ mod tune {
         ]);
         let (out, err) = text(&o);
         assert_eq!(code(&o), 0, "{out}{err}");
-        assert!(out.contains("chosen on 2 fit logs, quoted on 1 held-out logs"), "{out}");
+        assert!(out.contains("chosen on 2 fit logs, quoted on 2 held-out logs"), "{out}");
         assert!(out.contains("rule thesis") && out.contains("rule sound"), "{out}");
-        // Three short runs cannot establish 99 % at 95 % confidence: said.
+        // Four short runs cannot establish 99 % at 95 % confidence: said.
+        // (Three on this tiled floor do not determine E_d to 0.1 %: refused.)
         assert!(out.contains("do not establish 99.0 %"), "{out}");
         let patch: toml::Table = toml::from_str(&std::fs::read_to_string(&tuned).unwrap()).unwrap();
         let alpha = patch["bands"]["alpha"].as_float().unwrap();

@@ -35,6 +35,7 @@ Examples:
   agvtool tune runs/ -o tuned.toml                 (against ground truth)
   agvtool tune runs/ -o tuned.toml --umbmark       (Borenstein & Feng's UMBmark)
   agvtool tune straight/ -o tuned.toml --hold-wheelbase  (straight runs: k and E_d, E_b held)
+  agvtool tune one.mcap -o tuned.toml --wheel-noise 1.4e-4  (the noise of a larger calibration set)
   agvtool tune rig/ -o tuned.toml --fixes          (no truth: the corrections' headings)
   agvtool simulate data/scenarios/umbmark-cw.toml --seeds 1..5 --patch tuned.toml -o after/
   agvtool replay run.mcap --patch tuned.toml
@@ -79,6 +80,14 @@ pub struct TuneArgs {
     /// Least wheel travel of an estimation window (m).
     #[arg(long, value_name = "METRES", default_value_t = 1.0)]
     pub window: f64,
+    /// Against ground truth, the wheels' random travel noise (σ of each
+    /// wheel's ground travel per √metre, a random walk) that the
+    /// intervals rest on, instead of estimating it from these logs: one
+    /// run hardly determines it, so take the value `tune` reports for a
+    /// larger calibration set of the same vehicle and floor.
+    #[arg(long, value_name = "M_PER_SQRT_M", value_parser = parse_wheel_noise,
+          conflicts_with_all = ["fixes", "umbmark"])]
+    pub wheel_noise: Option<f64>,
     /// Also write the estimates as JSON to FILE (`-` for stdout).
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
@@ -172,6 +181,54 @@ fn square_run(input: &LogInput) -> Result<SquareRun> {
         true_start: first.1,
         true_end: last.1,
     })
+}
+
+/// `--wheel-noise`: a finite σ ≥ 0.
+fn parse_wheel_noise(text: &str) -> std::result::Result<f64, String> {
+    let v: f64 = text.parse().map_err(|e| format!("{text:?} is not a number: {e}"))?;
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{text}: the wheel noise is a finite σ ≥ 0 (m per √m)"))
+    }
+}
+
+/// The wheel-noise line of the summary, and a warning when the intervals
+/// rest on a noise the logs hardly determine or contradict.
+fn wheel_noise_text(e: &OdometricEstimate, logs: usize) -> String {
+    let n = &e.wheel_noise;
+    let mm = |v: f64| format!("{:.3}", v * 1e3);
+    let mut out = match n.interval_m_per_sqrt_m {
+        Some([lo, hi]) => format!(
+            "  wheel noise      {} mm/√m per wheel (restricted likelihood over {logs} log(s); 95 % [{}, {}])",
+            mm(n.sd_m_per_sqrt_m),
+            mm(lo),
+            mm(hi)
+        ),
+        None => format!("  wheel noise      {} mm/√m per wheel (given)", mm(n.sd_m_per_sqrt_m)),
+    };
+    out.push_str(&format!(
+        "; common to both wheels {} mm/√m; χ²/dof of the fits {:.2} (heading), {:.2} (translation)",
+        mm(n.common_sd_m_per_sqrt_m),
+        e.heading_chi2_per_dof,
+        e.translation_chi2_per_dof
+    ));
+    if let Some([lo, hi]) = n.interval_m_per_sqrt_m {
+        if lo == 0.0 || hi > 3.0 * lo {
+            out.push_str(
+                "\n  warning: these logs hardly determine the wheel noise (its interval reaches 0 or \
+                 spans more than 3×), and the intervals rest on it: tune more logs together, or pass \
+                 --wheel-noise from a larger calibration set of this vehicle (one run alone covers \
+                 the truth less often than stated)",
+            );
+        }
+    } else if e.heading_chi2_per_dof.max(e.translation_chi2_per_dof) > 2.0 {
+        out.push_str(
+            "\n  warning: the residuals exceed the given --wheel-noise (χ²/dof above 2): the \
+             intervals are too narrow for these logs",
+        );
+    }
+    out
 }
 
 fn interval(e: &agv_tune::Estimate) -> String {
@@ -284,6 +341,7 @@ pub fn run(args: TuneArgs) -> Result<Outcome> {
         let options = TruthOptions {
             window_travel_m: args.window,
             hold_wheelbase: args.hold_wheelbase,
+            wheel_noise_m_per_sqrt_m: args.wheel_noise,
             ..TruthOptions::default()
         };
         let e = agv_tune::truth::estimate(&runs, &options)?;
@@ -323,6 +381,7 @@ pub fn run(args: TuneArgs) -> Result<Outcome> {
             );
             patch.push(("geometry.wheelbase_scale".to_string(), e.wheelbase_scale.value));
         }
+        println!("{}", wheel_noise_text(&e, inputs.len()));
         (patch, Some(e), None)
     };
 
