@@ -4,7 +4,8 @@
 # the §8.10.1 uncorrected run before and after a straight-run calibration
 # (`--hold-wheelbase`), and the error and 95 % interval coverage of the
 # ground-truth estimator over N seeded calibration runs with a known
-# wheel error.
+# wheel error, each run alone and each with the wheel noise of 50
+# held-out runs.
 #   scripts/tune-experiment.sh [N=200] [WORKDIR=/tmp/tune-experiment]
 # (WINDOW=metres sets `tune --window` for the seeded runs; default 1.)
 set -euo pipefail
@@ -79,7 +80,13 @@ echo "== ground truth: $n seeded runs of data/scenarios/tune-laps.toml"
 # Known: E_d = 1.002/0.998, E_b = 1 + 0.007/W_b, k = 0.00631 (mean unchanged).
 e_d=$(python3 -c 'print(1.002/0.998)')
 e_b=$(python3 -c 'print(1 + 0.007/(0.00631/0.00872))')
-mkdir -p "$work/json"
+# The wheel noise, pooled over 50 held-out calibration runs (seeds
+# 1001..1050): one run hardly determines it (agv_tune::truth, "Wheel noise").
+"$agvtool" simulate data/scenarios/tune-laps.toml --seeds 1001..1050 -o "$work/calibration" >/dev/null
+"$agvtool" tune "$work/calibration" -o "$work/calibration.toml" --json "$work/calibration.json" \
+  --window "${WINDOW:-1}" | grep "wheel noise"
+noise=$(python3 -c "import json, sys; print(json.load(open(sys.argv[1]))['truth']['wheel_noise']['sd_m_per_sqrt_m'])" "$work/calibration.json")
+mkdir -p "$work/json" "$work/json-noise"
 batch=20
 for ((start = 1; start <= n; start += batch)); do
   end=$((start + batch - 1 < n ? start + batch - 1 : n))
@@ -88,7 +95,12 @@ for ((start = 1; start <= n; start += batch)); do
     stem=$(basename "$log" .mcap)
     "$agvtool" tune "$log" -o "$work/laps/$stem.toml" --json "$work/json/$stem.json" \
       --window "${WINDOW:-1}" >/dev/null
+    "$agvtool" tune "$log" -o "$work/laps/$stem.toml" --json "$work/json-noise/$stem.json" \
+      --window "${WINDOW:-1}" --wheel-noise "$noise" >/dev/null
   done
   rm -rf "$work/laps"
 done
+echo "-- each run alone (its own wheel noise):"
 "$coverage" "$e_d" "$e_b" 0.00631 "$work"/json/*.json
+echo "-- each run with the calibration set's wheel noise ($noise m/√m):"
+"$coverage" "$e_d" "$e_b" 0.00631 "$work"/json-noise/*.json
