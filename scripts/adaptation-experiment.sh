@@ -13,7 +13,9 @@ n=${1:-50}
 work=${2:-/tmp/adaptation-experiment}
 export AGVTOOL_NO_PROGRESS=1
 target=${CARGO_TARGET_DIR:-target}
-cargo build -p agvtool --offline -q
+# The test build's binary: a plain `cargo build` resolves the heavy crates'
+# features without the dev-dependencies and rebuilds much of the tree.
+cargo test --workspace --offline --no-run -q 2>/dev/null
 agvtool=$target/debug/agvtool
 rm -rf "$work" && mkdir -p "$work"
 for scenario in adaptation-circuit adaptation-step; do
