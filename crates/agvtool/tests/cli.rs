@@ -1327,15 +1327,18 @@ fn simulate_and_validate(scenario: &str, seeds: &str, variants: &[&str]) -> serd
 /// the left wheel 0.5 % larger from 120 s: true E_d 1.00401 → 0.99902),
 /// validated against the wheel-travel truth at the last frame, 3½ laps
 /// after the step: the E_d estimate is on the new value (mean error under
-/// a fifth of the step, rms under half of it) and its NEES within the
-/// χ²₂₀ 95 % bounds. (E_b after the step is not asserted: over 50 seeds
-/// its NEES is 1.85, above the bounds; scripts/adaptation-experiment.sh.)
+/// a fifth of the step, rms under half of it), and the NEES of E_d and of
+/// E_b (in the core's terms, which the step moves too) lie within the
+/// χ²₂₀ 95 % bounds. (E_b's NEES was 1.85 over 50 seeds while the seeds
+/// shared one quantisation draw; with a random encoder phase per seed,
+/// 1.23: scripts/adaptation-experiment.sh.)
 #[test]
 fn the_on_line_calibration_follows_a_half_percent_tyre_change() {
     let v = simulate_and_validate("data/scenarios/adaptation-step.toml", "1..20", &[]);
     let a = &v["variants"][0]["aggregate"]["adaptation"];
     assert_eq!(a["logs"], 20, "{a}");
     assert_eq!(a["diameter_ratio_nees"]["consistent"], true, "{a}");
+    assert_eq!(a["wheelbase_scale_nees"]["consistent"], true, "{a}");
     let error = &a["diameter_ratio_error"];
     assert!(error["mean"].as_f64().unwrap().abs() < 0.001, "{a}");
     assert!(error["rms"].as_f64().unwrap() < 0.0025, "{a}");
