@@ -163,7 +163,8 @@ pub struct TruthOptions {
     /// The wheels' random travel noise, σ of each wheel's ground travel
     /// against its rotation per √metre (module docs, "Wheel noise"); `None`
     /// estimates it from the runs (restricted maximum likelihood, pooled
-    /// over all of them).
+    /// over all of them). The travel both wheels share is estimated from
+    /// the runs either way.
     pub wheel_noise_m_per_sqrt_m: Option<f64>,
 }
 

@@ -84,7 +84,8 @@ pub struct TuneArgs {
     /// wheel's ground travel per √metre, a random walk) that the
     /// intervals rest on, instead of estimating it from these logs: one
     /// run hardly determines it, so take the value `tune` reports for a
-    /// larger calibration set of the same vehicle and floor.
+    /// larger calibration set of the same vehicle and floor (the travel
+    /// both wheels share is still estimated from these logs).
     #[arg(long, value_name = "M_PER_SQRT_M", value_parser = parse_wheel_noise,
           conflicts_with_all = ["fixes", "umbmark"])]
     pub wheel_noise: Option<f64>,
