@@ -72,11 +72,23 @@ pub struct OdometricEstimate {
     pub wheelbase_held: bool,
     /// The wheels' random travel noise the intervals rest on.
     pub wheel_noise: WheelNoise,
-    /// `χ²/dof` of the heading and the translation fit at that noise: about
-    /// 1 when the noise model holds (far above 1 with a given noise that
-    /// is too small for these runs).
+    /// `χ²/dof` of the heading and the translation fit at that noise (the
+    /// quantisation dominates each window, so it stays near 1 even with a
+    /// noise far off: the check is the likelihood interval of
+    /// `wheel_noise`).
     pub heading_chi2_per_dof: f64,
     pub translation_chi2_per_dof: f64,
+}
+
+impl OdometricEstimate {
+    /// The wheel noise was given and lies outside the interval the runs
+    /// themselves allow (`WheelNoise::interval_m_per_sqrt_m`): the
+    /// intervals rest on a noise these runs contradict.
+    pub fn given_noise_contradicted(&self) -> bool {
+        let n = &self.wheel_noise;
+        let [lo, hi] = n.interval_m_per_sqrt_m;
+        n.given && !(lo..=hi).contains(&n.sd_m_per_sqrt_m)
+    }
 }
 
 /// The random part of the wheels' travel (a random walk: each wheel's
@@ -87,11 +99,13 @@ pub struct OdometricEstimate {
 pub struct WheelNoise {
     /// σ per √metre travelled, each wheel.
     pub sd_m_per_sqrt_m: f64,
-    /// The likelihood-ratio interval at the estimate's confidence (`None`
-    /// when given); its lower end is 0 when the runs cannot tell the
-    /// noise from none.
-    pub interval_m_per_sqrt_m: Option<[f64; 2]>,
-    /// Given (`TruthOptions::wheel_noise_m_per_sqrt_m`), not estimated.
+    /// The runs' own likelihood-ratio interval at the estimate's
+    /// confidence (also when the noise is given: the check of that
+    /// value). Its lower end is 0 when the runs cannot tell the noise from
+    /// none.
+    pub interval_m_per_sqrt_m: [f64; 2],
+    /// Given (`TruthOptions::wheel_noise_m_per_sqrt_m`), not the runs'
+    /// estimate.
     pub given: bool,
     /// σ per √metre of the travel both wheels share (floor texture and
     /// tiles: it moves the vehicle along, it does not turn it), estimated

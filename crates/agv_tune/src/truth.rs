@@ -96,7 +96,7 @@
 //! Newey–West on the window scores. And the 200 seeds had shared one
 //! quantisation draw until the scenario drew each wheel's encoder phase:
 //! a common offset of −0.36 / +0.57 σ in the mean errors.)
-
+//!
 //! # Identifiability
 //!
 //! Straight lines give `N₁x₁ ≈ N₂x₂` in every window: the scale `x₁ + x₂`,
@@ -117,10 +117,10 @@ use agv_types::Pose;
 use agv_types::angle::wrap_pi;
 use agv_types::config::Geometry;
 
-use crate::TuneError;
-use crate::linalg::{inverse_2x2, rcond_2x2, sandwich};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
+use crate::TuneError;
+use crate::linalg::{inverse_2x2, rcond_2x2, sandwich};
 use crate::params::{Estimate, OdometricEstimate, WheelNoise};
 
 /// One truth sample of a run: cumulative encoder counts since the run's
@@ -376,7 +376,7 @@ struct Tridiagonal {
 impl Tridiagonal {
     /// Factor the matrix of diagonal `d` and off-diagonal `o`; `None` when
     /// a pivot is not positive (not positive definite).
-    fn factor(d: &[f64], o: &[f64]) -> Option<Self> {
+    fn factor(d: &[f64], o: Vec<f64>) -> Option<Self> {
         let n = d.len();
         let (mut pivot, mut multiplier) = (Vec::with_capacity(n), Vec::with_capacity(n));
         let mut prev_m = 0.0;
@@ -390,7 +390,7 @@ impl Tridiagonal {
             pivot.push(p);
             multiplier.push(prev_m);
         }
-        Some(Self { pivot, multiplier, off: o.to_vec() })
+        Some(Self { pivot, multiplier, off: o })
     }
 
     /// `Σ⁻¹ r`.
@@ -428,7 +428,7 @@ fn gls(rows: &[GlsRow], p: usize, sigma_w2: f64) -> Option<GlsFit> {
         |r: &GlsRow, b: [f64; 2]| r.a[0] * b[0] + if p == 2 { r.a[1] * b[1] } else { 0.0 };
     let d: Vec<f64> = rows.iter().map(|r| r.quantisation_own + sigma_w2 * r.travel_m).collect();
     let o: Vec<f64> = rows.iter().map(|r| r.quantisation_next).collect();
-    let sigma = Tridiagonal::factor(&d, &o)?;
+    let sigma = Tridiagonal::factor(&d, o)?;
     let col = |i: usize| -> Vec<f64> { rows.iter().map(|r| r.a[i]).collect() };
     let y: Vec<f64> = rows.iter().map(|r| r.y).collect();
     let z0 = sigma.solve(&col(0));
@@ -463,8 +463,11 @@ fn gls(rows: &[GlsRow], p: usize, sigma_w2: f64) -> Option<GlsFit> {
 struct NoiseChoice {
     /// `σ_d²` of each wheel, independently (m²/m).
     wheel_m2_per_m: f64,
-    /// `σ_d²`'s profile-likelihood interval (`None` when given).
-    wheel_interval_m2_per_m: Option<[f64; 2]>,
+    /// `σ_d²`'s profile-likelihood interval from the runs themselves
+    /// (also when `σ_d²` is given: the check of the given value).
+    wheel_interval_m2_per_m: [f64; 2],
+    /// `σ_d²` was given, not the runs' own estimate.
+    given: bool,
     /// `σ_c²` of the travel both wheels share (m²/m; the translation only).
     common_m2_per_m: f64,
 }
@@ -475,7 +478,7 @@ impl NoiseChoice {
     /// of centre travel (the wheels' travels sum to twice the centre's);
     /// common travel does not turn.
     fn heading_sigma_w2(&self, wheelbase_m: f64) -> f64 {
-        2.0 * self.wheel_m2_per_m / (wheelbase_m * wheelbase_m)
+        heading_sigma_w2(self.wheel_m2_per_m, wheelbase_m)
     }
 
     /// The translation fit's `σ_w²` (m²/m): the mean of the two wheels,
@@ -485,18 +488,24 @@ impl NoiseChoice {
     }
 }
 
+/// [`NoiseChoice::heading_sigma_w2`] of a wheel noise `σ_d²` (m²/m).
+fn heading_sigma_w2(wheel_m2_per_m: f64, wheelbase_m: f64) -> f64 {
+    2.0 * wheel_m2_per_m / (wheelbase_m * wheelbase_m)
+}
+
 /// Grid of `σ²/k²` (per metre) the restricted likelihood is searched
 /// on: 0, then 10⁻¹⁰ to 10² in steps of 0.05 decade; ascending.
 fn noise_grid() -> Vec<f64> {
     std::iter::once(0.0).chain((-200..=40).map(|e| 10f64.powf(f64::from(e) / 20.0))).collect()
 }
 
-/// The noise given ([`TruthOptions::wheel_noise_m_per_sqrt_m`]) or by
-/// maximum restricted likelihood over the heading rows (`p_h` unknowns)
+/// The noise given ([`TruthOptions::wheel_noise_m_per_sqrt_m`]; then
+/// checked against the runs) or by maximum restricted likelihood over the heading rows (`p_h` unknowns)
 /// and the translation rows jointly, on [`noise_grid`]: the heading fit
 /// sees `σ_d²` alone, the translation fit `σ_t² = σ_d²/2 + σ_c²`, so for
 /// each `σ_d²` the translation's best `σ_t² ≥ σ_d²/2` is taken (its
-/// likelihood on the grid, maximised over the grid's upper part), and
+/// likelihood on the grid, maximised over the grid's upper part: `σ_t²`
+/// is rounded up to the grid, by at most 0.05 decade), and
 /// `σ_d²`'s interval is where that profile is within `½χ²₁(confidence)`
 /// of its maximum.
 fn wheel_noise(
@@ -515,11 +524,6 @@ fn wheel_noise(
         other => other.map(|sd| sd * sd),
     };
     let grid: Vec<f64> = noise_grid().into_iter().map(|r| r * k_m * k_m).collect();
-    let at = |wheel: f64, common: f64| NoiseChoice {
-        wheel_m2_per_m: wheel,
-        wheel_interval_m2_per_m: None,
-        common_m2_per_m: common,
-    };
     // The translation's restricted likelihood at each σ_t² of the grid,
     // and its best at or above each grid point (suffix maxima).
     let translation_ll: Vec<f64> = grid
@@ -537,23 +541,18 @@ fn wheel_noise(
         let (ll, j) = best_above[j0];
         (ll, (grid[j] - 0.5 * wheel).max(0.0))
     };
-    if let Some(wheel) = given {
-        let (ll, common) = translation_best(wheel);
-        if !ll.is_finite() {
-            return Err(ill("no common travel noise gives a regular translation fit".into()));
-        }
-        return Ok(at(wheel, common));
-    }
+    // The profile over σ_d²: (σ_d², σ_c², log-likelihood).
     let profile: Vec<(f64, f64, f64)> = grid
         .iter()
         .filter_map(|&wheel| {
-            let h = gls(heading, p_h, at(wheel, 0.0).heading_sigma_w2(wheelbase_m))?;
+            let h = gls(heading, p_h, heading_sigma_w2(wheel, wheelbase_m))?;
             let (t_ll, common) = translation_best(wheel);
             let ll = h.restricted_log_likelihood + t_ll;
             ll.is_finite().then_some((wheel, common, ll))
         })
         .collect();
-    let Some(&(wheel, common, best_ll)) = profile.iter().max_by(|a, b| a.2.total_cmp(&b.2)) else {
+    let Some(&(best, best_common, best_ll)) = profile.iter().max_by(|a, b| a.2.total_cmp(&b.2))
+    else {
         return Err(ill("no noise level gives a regular fit".into()));
     };
     // −2 log Λ ≤ χ²₁(confidence): the likelihood-ratio interval.
@@ -564,7 +563,22 @@ fn wheel_noise(
     let inside = profile.iter().filter(|p| p.2 >= best_ll - drop).map(|p| p.0);
     let lo = inside.clone().fold(f64::INFINITY, f64::min);
     let hi = inside.fold(0.0, f64::max);
-    Ok(NoiseChoice { wheel_interval_m2_per_m: Some([lo, hi]), ..at(wheel, common) })
+    let (wheel, common) = match given {
+        Some(wheel) => {
+            let (ll, common) = translation_best(wheel);
+            if !ll.is_finite() {
+                return Err(ill("no common travel noise gives a regular translation fit".into()));
+            }
+            (wheel, common)
+        }
+        None => (best, best_common),
+    };
+    Ok(NoiseChoice {
+        wheel_m2_per_m: wheel,
+        wheel_interval_m2_per_m: [lo, hi],
+        given: given.is_some(),
+        common_m2_per_m: common,
+    })
 }
 
 /// The fewest windows a fit takes.
@@ -953,11 +967,8 @@ pub fn estimate(runs: &[TruthRun], options: &TruthOptions) -> Result<OdometricEs
         wheelbase_held: held,
         wheel_noise: WheelNoise {
             sd_m_per_sqrt_m: full.noise.wheel_m2_per_m.sqrt(),
-            interval_m_per_sqrt_m: full
-                .noise
-                .wheel_interval_m2_per_m
-                .map(|[lo, hi]| [lo.sqrt(), hi.sqrt()]),
-            given: full.noise.wheel_interval_m2_per_m.is_none(),
+            interval_m_per_sqrt_m: full.noise.wheel_interval_m2_per_m.map(f64::sqrt),
+            given: full.noise.given,
             common_sd_m_per_sqrt_m: full.noise.common_m2_per_m.sqrt(),
         },
         heading_chi2_per_dof: full.heading_chi2_per_dof,
@@ -1110,8 +1121,7 @@ mod tests {
     #[test]
     fn the_wheel_noise_is_recovered_by_restricted_likelihood_and_with_it_the_intervals_hold() {
         // Twice the noise of the test above: there the quantisation alone
-        // nearly explains the residuals; here a σ without the noise covers
-        // E_d in 31 of 40 runs.
+        // nearly explains the residuals, here it does not (below).
         let g = Geometry::default();
         let (e_d, e_b, k) = (0.997, 0.995, g.metres_per_count * 0.999);
         let (c1, c2) = (k * 2.0 / (1.0 + e_d), k * 2.0 * e_d / (1.0 + e_d));
@@ -1125,8 +1135,8 @@ mod tests {
         // interval.
         let pooled = estimate(&runs, &TruthOptions::default()).unwrap();
         let n = pooled.wheel_noise;
+        let [lo, hi] = n.interval_m_per_sqrt_m;
         assert!(!n.given);
-        let [lo, hi] = n.interval_m_per_sqrt_m.unwrap();
         assert!((n.sd_m_per_sqrt_m / truth - 1.0).abs() < 0.2, "{n:?} vs {truth}");
         assert!(lo <= truth && truth <= hi, "{n:?} vs {truth}");
         // Each run at that noise: the intervals cover.
@@ -1138,7 +1148,9 @@ mod tests {
         let mut z = [Vec::new(), Vec::new(), Vec::new()];
         for r in &runs {
             let est = estimate(std::slice::from_ref(r), &options).unwrap();
-            assert!(est.wheel_noise.given && est.wheel_noise.interval_m_per_sqrt_m.is_none());
+            assert!(est.wheel_noise.given, "{est:?}");
+            // One run's own interval allows the pooled value.
+            assert!(!est.given_noise_contradicted(), "{est:?}");
             for (i, (e, t)) in
                 [(est.diameter_ratio, e_d), (est.wheelbase_scale, e_b), (est.metres_per_count, k)]
                     .into_iter()
@@ -1159,6 +1171,42 @@ mod tests {
         let bad = TruthOptions { wheel_noise_m_per_sqrt_m: Some(-1.0), ..TruthOptions::default() };
         let e = estimate(&runs[..1], &bad).unwrap_err();
         assert!(e.to_string().contains("wheel noise"), "{e}");
+    }
+
+    #[test]
+    fn a_given_wheel_noise_far_below_the_runs_is_flagged() {
+        let g = Geometry::default();
+        let k = g.metres_per_count;
+        let tour = [TOUR, TOUR].concat();
+        // Ten times the simulator's noise: the random walk dominates.
+        let sigma = 0.01;
+        let samples = drive(&tour, k, k, g.wheelbase_m, sigma, 7);
+        let runs = [run("noisy.mcap", samples)];
+        let given = |sd: f64| {
+            let options =
+                TruthOptions { wheel_noise_m_per_sqrt_m: Some(sd), ..TruthOptions::default() };
+            estimate(&runs, &options).unwrap()
+        };
+        let truth = drive_noise_m2_per_m(&tour, g.wheelbase_m, sigma).sqrt();
+        // The run's own interval excludes none and holds the truth.
+        let none = given(0.0);
+        assert!(
+            none.wheel_noise.given && none.given_noise_contradicted(),
+            "{:?}",
+            none.wheel_noise
+        );
+        let right = given(truth);
+        assert!(!right.given_noise_contradicted(), "{:?}", right.wheel_noise);
+        // Twice too large is contradicted too (the run allows 0.56 to 2.11
+        // mm/√m about the true 1.37).
+        assert!(given(2.0 * truth).given_noise_contradicted());
+        // Estimated, never flagged; the same interval either way.
+        let estimated = estimate(&runs, &TruthOptions::default()).unwrap();
+        assert!(!estimated.given_noise_contradicted());
+        assert_eq!(
+            estimated.wheel_noise.interval_m_per_sqrt_m,
+            none.wheel_noise.interval_m_per_sqrt_m
+        );
     }
 
     #[test]
@@ -1189,7 +1237,7 @@ mod tests {
             (n.common_sd_m_per_sqrt_m / common_truth - 1.0).abs() < 0.25,
             "{n:?} vs {common_truth}"
         );
-        let [lo, hi] = n.interval_m_per_sqrt_m.unwrap();
+        let [lo, hi] = n.interval_m_per_sqrt_m;
         assert!(lo <= wheel_truth && wheel_truth <= hi, "{n:?} vs {wheel_truth}");
         // Without the shared travel: the heading's σ (E_d) about the same,
         // k's far smaller.
@@ -1242,7 +1290,7 @@ mod tests {
     fn the_tridiagonal_factor_inverts_the_noise_model_and_gives_its_determinant() {
         let d = [2.0, 2.5, 3.0, 2.0];
         let o = [-1.0, -0.5, 0.0, 0.0];
-        let sigma = Tridiagonal::factor(&d, &o).unwrap();
+        let sigma = Tridiagonal::factor(&d, o.to_vec()).unwrap();
         let z = sigma.solve(&[1.0, 2.0, 3.0, 4.0]);
         let back = [
             d[0] * z[0] + o[0] * z[1],
@@ -1259,7 +1307,7 @@ mod tests {
             (f0, f1) = (f1, d[j] * f1 - o[j - 1] * o[j - 1] * f0);
         }
         assert!((sigma.log_det() - f1.ln()).abs() < 1e-12, "{} vs {}", sigma.log_det(), f1.ln());
-        assert!(Tridiagonal::factor(&[1.0, 1.0], &[-2.0, 0.0]).is_none());
+        assert!(Tridiagonal::factor(&[1.0, 1.0], vec![-2.0, 0.0]).is_none());
     }
 
     #[test]

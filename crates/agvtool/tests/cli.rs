@@ -757,9 +757,15 @@ mod tune {
         let v: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
         let noise = &v["truth"]["wheel_noise"];
-        assert_eq!(noise["given"], true, "{noise}");
         assert_eq!(noise["sd_m_per_sqrt_m"], 1.3e-4, "{noise}");
-        assert!(noise["interval_m_per_sqrt_m"].is_null(), "{noise}");
+        assert_eq!(noise["given"], true, "{noise}");
+        // The logs' own interval is reported beside it; 1.3e-4 lies inside.
+        assert!(noise["interval_m_per_sqrt_m"][1].as_f64().unwrap() > 1.3e-4, "{noise}");
+        let (out, _) = text(&o);
+        assert!(
+            out.contains("given; the 2 log(s) alone allow 95 %") && !out.contains("warning"),
+            "{out}"
+        );
         let bad = dir.path().join("bad.toml");
         let o = agvtool(&[
             "tune",

@@ -199,34 +199,30 @@ fn parse_wheel_noise(text: &str) -> std::result::Result<f64, String> {
 fn wheel_noise_text(e: &OdometricEstimate, logs: usize) -> String {
     let n = &e.wheel_noise;
     let mm = |v: f64| format!("{:.3}", v * 1e3);
-    let mut out = match n.interval_m_per_sqrt_m {
-        Some([lo, hi]) => format!(
-            "  wheel noise      {} mm/√m per wheel (restricted likelihood over {logs} log(s); 95 % [{}, {}])",
-            mm(n.sd_m_per_sqrt_m),
-            mm(lo),
-            mm(hi)
-        ),
-        None => format!("  wheel noise      {} mm/√m per wheel (given)", mm(n.sd_m_per_sqrt_m)),
+    let [lo, hi] = n.interval_m_per_sqrt_m;
+    let source = if n.given {
+        format!("given; the {logs} log(s) alone allow 95 % [{}, {}]", mm(lo), mm(hi))
+    } else {
+        format!("restricted likelihood over {logs} log(s); 95 % [{}, {}]", mm(lo), mm(hi))
     };
-    out.push_str(&format!(
-        "; common to both wheels {} mm/√m; χ²/dof of the fits {:.2} (heading), {:.2} (translation)",
+    let mut out = format!(
+        "  wheel noise      {} mm/√m per wheel ({source}); common to both wheels {} mm/√m; χ²/dof of the fits {:.2} (heading), {:.2} (translation)",
+        mm(n.sd_m_per_sqrt_m),
         mm(n.common_sd_m_per_sqrt_m),
         e.heading_chi2_per_dof,
         e.translation_chi2_per_dof
-    ));
-    if let Some([lo, hi]) = n.interval_m_per_sqrt_m {
-        if lo == 0.0 || hi > 3.0 * lo {
-            out.push_str(
-                "\n  warning: these logs hardly determine the wheel noise (its interval reaches 0 or \
-                 spans more than 3×), and the intervals rest on it: tune more logs together, or pass \
-                 --wheel-noise from a larger calibration set of this vehicle (one run alone covers \
-                 the truth less often than stated)",
-            );
-        }
-    } else if e.heading_chi2_per_dof.max(e.translation_chi2_per_dof) > 2.0 {
+    );
+    if e.given_noise_contradicted() {
         out.push_str(
-            "\n  warning: the residuals exceed the given --wheel-noise (χ²/dof above 2): the \
-             intervals are too narrow for these logs",
+            "\n  warning: the given --wheel-noise lies outside what these logs allow: the \
+             intervals rest on a noise the logs contradict",
+        );
+    } else if !n.given && (lo == 0.0 || hi > 3.0 * lo) {
+        out.push_str(
+            "\n  warning: these logs hardly determine the wheel noise (its interval reaches 0 or \
+             spans more than 3×), and the intervals rest on it: tune more logs together, or pass \
+             --wheel-noise from a larger calibration set of this vehicle (one run alone covers \
+             the truth less often than stated)",
         );
     }
     out
