@@ -18,6 +18,8 @@ for entry in "${samples[@]}"; do
   read -r log scenario <<<"$entry"
   "$agvtool" simulate "$scenario" -o "$log"
 done
+# the second sonar set of the mis-believed rigs (issue 24)
+python3 scripts/make-sensor-set.py
 # raw run directory (docs/raw-format.md)  <- scenario
 mkdir -p data/raw
 "$agvtool" simulate data/scenarios/section-8.10.1-corrected.toml --raw data/raw/section-8.10.1

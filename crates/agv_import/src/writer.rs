@@ -262,7 +262,10 @@ impl RawWriter {
                     opt(t.right_wheel_distance_m)
                 ))?;
             }
-            LogRecord::State(_) | LogRecord::Echo(_) | LogRecord::Passage(_) => {
+            LogRecord::State(_)
+            | LogRecord::Echo(_)
+            | LogRecord::Passage(_)
+            | LogRecord::Rig(_) => {
                 self.left_out += 1;
             }
         }

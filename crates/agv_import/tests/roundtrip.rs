@@ -40,7 +40,13 @@ fn rig_part(records: &[TimedRecord]) -> Vec<TimedRecord> {
     records
         .iter()
         .filter(|r| {
-            !matches!(r.record, LogRecord::State(_) | LogRecord::Echo(_) | LogRecord::Passage(_))
+            !matches!(
+                r.record,
+                LogRecord::State(_)
+                    | LogRecord::Echo(_)
+                    | LogRecord::Passage(_)
+                    | LogRecord::Rig(_)
+            )
         })
         .cloned()
         .collect()

@@ -38,8 +38,8 @@ pub use frames::{FrameAssembler, FrameAssembly, assemble_frames};
 pub use layout::{FrameError, LayoutError};
 pub use reader::{LogContents, LogReader, ReadMode, ReadOptions};
 pub use records::{
-    CalibrationRecord, CommandQueue, EchoTruth, LogRecord, NotchPassage, RunRecord, StampedWheels,
-    TimedRecord, Topic, TruthSample, VehicleRecord,
+    CalibrationRecord, CommandQueue, EchoTruth, LogRecord, NotchPassage, RigRecord, RunRecord,
+    StampedWheels, TimedRecord, Topic, TruthSample, VehicleRecord,
 };
 pub use report::{ReadError, ReadIssue, ReadPath, ReadReport};
 pub use scan::{Panicked, RecordError, SummaryError};
@@ -48,7 +48,7 @@ pub use writer::{LogWriter, WriteError, WriteSummary};
 
 /// Version of the log format (channels, schemas, metadata). Readers accept
 /// files up to this version; see `docs/log-format.md` for the policy.
-pub const FORMAT_VERSION: u32 = 5;
+pub const FORMAT_VERSION: u32 = 6;
 
 /// MCAP header profile of agvtool logs.
 pub const PROFILE: &str = "agvtool";

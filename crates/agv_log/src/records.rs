@@ -7,7 +7,7 @@
 pub use agv_types::calibration::CalibrationRecord;
 use agv_types::state::{PoseBands, StepState};
 use agv_types::{BoardMap, Command, EncoderSample, Pose, SonarEcho, VehicleConfig, WheelOutput};
-pub use agv_types::{EchoTruth, NotchPassage, TruthSample};
+pub use agv_types::{EchoTruth, NotchPassage, RigRecord, TruthSample};
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
@@ -28,10 +28,13 @@ pub enum Topic {
     Truth,
     Echoes,
     Passages,
+    /// The physical rig (`/sim/rig`), logged once at time 0 with the
+    /// other simulator truth: last, so adding it moved no channel.
+    Rig,
 }
 
 impl Topic {
-    pub const ALL: [Topic; 11] = [
+    pub const ALL: [Topic; 12] = [
         Topic::Vehicle,
         Topic::Commands,
         Topic::Boards,
@@ -43,6 +46,7 @@ impl Topic {
         Topic::Truth,
         Topic::Echoes,
         Topic::Passages,
+        Topic::Rig,
     ];
 
     /// Channels a complete agvtool log must contain.
@@ -63,6 +67,7 @@ impl Topic {
             Topic::Truth => "/sim/truth",
             Topic::Echoes => "/sim/echoes",
             Topic::Passages => "/sim/notch_passages",
+            Topic::Rig => "/sim/rig",
         }
     }
 
@@ -80,6 +85,7 @@ impl Topic {
             Topic::Truth => "agvtool.TruthSample",
             Topic::Echoes => "agvtool.EchoTruth",
             Topic::Passages => "agvtool.NotchPassage",
+            Topic::Rig => "agvtool.RigRecord",
         }
     }
 
@@ -236,6 +242,8 @@ pub enum LogRecord {
     Echo(EchoTruth),
     /// Simulator ground truth of a notch passage.
     Passage(NotchPassage),
+    /// The simulated rig as it physically is (boxed: large and once per log).
+    Rig(Box<RigRecord>),
 }
 
 impl LogRecord {
@@ -260,6 +268,7 @@ impl LogRecord {
             LogRecord::Truth(_) => Topic::Truth,
             LogRecord::Echo(_) => Topic::Echoes,
             LogRecord::Passage(_) => Topic::Passages,
+            LogRecord::Rig(_) => Topic::Rig,
         }
     }
 
@@ -270,7 +279,8 @@ impl LogRecord {
             LogRecord::Vehicle(_)
             | LogRecord::Commands(_)
             | LogRecord::Boards(_)
-            | LogRecord::Run(_) => None,
+            | LogRecord::Run(_)
+            | LogRecord::Rig(_) => None,
             LogRecord::Encoders(r) => Some(r.stamp_ns),
             LogRecord::Sonar(r) => Some(r.stamp_ns),
             LogRecord::Wheels(r) => Some(r.stamp_ns),
@@ -295,6 +305,7 @@ impl LogRecord {
             LogRecord::Truth(r) => serde_json::to_vec(r),
             LogRecord::Echo(r) => serde_json::to_vec(r),
             LogRecord::Passage(r) => serde_json::to_vec(r),
+            LogRecord::Rig(r) => serde_json::to_vec(r),
         }
     }
 
@@ -312,6 +323,7 @@ impl LogRecord {
             Topic::Truth => LogRecord::Truth(serde_json::from_slice(data)?),
             Topic::Echoes => LogRecord::Echo(serde_json::from_slice(data)?),
             Topic::Passages => LogRecord::Passage(serde_json::from_slice(data)?),
+            Topic::Rig => LogRecord::Rig(Box::new(serde_json::from_slice(data)?)),
         })
     }
 }

@@ -49,6 +49,7 @@ pub(crate) fn schema_value(topic: Topic) -> Value {
         Topic::Truth => generated::<TruthSample>(name),
         Topic::Echoes => generated::<EchoTruth>(name),
         Topic::Passages => generated::<NotchPassage>(name),
+        Topic::Rig => generated::<agv_types::RigRecord>(name),
     };
     schema.to_value()
 }
@@ -271,6 +272,7 @@ mod tests {
                 true_range_m: full.then_some(0.5),
                 incidence_rad: full.then_some(0.01),
                 reading_m: full.then_some(0.52),
+                expected_m: full.then_some(0.51),
                 board: full.then_some(0),
                 notch: full.then_some(2),
             }));

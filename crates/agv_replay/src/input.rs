@@ -12,8 +12,8 @@
 use std::collections::BTreeMap;
 
 use agv_log::{
-    CommandQueue, FrameAssembler, LogRecord, ReadError, ReadReport, RecordStream, RunRecord,
-    TimedRecord,
+    CommandQueue, FrameAssembler, LogRecord, ReadError, ReadReport, RecordStream, RigRecord,
+    RunRecord, TimedRecord,
 };
 use agv_types::state::StepState;
 use agv_types::{BoardMap, ControlFrame, EchoTruth, NotchPassage, TruthSample, VehicleConfig};
@@ -47,6 +47,8 @@ struct HeadParts {
     queue: Option<CommandQueue>,
     boards: Option<BoardMap>,
     run: Option<RunRecord>,
+    /// `/sim/rig`, kept with the event truth (validate) only.
+    rig: Option<RigRecord>,
 }
 
 /// Frames out of a record stream; see the module docs.
@@ -162,6 +164,9 @@ impl<I: Iterator<Item = Result<TimedRecord, ReadError>>> LogFrames<I> {
                     o.truth = Some(t);
                 }
             }
+            LogRecord::Rig(r) if self.keep_event_truth => {
+                self.head.rig.get_or_insert(*r);
+            }
             LogRecord::Echo(e) if self.keep_event_truth => self.echo_truth.push(e),
             LogRecord::Passage(p) if self.keep_event_truth => self.passages.push(p),
             record @ (LogRecord::Encoders(_) | LogRecord::Sonar(_)) => {
@@ -229,6 +234,9 @@ pub struct LogInput {
     /// Simulator truth of the notch passages (`/sim/notch_passages`), in
     /// time order.
     pub passages: Vec<NotchPassage>,
+    /// The simulated rig as it physically is (`/sim/rig`; absent in a
+    /// rig's own log and before format version 6).
+    pub rig: Option<RigRecord>,
     /// Recovered read problems and other warnings, for the summary.
     pub warnings: Vec<String>,
 }
@@ -290,6 +298,7 @@ impl LogInput {
             truth,
             echo_truth: Vec::new(),
             passages: Vec::new(),
+            rig: frames.head.rig.clone(),
             warnings: Vec::new(),
         })
     }

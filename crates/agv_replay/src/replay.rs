@@ -203,7 +203,7 @@ pub fn replay_stream(
     let total = stream.expected_messages(Topic::Encoders).unwrap_or(0) as usize;
     // What the driver never looks at is not decoded (the simulator's
     // per-transmit and notch truth are half of a simulated log).
-    stream.skip_topics(&[Topic::Echoes, Topic::Passages, Topic::Wheels]);
+    stream.skip_topics(&[Topic::Echoes, Topic::Passages, Topic::Rig, Topic::Wheels]);
     let mut frames = LogFrames::new(&source, stream, false);
     let mut held = VecDeque::new();
     let head = loop {

@@ -131,6 +131,10 @@ pub struct Prepared {
     pub board_search: bool,
     /// The calibration tables the core compensates with.
     pub calibration: CalibrationRecord,
+    /// The scenario's name (its file stem), for `/sim/rig`.
+    pub scenario_name: String,
+    /// The name of the characterisation set the rig's sonar follows.
+    pub rig_characterisation: String,
 }
 
 /// Resolve a scenario into the rig and the core's setup.
@@ -157,7 +161,7 @@ pub fn prepare(
         board_search: scenario.corrections,
         calibration: &tables.calibration,
     })?;
-    let rig = scenario.rig_setup(vehicle.clone(), boards.clone());
+    let rig = scenario.rig_setup(vehicle.clone(), &boards, source)?;
     rig.check(source)?;
     let mut queue_lines = scenario.queue.clone();
     if core.appended_stop()
@@ -174,6 +178,10 @@ pub fn prepare(
         boards,
         board_search: scenario.corrections,
         calibration: tables.calibration.record.clone(),
+        scenario_name: std::path::Path::new(source)
+            .file_stem()
+            .map_or_else(|| source.to_string(), |s| s.to_string_lossy().into_owned()),
+        rig_characterisation: tables.truth.set_name().to_string(),
     })
 }
 

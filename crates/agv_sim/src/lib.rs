@@ -20,6 +20,7 @@ pub mod closed_loop;
 pub mod encoders;
 pub mod faults;
 pub mod record;
+pub mod rig;
 pub mod rng;
 pub mod run;
 pub mod scenario;

@@ -1,6 +1,7 @@
 //! Log records of a simulated run: what the rig would record (vehicle,
 //! queue, boards, run record, encoder ticks, raw echoes, wheel outputs,
-//! the on-board state) plus the simulator's ground truth, in log order.
+//! the on-board state) plus the simulator's ground truth (the rig as it
+//! physically is, `/sim/rig`; poses, echoes, notch passages), in log order.
 //!
 //! This is the one place a simulated run becomes log records: the CLI's
 //! `simulate` and `bench`, and every test that needs a simulated log, go
@@ -40,6 +41,11 @@ pub fn header_records(prepared: &Prepared) -> Vec<TimedRecord> {
             board_search: prepared.board_search,
             calibration: prepared.calibration.clone(),
         })),
+        at0(LogRecord::Rig(Box::new(crate::rig::rig_record(
+            &prepared.rig,
+            &prepared.scenario_name,
+            &prepared.rig_characterisation,
+        )))),
     ]
 }
 

@@ -22,6 +22,10 @@ pub(crate) mod stream {
     pub const ENCODER_PHASE: u64 = 4;
     /// Sonar sensor `k` (index in `SensorId::ALL`) uses `SONAR_BASE + k`.
     pub const SONAR_BASE: u64 = 16;
+    /// The heavy-tail draws of sensor `k` (`SonarNoise::student_t_nu`)
+    /// use `SONAR_TAIL_BASE + k`, so that the main stream keeps its four
+    /// draws per transmit and a Gaussian rig's readings stay as they were.
+    pub const SONAR_TAIL_BASE: u64 = 32;
 }
 
 /// SplitMix64 finaliser (Steele, Lea, Flood 2014): a bijective mixer.

@@ -31,6 +31,10 @@
 //! [sonar]                            # sonar::SonarNoise
 //! spurious_low_rate = 0.002
 //!
+//! [rig]                              # rig::RigSpec: the rig apart from the belief
+//! mounts.front_right = { lateral_m = 0.005 }
+//! boards = [{ name = "B2", dy_m = 0.01 }]
+//!
 //! [[faults.crossings]]               # faults::Faults
 //! from_x_m = 2.0
 //! from_y_m = -1.0
@@ -49,6 +53,7 @@ use agv_types::{Board, BoardMap, Pose, VehicleConfig};
 use serde::{Deserialize, Serialize};
 
 use crate::faults::{Faults, PoseError};
+use crate::rig::RigSpec;
 use crate::sonar::SonarNoise;
 use crate::vehicle::OdometryErrors;
 use crate::world::RigSetup;
@@ -113,6 +118,11 @@ pub struct Scenario {
     pub sonar: SonarNoise,
     #[serde(default)]
     pub faults: Faults,
+    /// Where the physical rig departs from the belief (`crate::rig`):
+    /// its sonar table, sensor mounts and boards. `[odometry]` and
+    /// `[sonar]` describe the rest of it.
+    #[serde(default)]
+    pub rig: RigSpec,
 }
 
 /// Where the vehicle configuration comes from.
@@ -182,6 +192,7 @@ impl Validate for Scenario {
         i.section("odometry", |i| self.odometry.validate(i));
         i.section("sonar", |i| self.sonar.validate(i));
         i.section("faults", |i| self.faults.validate(i));
+        i.section("rig", |i| self.rig.validate(i));
     }
 }
 
@@ -257,18 +268,26 @@ impl Scenario {
         if n.is_finite() && n > 0.0 { n as usize } else { 0 }
     }
 
-    /// The rig setup, given the vehicle and boards the CLI resolved.
-    pub fn rig_setup(&self, vehicle: VehicleConfig, boards: BoardMap) -> RigSetup {
-        RigSetup {
+    /// The rig setup, given the vehicle and the (surveyed) boards the CLI
+    /// resolved: the boards moved as `[rig]` says they stand, the
+    /// sensors offset; `source` names the scenario in errors.
+    pub fn rig_setup(
+        &self,
+        vehicle: VehicleConfig,
+        boards: &BoardMap,
+        source: &str,
+    ) -> Result<RigSetup, ConfigError> {
+        Ok(RigSetup {
             vehicle,
-            boards,
+            boards: self.rig.boards(boards, source)?,
+            mount_offsets: self.rig.mounts.clone(),
             initial_pose: self.initial_pose(),
             odometry: self.odometry.clone(),
             sonar: self.sonar.clone(),
             faults: self.faults.clone(),
             seed: self.seed,
             initial_counters: (self.initial_counters[0], self.initial_counters[1]),
-        }
+        })
     }
 }
 
@@ -356,7 +375,8 @@ end_s = 8.0
         assert!((est.y_m - 0.05).abs() < 1e-12);
         assert!((est.heading_rad - (std::f64::consts::TAU - 0.02)).abs() < 1e-12);
         assert_eq!(s.max_frames(0.1), 300);
-        let setup = s.rig_setup(VehicleConfig::default(), s.inline_boards.clone().unwrap());
+        let setup =
+            s.rig_setup(VehicleConfig::default(), s.inline_boards.as_ref().unwrap(), "s").unwrap();
         assert_eq!(setup.initial_counters, (65530, 3));
         setup.check("s.toml").unwrap();
     }

@@ -44,6 +44,16 @@
 //!   both notch edges and the rounded notch of figure 8.4a, and the
 //!   threshold and spike height growing with range make the notch less
 //!   distinct far away (figure 8.5).
+//! * **The noise law of the rig** (issue 24: the rig apart from the
+//!   belief). By default the raw noise is white and Gaussian, so the
+//!   filtered readings are the AR(1) process the core's intervals assume.
+//!   `student_t_nu = ν` makes it Student-t with ν degrees of freedom,
+//!   scaled to the same σ (`√((ν − 2)/ν)` for ν > 2; for ν ≤ 2 the scale
+//!   of the Gaussian, the variance being infinite): heavy tails the core
+//!   does not model. `raw_ar_coefficient = ρ` correlates the raw noise of
+//!   successive transmits of one sensor, `e_k = ρ e_{k−1} + √(1 − ρ²) z_k`
+//!   (the same stationary σ), which the filter's AR(1) model does not
+//!   expect either.
 //! * **Spurious low readings (§8.3, §6.17).** With probability
 //!   `spurious_low_rate` per transmit (× `rear_spurious_factor` on the rear
 //!   sensors, whose long leads pick up more noise) the transmit couples
@@ -57,14 +67,15 @@
 //! Invariants: each transmit of each sensor draws exactly four numbers
 //! from that sensor's own stream, whatever happens, so the output is a
 //! pure function of (seed, geometry, trajectory) and one sensor's faults
-//! never shift another's noise. The flight time of the pulse (≤ 10 ms,
+//! never shift another's noise. Heavy tails draw ν more Gaussians per
+//! transmit from the sensor's own second stream, only when configured. The flight time of the pulse (≤ 10 ms,
 //! ≤ 2 mm of travel at 0.2 m/s) is neglected: the echo is computed at the
 //! pose of the transmit.
 
 use std::fmt;
 
 use agv_guidance::sound::{range_m_to_tof_s, speed_of_sound_m_s, tof_s_to_range_m};
-use agv_types::config::{Geometry, Issues, SonarConfig, Timing, Validate};
+use agv_types::config::{Issues, SonarConfig, Timing, Validate};
 use agv_types::geometry::SensorMount;
 use agv_types::{Board, EchoCause, EchoTruth, Pose, SensorId};
 use serde::{Deserialize, Serialize};
@@ -168,6 +179,12 @@ pub struct SonarNoise {
     pub split: SplitEcho,
     /// Sensors that transmit; the others produce no echoes at all.
     pub enabled: Vec<SensorId>,
+    /// Student-t raw noise with this many degrees of freedom, scaled to
+    /// the Gaussian's σ (module docs); absent: Gaussian.
+    pub student_t_nu: Option<u32>,
+    /// Lag-one autocorrelation of each sensor's raw noise between its
+    /// successive transmits, in [0, 0.99]; 0: white.
+    pub raw_ar_coefficient: f64,
 }
 
 impl Default for SonarNoise {
@@ -181,6 +198,8 @@ impl Default for SonarNoise {
             pulse_length_s: 1e-3,
             split: SplitEcho::default(),
             enabled: SensorId::ALL.to_vec(),
+            student_t_nu: None,
+            raw_ar_coefficient: 0.0,
         }
     }
 }
@@ -197,6 +216,12 @@ impl Validate for SonarNoise {
         i.in_range("spurious_min_m", self.spurious_min_m, 0.0, 1.0);
         i.in_range("pulse_length_s", self.pulse_length_s, 1e-5, 1e-2);
         i.section("split", |i| self.split.validate(i));
+        if let Some(nu) = self.student_t_nu
+            && !(1..=1000).contains(&nu)
+        {
+            i.push("student_t_nu", format!("{nu} is not in 1..=1000"));
+        }
+        i.in_range("raw_ar_coefficient", self.raw_ar_coefficient, 0.0, 0.99);
         for (k, a) in self.enabled.iter().enumerate() {
             if self.enabled[..k].contains(a) {
                 i.push("enabled", format!("sensor {} listed twice", a.name()));
@@ -303,6 +328,8 @@ pub struct EchoSource {
     pub amplitude: f64,
     /// Noise-free range the rig would report: true + offset + split delay.
     pub mean_range_m: f64,
+    /// Noise-free reading of a full echo: true + offset (no split delay).
+    pub surface_range_m: f64,
     /// σ of a raw reading.
     pub sigma_raw_m: f64,
     /// The board the surface belongs to (`None`: an obstacle).
@@ -382,6 +409,7 @@ impl EchoModel {
             incidence_rad,
             amplitude,
             mean_range_m: range_m + offset_m + spike_m * w,
+            surface_range_m: range_m + offset_m,
             sigma_raw_m: self.noise.raw_to_filtered_sigma
                 * sigma_m
                 * (1.0 + s.split_noise_gain * w),
@@ -476,14 +504,20 @@ pub struct SonarArray {
     mounts: [SensorMount; 5],
     model: EchoModel,
     rngs: Vec<SimRng>,
+    /// Each sensor's second stream, for heavy tails only.
+    tail_rngs: Vec<SimRng>,
+    /// Each sensor's last raw noise in σ units (AR(1) state).
+    ar_state: [f64; 5],
     true_speed_m_s: f64,
     timer_hz: f64,
     listen_s: f64,
 }
 
 impl SonarArray {
+    /// The array with the sensors at `mounts` (in [`SensorId::ALL`]
+    /// order: the rig's true mounts, `RigSetup::mounts`).
     pub fn new(
-        geometry: &Geometry,
+        mounts: [SensorMount; 5],
         timing: &Timing,
         sonar: &SonarConfig,
         noise: &SonarNoise,
@@ -494,11 +528,15 @@ impl SonarArray {
         let true_speed_m_s =
             speed_of_sound_m_s(sonar.temperature_c + noise.temperature_error_c).unwrap_or(f64::NAN);
         Self {
-            mounts: SensorMount::all(geometry),
+            mounts,
             model: EchoModel::new(noise, true_speed_m_s),
             rngs: (0..SensorId::ALL.len() as u64)
                 .map(|k| SimRng::stream(seed, stream::SONAR_BASE + k))
                 .collect(),
+            tail_rngs: (0..SensorId::ALL.len() as u64)
+                .map(|k| SimRng::stream(seed, stream::SONAR_TAIL_BASE + k))
+                .collect(),
+            ar_state: [0.0; 5],
             true_speed_m_s,
             timer_hz: timing.sonar_timer_hz,
             listen_s: timing.sonar_interval_s,
@@ -564,6 +602,7 @@ impl SonarArray {
             true_range_m: echo.map(|e| e.true_range_m),
             incidence_rad: echo.map(|e| e.incidence_rad),
             reading_m: None,
+            expected_m: echo.map(|e| e.surface_range_m),
             board: echo.and_then(|e| e.board),
             notch: echo.and_then(|e| e.notch),
         };
@@ -576,6 +615,7 @@ impl SonarArray {
         let spurious_u = rng.uniform();
         let spurious_level = rng.uniform();
         let phase = rng.uniform();
+        let z = self.shaped_noise(k, z);
         if dropout {
             truth.cause = EchoCause::Dropout;
             return Transmit { tof_ticks: None, truth };
@@ -612,6 +652,31 @@ impl SonarArray {
     }
 }
 
+impl SonarArray {
+    /// The raw noise of sensor `k` in σ units from its Gaussian draw `z`:
+    /// Student-t and AR(1) when the rig has them (module docs), `z`
+    /// itself otherwise.
+    fn shaped_noise(&mut self, k: usize, z: f64) -> f64 {
+        let noise = &self.model.noise;
+        let mut e = z;
+        if let (Some(nu), Some(tail)) = (noise.student_t_nu, self.tail_rngs.get_mut(k)) {
+            // t = z / √(χ²_ν / ν), χ²_ν a sum of ν squared Gaussians.
+            let chi2: f64 = (0..nu).map(|_| tail.gaussian().powi(2)).sum();
+            let nu = f64::from(nu);
+            let unit_variance = if nu > 2.0 { ((nu - 2.0) / nu).sqrt() } else { 1.0 };
+            e = if chi2 > 0.0 { z / (chi2 / nu).sqrt() * unit_variance } else { z };
+        }
+        let rho = noise.raw_ar_coefficient;
+        if rho > 0.0
+            && let Some(state) = self.ar_state.get_mut(k)
+        {
+            e = rho * *state + (1.0 - rho * rho).sqrt() * e;
+            *state = e;
+        }
+        e
+    }
+}
+
 /// Index of a sensor in `SensorId::ALL`.
 pub fn sensor_index(sensor: SensorId) -> usize {
     SensorId::ALL.iter().position(|&s| s == sensor).unwrap_or(0)
@@ -621,6 +686,7 @@ pub fn sensor_index(sensor: SensorId) -> usize {
 mod tests {
     use super::*;
     use crate::test_support::Analytic;
+    use agv_types::config::Geometry;
 
     /// A 5 m board along +X from the origin, notches at 1..4 m.
     fn board() -> Board {
@@ -655,7 +721,7 @@ mod tests {
 
     fn array(noise: &SonarNoise, seed: u64) -> SonarArray {
         SonarArray::new(
-            &Geometry::default(),
+            SensorMount::all(&Geometry::default()),
             &Timing::default(),
             &SonarConfig::default(),
             noise,

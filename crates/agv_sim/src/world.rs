@@ -14,6 +14,8 @@
 //! Invariants: a run is a pure function of ([`RigSetup`], the wheel
 //! commands, the characterisation); nothing here reads a clock or does I/O.
 
+use std::collections::BTreeMap;
+
 use agv_types::config::{ConfigError, Issues, Validate};
 use agv_types::{
     BoardMap, ControlFrame, EchoTruth, EncoderSample, NotchPassage, Pose, SensorId, SonarEcho,
@@ -22,6 +24,7 @@ use agv_types::{
 
 use crate::encoders::{Encoder, Wheel};
 use crate::faults::Faults;
+use crate::rig::MountOffset;
 use crate::rng::{SimRng, stream};
 use crate::scenario::validate_board;
 use crate::sonar::{Characterisation, Face, Foot, Reflector, SonarArray, SonarNoise};
@@ -30,8 +33,14 @@ use crate::vehicle::{Drive, OdometryErrors};
 /// Everything a rig is built from (the scenario, resolved).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RigSetup {
+    /// The vehicle as built: its geometry places the sensors (with
+    /// `mount_offsets`), its timing and sonar settings drive the rig.
     pub vehicle: VehicleConfig,
+    /// The boards as they physically stand (`crate::rig`).
     pub boards: BoardMap,
+    /// Each sensor's true mount less the one `vehicle` places
+    /// ([`RigSetup::mounts`]).
+    pub mount_offsets: BTreeMap<SensorId, MountOffset>,
     /// True initial pose.
     pub initial_pose: Pose,
     pub odometry: OdometryErrors,
@@ -48,6 +57,7 @@ impl RigSetup {
         Self {
             vehicle,
             boards,
+            mount_offsets: BTreeMap::new(),
             initial_pose,
             odometry: OdometryErrors::default(),
             sonar: SonarNoise::default(),
@@ -68,6 +78,9 @@ impl RigSetup {
         });
         for (k, b) in self.boards.boards.iter().enumerate() {
             i.section(&format!("boards[{k}]"), |i| validate_board(b, i));
+        }
+        for (sensor, offset) in &self.mount_offsets {
+            i.section(&format!("rig.mounts.{}", sensor.name()), |i| offset.validate(i));
         }
         i.section("odometry", |i| self.odometry.validate(i));
         i.section("sonar", |i| self.sonar.validate(i));
@@ -180,7 +193,7 @@ impl Rig {
             left_encoder,
             right_encoder,
             encoder_phase_rev,
-            sonar: SonarArray::new(&v.geometry, &v.timing, &v.sonar, &setup.sonar, setup.seed),
+            sonar: SonarArray::new(setup.mounts(), &v.timing, &v.sonar, &setup.sonar, setup.seed),
             boards: setup
                 .boards
                 .boards

@@ -27,6 +27,7 @@ pub mod command;
 pub mod config;
 pub mod frame;
 pub mod geometry;
+pub mod rig;
 pub mod samples;
 pub mod sensor;
 pub mod state;
@@ -35,6 +36,7 @@ pub use board::{Board, BoardMap};
 pub use command::{Command, Direction};
 pub use config::VehicleConfig;
 pub use frame::{LocalPose, Pose};
+pub use rig::{RigNoise, RigRecord};
 pub use samples::{
     ControlFrame, EchoCause, EchoTruth, EncoderSample, NotchPassage, SonarEcho, TruthSample,
     WheelOutput,

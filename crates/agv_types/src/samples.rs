@@ -108,6 +108,12 @@ pub struct EchoTruth {
     /// no echo was reported).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reading_m: Option<f64>,
+    /// The noise-free reading of a full echo from that surface: the true
+    /// range plus the rig's offset (Table 4.1 − true distance), without a
+    /// split echo's late detection (§8.4) or noise. A reading far from it
+    /// is a spike (§8.3). Absent in logs before format version 6.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expected_m: Option<f64>,
     /// Index (from 0, in `/agv/boards`) of the board under the beam's foot
     /// point, when the sensor faces one.
     #[serde(default, skip_serializing_if = "Option::is_none")]

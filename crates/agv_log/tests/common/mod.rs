@@ -17,6 +17,29 @@ pub const TICK_NS: u64 = 100_000_000;
 
 /// A 40-tick run: static descriptions at 0, then per tick encoders, ten
 /// echoes (one every 10 ms, some missing), wheels, state and truth.
+/// A `/sim/rig` record: the default vehicle with one sensor 5 mm off.
+pub fn sample_rig() -> agv_log::RigRecord {
+    let config = VehicleConfig::default();
+    let mut mounts = agv_types::geometry::SensorMount::all(&config.geometry).to_vec();
+    mounts[3].lateral_m += 0.005;
+    agv_log::RigRecord {
+        scenario: "sample".into(),
+        mounts,
+        boards: BoardMap::default(),
+        characterisation: "pears1989".into(),
+        noise: agv_types::RigNoise {
+            raw_to_filtered_sigma: 3.0,
+            student_t_nu: Some(3),
+            raw_ar_coefficient: 0.0,
+            spurious_low_rate: 0.0,
+        },
+        air_temperature_c: 21.0,
+        left_wheel_diameter_m: 0.2,
+        right_wheel_diameter_m: 0.2,
+        wheelbase_m: 0.72,
+    }
+}
+
 pub fn sample_records() -> Vec<TimedRecord> {
     let mut out = vec![
         TimedRecord { log_time_ns: 0, record: LogRecord::vehicle(VehicleConfig::default()) },
@@ -53,6 +76,7 @@ pub fn sample_records() -> Vec<TimedRecord> {
             }),
         },
         TimedRecord { log_time_ns: 0, record: LogRecord::Run(sample_run()) },
+        TimedRecord { log_time_ns: 0, record: LogRecord::Rig(Box::new(sample_rig())) },
     ];
     let sensors = [SensorId::RearRight, SensorId::FrontRight];
     for k in 1..=40u64 {
@@ -125,6 +149,7 @@ pub fn sample_records() -> Vec<TimedRecord> {
                 true_range_m: Some(0.5),
                 incidence_rad: Some(0.01),
                 reading_m: Some(0.501),
+                expected_m: Some(0.5004),
                 board: Some(0),
                 notch: (k % 5 == 0).then_some(1),
             }),

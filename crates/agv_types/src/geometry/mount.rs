@@ -19,6 +19,7 @@
 
 use std::f64::consts::FRAC_PI_2;
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::config::Geometry;
@@ -26,7 +27,7 @@ use crate::frame::{LocalFrame, LocalPose, Pose};
 use crate::sensor::{SensorId, Side};
 
 /// A sensor's place and beam in the vehicle frame.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct SensorMount {
     pub sensor: SensorId,
     /// Vehicle-frame `x`: ahead of the reference point (rear sensors

@@ -58,7 +58,8 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub calibration: Option<PathBuf>,
     /// Characterisation the simulated sonar physically follows (same
-    /// format); default: the thesis' Tables 4.1/4.2.
+    /// format); default: the scenario's `[rig] characterisation`, else the
+    /// thesis' Tables 4.1/4.2.
     #[arg(long)]
     pub truth: Option<PathBuf>,
     /// A vehicle-configuration patch (TOML with some keys, e.g. the output
@@ -118,7 +119,14 @@ pub fn run(args: SimulateArgs) -> Result<Outcome> {
         BoardsSource::None => BoardMap::default(),
     };
     let calibration = load::calibration_or_shipped(args.calibration.as_deref())?;
-    let truth = load::calibration_or_shipped(args.truth.as_deref())?;
+    // The rig's sonar: --truth, else the scenario's [rig] characterisation,
+    // else the shipped tables.
+    let rig_table = match (&args.truth, &scenario.rig.characterisation) {
+        (Some(path), _) => Some(path.clone()),
+        (None, Some(dir)) => Some(load::relative_to(&args.scenario, dir)),
+        (None, None) => None,
+    };
+    let truth = load::calibration_or_shipped(rig_table.as_deref())?;
     let tables = Tables { truth: truth.characterisation, calibration };
     let core_vehicle = match &args.patch {
         Some(p) => agv_replay::apply_set(&vehicle, &load::patch(p)?)
