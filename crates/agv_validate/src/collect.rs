@@ -39,9 +39,54 @@
 //!   each `SpikeRejected` is matched to the simulator's echo of the same
 //!   sensor with the same reading (within 1 mm, over the frame and the one
 //!   before, since a suspect last reading is decided an interval late), and
-//!   every echo of a sensor datproc processed is classed a true spike
-//!   (spurious, or a split echo more than `sonar.spike_threshold_m` from the
-//!   surface) or genuine (a full surface echo).
+//!   every echo of a sensor datproc processed is classed a true spike (a
+//!   spurious or split echo whose reading is more than
+//!   `sonar.spike_threshold_m` from the noise-free reading a full echo of
+//!   that surface would give, `EchoTruth::expected_m`: true range *plus
+//!   the rig's offset*, which is 4 cm or more in every cell of Table 4.1;
+//!   a spurious reading where no surface echoed, always) or genuine (a
+//!   full surface echo). Logs
+//!   before format version 6 have no expected reading; their split
+//!   echoes are not classed.
+//!
+//! * **Truth is the rig's, never the belief's** (issue 24). Every true
+//!   position scored against — where a sensor is and looks, where a board
+//!   and its notches stand, a sensor's true distance to its board — comes
+//!   from the log's `/sim/rig` record ([`RigRecord`]) and truth channels.
+//!   The scene's configuration and board map are what the core *believes*;
+//!   the collector reads from them only the core's own claims and
+//!   definitions (the queue's segments and board views, the claimed
+//!   confidence, the spike rule's threshold, the odometric constants the
+//!   on-line calibration is judged in). A log without a rig record (a
+//!   rig's own log, or one before format version 6) gets no geometric
+//!   truth: its notch passages are not eligible and its end-point
+//!   intervals are not scored. The test
+//!   `truth_comes_from_the_rig_not_from_the_belief` replays with a scene
+//!   whose geometry and boards are wrong and asserts the same scores.
+//!
+//! * **Truth-free: the raw scatter** (issue 24 §3). A log without truth
+//!   still says whether the sonar behaves as the core's characterisation
+//!   claims. In a *quiet* interval of a sensor (a fitted line, not in a
+//!   notch, no sonar event: no spike, edge or rejection) the raw readings
+//!   scatter about their own straight line in the track's x with the raw
+//!   σ the characterisation implies: Table 4.2's σ of filtered readings at
+//!   the compensated distance and |θ'| times `√((2 − α)/α)` = 3 for the
+//!   tables' α = 0.2 (§4.6.3, eq. 4.5: white noise through the recursive
+//!   filter). [`ScatterCheck`] keeps Σ RSS/σ² with its degrees of freedom
+//!   (n − 2 per interval) and the standardised residuals
+//!   `r_i / (σ √(1 − h_ii))` beyond 3 (0.27 % for Gaussian noise): a wrong
+//!   σ scales the first, heavy tails raise the second.
+//!
+//! * **Truth-free: the heading drift** (issue 24 §3). On a line beside a
+//!   board the corrections keep removing the heading the odometry
+//!   gained: with one wheel's travel per count `e` off the configured, the
+//!   odometric heading drifts by `e/W_b` per metre (eq. 5.4), and the
+//!   corrections' `dheading` add up to it over the travel between them.
+//!   [`DriftCheck`] sums both over chains of corrections on one command
+//!   no more than [`DRIFT_CHAIN_M`] apart (the first of a chain, which
+//!   also removes an initial misalignment or a curve's drift, only starts
+//!   it); `e = −W_b Σ dθ / Σ s` is the wheel error the corrections imply,
+//!   judged against the bands' own allowance `α − 1` (§4.4.2).
 //!
 //! Invariants: the collector does no I/O and never fails on a frame;
 //! a claim without truth at its frame is skipped (counted in
@@ -56,11 +101,11 @@ use agv_guidance::queue::PreparedQueue;
 use agv_guidance::sonar::notch::events::{NotchRejection, SonarEvent};
 use agv_replay::{FrameRecord, Scene, Sink, SinkError, Summary};
 use agv_types::angle::angle_diff;
-use agv_types::config::Geometry;
+use agv_types::calibration::SonarCharacterisation;
 use agv_types::frame::LocalFrame;
 use agv_types::geometry::SensorMount;
 use agv_types::state::Status;
-use agv_types::{BoardMap, EchoCause, EchoTruth, NotchPassage, Pose, SensorId};
+use agv_types::{Board, EchoCause, EchoTruth, NotchPassage, Pose, RigRecord, SensorId};
 use serde::{Deserialize, Serialize};
 
 /// What the core concluded about a detected notch.
@@ -87,12 +132,45 @@ pub struct Detection {
     pub claimed_true_x_m: Option<f64>,
 }
 
+/// Why a true notch passage is not one a detector should find: the first
+/// eligibility rule it fails, in the order the rules apply (module docs:
+/// visible → watched → history → rotation).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ineligible {
+    /// Outside the sensor's characterised region (§4.5.2).
+    NotVisible,
+    /// *datproc* was not watching that board with that side's pair on a
+    /// line segment (§6.12).
+    NotWatched,
+    /// The watch began less than [`NOTCH_HISTORY_M`] before the notch.
+    NoHistory,
+    /// The vehicle turned the sensor along the board by more than
+    /// [`NOTCH_ROTATION_SHIFT_M`] over the notch (§8.7's constant heading).
+    Rotation,
+}
+
+impl Ineligible {
+    /// The snake_case name (as in the JSON and the passage table).
+    pub fn name(self) -> &'static str {
+        match self {
+            Ineligible::NotVisible => "not_visible",
+            Ineligible::NotWatched => "not_watched",
+            Ineligible::NoHistory => "no_history",
+            Ineligible::Rotation => "rotation",
+        }
+    }
+}
+
 /// One true notch passage with what the collector knows about it.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PassageRecord {
     pub passage: NotchPassage,
     /// Visible, and datproc watched that board with that side's pair.
     pub eligible: bool,
+    /// The first rule an ineligible passage fails (`None`: eligible).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ineligible: Option<Ineligible>,
     /// The notch centre's local x in the segment frame of the frame that
     /// contains the passage (absent off a line segment).
     pub notch_x_m: Option<f64>,
@@ -129,14 +207,15 @@ pub struct IntervalRecord {
     pub heading_inside: bool,
     /// Compensated perpendicular distance − true distance, per sensor
     /// (the line fits' end points after offset compensation, §8.5, §8.8).
-    pub rear_distance_error_m: f64,
-    pub front_distance_error_m: f64,
+    /// Absent without a rig record (no true sensor or board position).
+    pub rear_distance_error_m: Option<f64>,
+    pub front_distance_error_m: Option<f64>,
     /// The claimed end-point half-widths (eq. 8.22) and whether the true
-    /// distance lay inside each (eq. 8.23).
+    /// distance lay inside each (eq. 8.23; absent without a rig record).
     pub rear_half_width_m: f64,
     pub front_half_width_m: f64,
-    pub rear_inside: bool,
-    pub front_inside: bool,
+    pub rear_inside: Option<bool>,
+    pub front_inside: Option<bool>,
 }
 
 /// The bands against truth at one frame.
@@ -167,10 +246,99 @@ pub struct Innovation {
     pub dheading_rad: f64,
 }
 
+/// The filter constant behind Table 4.2's σ (§4.6.3: readings filtered
+/// by eq. 4.5 with α = 0.2 before the statistics were taken).
+pub const TABLE_FILTER_ALPHA: f64 = 0.2;
+
+/// Standardised raw residuals beyond this are tail events.
+pub const TAIL_Z: f64 = 3.0;
+
+/// The truth-free scatter check of one log (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ScatterCheck {
+    /// Quiet sensor intervals used.
+    pub intervals: u64,
+    /// Σ RSS/σ² over them, and Σ (n − 2).
+    pub chi2: f64,
+    pub dof: u64,
+    /// Standardised residuals, and those beyond [`TAIL_Z`].
+    pub residuals: u64,
+    pub beyond_tail: u64,
+}
+
+impl ScatterCheck {
+    /// Add one quiet interval's raw readings `(x, range)` with the raw σ
+    /// the characterisation claims.
+    pub fn add(&mut self, points: &[(f64, f64)], sigma_raw_m: f64) {
+        let n = points.len();
+        if n < 4 || !(sigma_raw_m.is_finite() && sigma_raw_m > 0.0) {
+            return;
+        }
+        let nf = n as f64;
+        let mean_x = points.iter().map(|p| p.0).sum::<f64>() / nf;
+        let mean_y = points.iter().map(|p| p.1).sum::<f64>() / nf;
+        let sxx: f64 = points.iter().map(|p| (p.0 - mean_x).powi(2)).sum();
+        if sxx.is_nan() || sxx <= 0.0 {
+            return;
+        }
+        let b1 = points.iter().map(|p| (p.0 - mean_x) * (p.1 - mean_y)).sum::<f64>() / sxx;
+        let mut rss = 0.0;
+        for &(x, y) in points {
+            let r = y - (mean_y + b1 * (x - mean_x));
+            rss += r * r;
+            let leverage = 1.0 / nf + (x - mean_x).powi(2) / sxx;
+            let z = r / (sigma_raw_m * (1.0 - leverage).max(1e-12).sqrt());
+            self.residuals += 1;
+            self.beyond_tail += u64::from(z.abs() > TAIL_Z);
+        }
+        self.intervals += 1;
+        self.chi2 += rss / (sigma_raw_m * sigma_raw_m);
+        self.dof += (n - 2) as u64;
+    }
+}
+
+/// Corrections further apart than this (estimated travel) start a new
+/// chain of the drift check.
+pub const DRIFT_CHAIN_M: f64 = 0.25;
+
+/// The truth-free heading-drift check of one log (module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct DriftCheck {
+    /// Σ dheading of the chained corrections, and the estimated travel
+    /// they were made over.
+    pub heading_corrected_rad: f64,
+    pub travel_m: f64,
+    pub corrections: u64,
+    /// The effective wheelbase the drift is turned into a wheel error by.
+    pub wheelbase_m: f64,
+    /// The bands' allowance for a wheel's error, `α − 1` (§4.4.2).
+    pub band_allowance: f64,
+}
+
+impl DriftCheck {
+    /// The relative wheel error the corrections imply, `−W_b Σ dθ / Σ s`;
+    /// `None` without chained travel.
+    pub fn implied_wheel_error(&self) -> Option<f64> {
+        (self.travel_m > 0.0)
+            .then(|| -self.wheelbase_m * self.heading_corrected_rad / self.travel_m)
+    }
+}
+
+/// Where the drift check stands between corrections.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct DriftChain {
+    command_index: usize,
+    travel_m: f64,
+}
+
 /// Everything observed over one replay.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct Observations {
     pub source: String,
+    /// The scenario the log was simulated from (`/sim/rig`); absent
+    /// without a rig record.
+    #[serde(default)]
+    pub scenario: Option<String>,
     pub frames: u64,
     pub has_truth: bool,
     /// The log carries the simulator's sonar truth (`/sim/echoes` or
@@ -204,8 +372,20 @@ pub struct Observations {
     pub spikes_accepted: u64,
     pub genuine_rejected: u64,
     pub genuine_accepted: u64,
+    /// Readings the ranger drops before the spike rule sees them (outside
+    /// `sonar.min_range_m`..`max_range_m`, §8.3: "readings below 10 cm are
+    /// ignored"), true spikes or not: counted apart, not as let through.
+    #[serde(default)]
+    pub readings_dropped: u64,
     /// `SpikeRejected` events with no echo of that reading in the truth.
     pub unmatched_rejections: u64,
+    /// The truth-free scatter check (module docs); zero without a
+    /// characterisation.
+    #[serde(default)]
+    pub scatter: ScatterCheck,
+    /// The truth-free heading-drift check (module docs).
+    #[serde(default)]
+    pub drift: DriftCheck,
     pub final_status: String,
     /// Estimate − truth at the last frame.
     pub final_error_x_m: Option<f64>,
@@ -273,12 +453,21 @@ pub struct Collector {
     /// whether they are true spikes.
     pending: Vec<(EchoTruth, bool)>,
     spike_threshold_m: f64,
+    /// The ranger's valid readings (`sonar.min_range_m`, `max_range_m`).
+    valid_range_m: (f64, f64),
     next_passage: usize,
     /// Per corner sensor being watched: where its watch began.
     watch: BTreeMap<SensorId, WatchStart>,
     queue: Option<PreparedQueue>,
-    boards: BoardMap,
-    geometry: Geometry,
+    /// The rig as it physically is: the only source of true geometry
+    /// (module docs).
+    rig: Option<RigRecord>,
+    /// The characterisation the core compensates with (the claim the
+    /// scatter check tests).
+    characterisation: Option<SonarCharacterisation>,
+    /// The drift check's open chain, and the estimate after the last frame.
+    drift_chain: Option<DriftChain>,
+    last_estimate: Option<Pose>,
     last_truth: Option<Pose>,
     /// Every true pose seen with its stamp, in time order (for the turn
     /// over a passage).
@@ -288,19 +477,20 @@ pub struct Collector {
 }
 
 impl Collector {
-    /// A collector for a log with these true notch passages (any order).
-    pub fn new(passages: &[NotchPassage]) -> Self {
-        Self::with_echoes(passages, &[])
-    }
-
-    /// A collector that also scores the spike rule against the echoes'
-    /// truth (`/sim/echoes`).
-    pub fn with_echoes(passages: &[NotchPassage], echoes: &[EchoTruth]) -> Self {
+    /// A collector for a log with this truth: notch passages and echoes
+    /// (any order; `/sim/notch_passages`, `/sim/echoes`) and the rig
+    /// (`/sim/rig`).
+    pub fn with_truth(
+        passages: &[NotchPassage],
+        echoes: &[EchoTruth],
+        rig: Option<&RigRecord>,
+    ) -> Self {
         let mut passages = passages.to_vec();
         passages.sort_by_key(|p| p.stamp_ns);
         let mut echoes = echoes.to_vec();
         echoes.sort_by_key(|e| e.stamp_ns);
         let observations = Observations {
+            scenario: rig.map(|r| r.scenario.clone()),
             has_sonar_truth: !passages.is_empty() || !echoes.is_empty(),
             ..Observations::default()
         };
@@ -310,11 +500,14 @@ impl Collector {
             next_echo: 0,
             pending: Vec::new(),
             spike_threshold_m: 0.03,
+            valid_range_m: (0.0, f64::INFINITY),
             next_passage: 0,
             watch: BTreeMap::new(),
             queue: None,
-            boards: BoardMap::default(),
-            geometry: Geometry::default(),
+            rig: rig.cloned(),
+            characterisation: None,
+            drift_chain: None,
+            last_estimate: None,
             last_truth: None,
             truth_track: Vec::new(),
             adaptation: crate::adaptation::AdaptationTracker::default(),
@@ -322,9 +515,80 @@ impl Collector {
         }
     }
 
+    /// Also run the truth-free scatter check against the characterisation
+    /// the core compensates with (the log's run record).
+    pub fn with_characterisation(mut self, characterisation: SonarCharacterisation) -> Self {
+        self.characterisation = Some(characterisation);
+        self
+    }
+
+    /// The scatter check of one frame's quiet sensor intervals.
+    fn check_scatter(&mut self, output: &StepOutput) {
+        let (Some(table), Some(d)) = (&self.characterisation, &output.datproc) else { return };
+        let Some(m) = d.measurement else { return };
+        let incidence_rad = m.heading_rad.abs();
+        let factor = ((2.0 - TABLE_FILTER_ALPHA) / TABLE_FILTER_ALPHA).sqrt();
+        for (report, distance_m) in [(&d.rear, m.rear_m), (&d.front, m.front_m)] {
+            if report.line.is_none() || report.in_notch || !report.events.is_empty() {
+                continue;
+            }
+            let Some(sigma_f) = table.std_range_m(distance_m, incidence_rad) else { continue };
+            let points: Vec<(f64, f64)> =
+                report.samples.iter().map(|s| (s.track_x_m, s.range_m)).collect();
+            self.observations.scatter.add(&points, factor * sigma_f);
+        }
+    }
+
+    /// The drift check of one frame (module docs): the estimate's travel
+    /// into the open chain, and the frame's heading corrections on a line.
+    fn check_drift(&mut self, output: &StepOutput, on_line: bool) {
+        let state = &output.state;
+        let mut before = state.pose;
+        let mut dheading = 0.0;
+        let mut corrected = false;
+        for event in &output.events {
+            if let GuidanceEvent::Corrected { dx_m, dy_m, dheading_rad, .. } = event {
+                before.x_m -= dx_m;
+                before.y_m -= dy_m;
+                dheading += dheading_rad;
+                corrected = true;
+            }
+        }
+        let moved_m =
+            self.last_estimate.map_or(0.0, |p| (before.x_m - p.x_m).hypot(before.y_m - p.y_m));
+        self.last_estimate = Some(state.pose);
+        if let Some(chain) = self.drift_chain.as_mut() {
+            chain.travel_m += moved_m;
+        }
+        if !corrected {
+            return;
+        }
+        let index = state.command_index;
+        let chained = self
+            .drift_chain
+            .filter(|c| on_line && c.command_index == index && c.travel_m <= DRIFT_CHAIN_M);
+        if let Some(chain) = chained {
+            let d = &mut self.observations.drift;
+            d.heading_corrected_rad += dheading;
+            d.travel_m += chain.travel_m;
+            d.corrections += 1;
+        }
+        self.drift_chain = on_line.then_some(DriftChain { command_index: index, travel_m: 0.0 });
+    }
+
+    /// A board as it physically stands.
+    fn board(&self, board: usize) -> Option<&Board> {
+        self.rig.as_ref()?.boards.boards.get(board)
+    }
+
+    /// A sensor's true mount.
+    fn mount(&self, sensor: SensorId) -> Option<SensorMount> {
+        self.rig.as_ref()?.mount(sensor)
+    }
+
     /// Local x of a point along a board, in a segment frame.
     fn board_point_x(&self, frame: &LocalFrame, board: usize, along_m: f64) -> Option<f64> {
-        let b = self.boards.boards.get(board)?;
+        let b = self.board(board)?;
         let (s, c) = b.heading_rad.sin_cos();
         let p = Pose::new(b.start_x_m + along_m * c, b.start_y_m + along_m * s, b.heading_rad);
         Some(frame.to_local(p).x_m)
@@ -334,8 +598,8 @@ impl Collector {
     /// true pose: the sensor's projection onto the board line (specular
     /// reflection, §4.5.2).
     fn sensor_along_m(&self, sensor: SensorId, truth: Pose, board: usize) -> Option<f64> {
-        let b = self.boards.boards.get(board)?;
-        let at = SensorMount::of(sensor, &self.geometry).placed(truth);
+        let b = self.board(board)?;
+        let at = self.mount(sensor)?.placed(truth);
         let (s, c) = b.heading_rad.sin_cos();
         Some((at.x_m - b.start_x_m) * c + (at.y_m - b.start_y_m) * s)
     }
@@ -377,7 +641,7 @@ impl Collector {
             return false;
         };
         let Some(start_m) = start.along_m else { return false };
-        let half_m = self.boards.boards.get(p.board).map_or(0.0, |b| 0.5 * b.notch_length_m);
+        let half_m = self.board(p.board).map_or(0.0, |b| 0.5 * b.notch_length_m);
         (p.along_m - start_m).abs() >= half_m + NOTCH_HISTORY_M
     }
 
@@ -386,7 +650,7 @@ impl Collector {
     /// the notch ± [`NOTCH_HISTORY_M`] (true poses); `None` without truth
     /// there.
     fn rotation_shift_m(&self, p: &NotchPassage) -> Option<f64> {
-        let b = self.boards.boards.get(p.board)?;
+        let b = self.board(p.board)?;
         let reach_m = 0.5 * b.notch_length_m + NOTCH_HISTORY_M;
         let (s, c) = b.heading_rad.sin_cos();
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -404,32 +668,30 @@ impl Collector {
         (hi >= lo).then_some(hi - lo)
     }
 
-    /// True perpendicular distance of a corner sensor to the board line
-    /// at local y `board_y_m` (the board is parallel to the segment).
-    fn true_distance_m(
-        &self,
-        frame: &LocalFrame,
-        sensor: SensorId,
-        truth: Pose,
-        board_y_m: f64,
-    ) -> f64 {
-        let at = SensorMount::of(sensor, &self.geometry).placed(truth);
-        let local = frame.to_local(Pose::new(at.x_m, at.y_m, truth.heading_rad));
-        (board_y_m - local.y_m).abs()
+    /// True perpendicular distance of a corner sensor to the line of a
+    /// board (specular reflection, §4.5.2): the rig's mount at the true
+    /// pose against the board as it stands.
+    fn true_distance_m(&self, sensor: SensorId, truth: Pose, board: usize) -> Option<f64> {
+        let b = self.board(board)?;
+        let at = self.mount(sensor)?.placed(truth);
+        let (s, c) = b.heading_rad.sin_cos();
+        Some(((at.y_m - b.start_y_m) * c - (at.x_m - b.start_x_m) * s).abs())
     }
 }
 
 impl Sink for Collector {
     fn begin(&mut self, scene: &Scene<'_>) -> Result<(), SinkError> {
         self.queue = Some(scene.queue.clone());
-        self.boards = scene.boards.clone();
-        self.geometry = scene.config.geometry.clone();
         self.adaptation = crate::adaptation::AdaptationTracker::new(
             scene.config.geometry.counter_bits,
             scene.config.geometry.wheelbase_m,
             scene.config.geometry.metres_per_count,
         );
         self.spike_threshold_m = scene.config.sonar.spike_threshold_m;
+        self.valid_range_m = (scene.config.sonar.min_range_m, scene.config.sonar.max_range_m);
+        let g = &scene.config.geometry;
+        self.observations.drift.wheelbase_m = g.wheelbase_m * g.wheelbase_scale;
+        self.observations.drift.band_allowance = scene.config.bands.alpha - 1.0;
         self.observations.source = scene.source.to_string();
         self.observations.has_truth = scene.has_truth;
         self.observations.sensor_confidence = scene.config.correction.sensor_confidence;
@@ -534,6 +796,9 @@ impl Sink for Collector {
             }
         }
 
+        self.check_scatter(output);
+        self.check_drift(output, frame.is_some());
+
         // The spike rule against the echoes' truth.
         let mut current = Vec::new();
         while let Some(e) = self.echoes.get(self.next_echo).copied() {
@@ -557,16 +822,26 @@ impl Sink for Collector {
             })
             .collect();
         let threshold = self.spike_threshold_m;
+        let valid = self.valid_range_m;
         // (echo, true spike, arrived in an earlier frame)
         let mut candidates: Vec<(EchoTruth, bool, bool)> =
             std::mem::take(&mut self.pending).into_iter().map(|(e, s)| (e, s, true)).collect();
         for e in current.into_iter().filter(|e| processed.contains(&e.sensor)) {
             let Some(reading) = e.reading_m else { continue };
+            if !(valid.0..=valid.1).contains(&reading) {
+                self.observations.readings_dropped += 1;
+                continue;
+            }
             let spike = match e.cause {
-                EchoCause::Spurious => true,
-                EchoCause::SplitEdge => {
-                    e.true_range_m.is_none_or(|t| (reading - t).abs() > threshold)
+                // A spurious reading within the threshold of the surface's
+                // is no spike the rule could see (nor one that harms).
+                EchoCause::Spurious => {
+                    e.expected_m.is_none_or(|expected| (reading - expected).abs() > threshold)
                 }
+                EchoCause::SplitEdge => match e.expected_m {
+                    Some(expected) => (reading - expected).abs() > threshold,
+                    None => continue,
+                },
                 EchoCause::Surface => false,
                 _ => continue,
             };
@@ -611,8 +886,21 @@ impl Sink for Collector {
             let watching = output.datproc.as_ref().is_some_and(|d| Some(d.side) == p.sensor.side())
                 && view.as_ref().is_some_and(|v| v.board_index == p.board);
             let notch_x_m = frame.and_then(|f| self.board_point_x(&f, p.board, p.along_m));
-            let eligible = p.visible && watching && frame.is_some() && self.has_history(&p);
-            self.observations.passages.push(PassageRecord { passage: p, eligible, notch_x_m });
+            let ineligible = if !p.visible {
+                Some(Ineligible::NotVisible)
+            } else if !(watching && frame.is_some()) {
+                Some(Ineligible::NotWatched)
+            } else if !self.has_history(&p) {
+                Some(Ineligible::NoHistory)
+            } else {
+                None
+            };
+            self.observations.passages.push(PassageRecord {
+                passage: p,
+                eligible: ineligible.is_none(),
+                ineligible,
+                notch_x_m,
+            });
         }
         let obs = &mut self.observations;
 
@@ -652,9 +940,8 @@ impl Sink for Collector {
             let error_y_m = m.y_m - t.y_m;
             let error_heading_rad = angle_diff(m.heading_rad, t.heading_rad);
             let (rear, front) = SensorId::pair(view.side);
-            let board_y_m = -view.y_lw_m;
-            let rear_true = self.true_distance_m(&f, rear, truth, board_y_m);
-            let front_true = self.true_distance_m(&f, front, truth, board_y_m);
+            let rear_true = self.true_distance_m(rear, truth, view.board_index);
+            let front_true = self.true_distance_m(front, truth, view.board_index);
             let obs = &mut self.observations;
             obs.intervals.push(IntervalRecord {
                 stamp_ns,
@@ -664,12 +951,12 @@ impl Sink for Collector {
                 half_heading_rad: m.half_heading_rad,
                 y_inside: error_y_m.abs() <= m.half_y_m,
                 heading_inside: error_heading_rad.abs() <= m.half_heading_rad,
-                rear_distance_error_m: m.rear_m - rear_true,
-                front_distance_error_m: m.front_m - front_true,
+                rear_distance_error_m: rear_true.map(|t| m.rear_m - t),
+                front_distance_error_m: front_true.map(|t| m.front_m - t),
                 rear_half_width_m: m.rear_half_width_m,
                 front_half_width_m: m.front_half_width_m,
-                rear_inside: (m.rear_m - rear_true).abs() <= m.rear_half_width_m,
-                front_inside: (m.front_m - front_true).abs() <= m.front_half_width_m,
+                rear_inside: rear_true.map(|t| (m.rear_m - t).abs() <= m.rear_half_width_m),
+                front_inside: front_true.map(|t| (m.front_m - t).abs() <= m.front_half_width_m),
             });
         }
 
@@ -702,6 +989,7 @@ impl Sink for Collector {
                 && self.rotation_shift_m(&p).is_none_or(|d| d > NOTCH_ROTATION_SHIFT_M)
             {
                 self.observations.passages[i].eligible = false;
+                self.observations.passages[i].ineligible = Some(Ineligible::Rotation);
             }
         }
         self.observations.final_status = match &summary.final_status {
@@ -713,5 +1001,59 @@ impl Sink for Collector {
         }
         .to_string();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Readings on a line leave no scatter; a residual pattern of known
+    /// size gives its χ² over n − 2 degrees of freedom, and one reading
+    /// 10σ off is a tail event.
+    #[test]
+    fn the_scatter_check_measures_residuals_about_the_interval_line() {
+        let line = |x: f64| 0.5 + 0.1 * x;
+        let mut c = ScatterCheck::default();
+        let on: Vec<(f64, f64)> =
+            (0..10).map(|k| (0.002 * k as f64, line(0.002 * k as f64))).collect();
+        c.add(&on, 0.001);
+        assert_eq!((c.intervals, c.dof, c.residuals, c.beyond_tail), (1, 8, 10, 0));
+        assert!(c.chi2 < 1e-12);
+        // ±σ alternating about the line: RSS ≈ nσ² less what the fit takes.
+        let mut c = ScatterCheck::default();
+        let alt: Vec<(f64, f64)> = (0..10)
+            .map(|k| {
+                let x = 0.002 * k as f64;
+                (x, line(x) + if k % 2 == 0 { 0.001 } else { -0.001 })
+            })
+            .collect();
+        c.add(&alt, 0.001);
+        assert!(c.chi2 > 9.0 && c.chi2 <= 10.0, "{}", c.chi2);
+        let mut spiked = on.clone();
+        spiked[5].1 += 0.01;
+        let mut c = ScatterCheck::default();
+        c.add(&spiked, 0.001);
+        assert!(c.beyond_tail >= 1);
+        // Too few readings, or no σ: nothing is counted.
+        let mut c = ScatterCheck::default();
+        c.add(&on[..3], 0.001);
+        c.add(&on, 0.0);
+        assert_eq!(c, ScatterCheck::default());
+    }
+
+    /// The drift check turns Σ dθ over the travel into a wheel error
+    /// (eq. 5.4: dθ/ds = e/W_b).
+    #[test]
+    fn the_drift_check_implies_the_wheel_error() {
+        let d = DriftCheck {
+            heading_corrected_rad: -0.01 * 4.0 / 0.72,
+            travel_m: 4.0,
+            corrections: 200,
+            wheelbase_m: 0.72,
+            band_allowance: 0.01,
+        };
+        assert!((d.implied_wheel_error().unwrap() - 0.01).abs() < 1e-12);
+        assert_eq!(DriftCheck::default().implied_wheel_error(), None);
     }
 }

@@ -7,9 +7,19 @@
 //! condition: a string `">= 0.95"` (operators `>=`, `<=`, `>`, `<`, `==`)
 //! or a boolean that must equal the metric.
 //!
+//! Every gate is judged on each scenario's aggregate alone (the logs'
+//! `/sim/rig` scenario; issue 24): a pooled figure must not hide a
+//! failing experiment, so one verdict is given per (gate, scenario).
+//!
+//! A gate on a metric that needs ground truth (`notch.…`, `intervals.…`,
+//! `bands.…`, …) is *not judged* on a scenario whose logs have no truth
+//! (a rig's own logs): it passes with the reason said, so that the
+//! truth-free gates (`consistency.…`, `outcomes.lost_events`, …) judge
+//! what can be judged and the verdict never fails for want of truth.
+//!
 //! Invariant: a gate on a metric that is absent or not available (`null`)
-//! fails, naming it; a malformed file or an unknown variant is an error
-//! before anything is scored.
+//! fails, naming it — except for want of truth, as above; a malformed file
+//! or an unknown variant is an error before anything is scored.
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -111,9 +121,25 @@ pub struct Gate {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GateResult {
     pub gate: Gate,
+    /// The scenario whose logs it judged.
+    pub scenario: String,
     /// The metric's value (`null` when absent or not available).
     pub value: Value,
     pub passed: bool,
+    /// Why the gate was not judged (it passes then): the logs lack the
+    /// truth the metric needs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub not_judged: Option<String>,
+}
+
+/// Sections of the aggregate whose metrics need ground truth.
+const TRUTH_SECTIONS: [&str; 6] = ["notch", "intervals", "spikes", "fixes", "bands", "adaptation"];
+
+/// The metric needs truth the aggregate `doc` does not have.
+fn wants_truth(doc: &Value, metric: &str) -> bool {
+    let root = metric.split('.').next().unwrap_or_default();
+    let needs = TRUTH_SECTIONS.contains(&root) || metric.starts_with("outcomes.final_error");
+    needs && doc.get("logs_with_truth").and_then(Value::as_u64) == Some(0)
 }
 
 /// Parse a gate file; `variants` are the names the validation runs.
@@ -150,14 +176,29 @@ pub fn lookup<'a>(doc: &'a Value, path: &str) -> &'a Value {
     path.split('.').try_fold(doc, |node, key| node.get(key)).unwrap_or(&Value::Null)
 }
 
-/// Evaluate gates against each variant's aggregate metrics (as JSON).
-pub fn evaluate(gates: &[Gate], aggregate_of: impl Fn(&str) -> Option<Value>) -> Vec<GateResult> {
+/// Evaluate gates against each (variant, scenario)'s aggregate metrics
+/// (as JSON): one verdict per gate and scenario, scenarios in the order
+/// given.
+pub fn evaluate(
+    gates: &[Gate],
+    scenarios: &[String],
+    aggregate_of: impl Fn(&str, &str) -> Option<Value>,
+) -> Vec<GateResult> {
     gates
         .iter()
-        .map(|g| {
-            let doc = aggregate_of(&g.variant).unwrap_or(Value::Null);
+        .flat_map(|g| scenarios.iter().map(move |s| (g, s)))
+        .map(|(g, scenario)| {
+            let doc = aggregate_of(&g.variant, scenario).unwrap_or(Value::Null);
             let value = lookup(&doc, &g.metric).clone();
-            GateResult { passed: g.condition.holds(&value), gate: g.clone(), value }
+            let not_judged = (value.is_null() && wants_truth(&doc, &g.metric))
+                .then(|| "needs ground truth; the logs have none".to_string());
+            GateResult {
+                passed: not_judged.is_some() || g.condition.holds(&value),
+                gate: g.clone(),
+                scenario: scenario.clone(),
+                value,
+                not_judged,
+            }
         })
         .collect()
 }
@@ -179,10 +220,52 @@ mod tests {
         assert_eq!(gates.len(), 3);
         let doc = json!({"notch": {"recall": {"rate": 0.97}}, "intervals": {"nominal_inside": false},
                          "bands": {"tightness_x": null}});
-        let r = evaluate(&gates, |_| Some(doc.clone()));
+        let r = evaluate(&gates, &["s".into()], |_, _| Some(doc.clone()));
         let passed: Vec<bool> = r.iter().map(|r| r.passed).collect();
         // Sorted by key: bands (null → fails), intervals (false ≠ true), notch (passes).
         assert_eq!(passed, vec![false, false, true]);
+    }
+
+    /// Without truth a truth gate is not judged, a truth-free one is, and
+    /// a misspelt one still fails.
+    #[test]
+    fn logs_without_truth_are_judged_on_what_they_have() {
+        let file = r#"
+[baseline]
+"notch.recall.rate" = ">= 0.95"
+"consistency.raw_scatter_off" = "<= 0.1"
+"consistancy.raw_scatter_off" = "<= 0.1"
+"#;
+        let gates = parse("g", file, &["baseline".into()]).unwrap();
+        let doc = json!({"logs_with_truth": 0, "notch": null,
+                         "consistency": {"raw_scatter_off": 0.5}});
+        let r = evaluate(&gates, &["s".into()], |_, _| Some(doc.clone()));
+        let got: Vec<(&str, bool, bool)> =
+            r.iter().map(|r| (r.gate.metric.as_str(), r.passed, r.not_judged.is_some())).collect();
+        assert_eq!(
+            got,
+            vec![
+                ("consistancy.raw_scatter_off", false, false),
+                ("consistency.raw_scatter_off", false, false),
+                ("notch.recall.rate", true, true),
+            ]
+        );
+    }
+
+    /// One scenario failing is a failing verdict of its own, whatever the
+    /// other's figures (the pooled recall here would be 0.96).
+    #[test]
+    fn each_scenario_gets_its_own_verdict() {
+        let gates =
+            parse("g", "[baseline]\n\"notch.recall.rate\" = \">= 0.95\"", &["baseline".into()])
+                .unwrap();
+        let scenarios = ["a".to_string(), "b".to_string()];
+        let r = evaluate(&gates, &scenarios, |_, s| {
+            Some(json!({"notch": {"recall": {"rate": if s == "a" { 1.0 } else { 0.80 }}}}))
+        });
+        let verdicts: Vec<(&str, bool)> =
+            r.iter().map(|r| (r.scenario.as_str(), r.passed)).collect();
+        assert_eq!(verdicts, vec![("a", true), ("b", false)]);
     }
 
     #[test]

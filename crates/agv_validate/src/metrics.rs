@@ -16,6 +16,13 @@
 //!   tightness: median half-width ÷ median |true error| per coordinate, so
 //!   that a band cannot pass by being wide.
 //!
+//! * Consistency (truth-free, issue 24 §3): the raw readings' scatter
+//!   about their own lines against the characterisation's σ
+//!   ([`crate::collect::ScatterCheck`]): the ratio of observed to claimed
+//!   σ, `√(Σ RSS/σ² ÷ Σ dof)`, with its χ² interval, and the rate of
+//!   standardised residuals beyond 3 against the Gaussian 0.27 %. Scored
+//!   on every log, with or without truth.
+//!
 //! Invariant: a metric that needs ground truth is `None` for a log without
 //! it ("not available", never zero); aggregation adds counts and pools
 //! values, so the aggregate of one log equals that log's metrics.
@@ -47,6 +54,16 @@ impl Default for Scoring {
     }
 }
 
+/// Passages left after each eligibility rule (`crate::collect::Ineligible`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Eligibility {
+    pub passages: u64,
+    pub visible: u64,
+    pub watched: u64,
+    pub with_history: u64,
+    pub steady: u64,
+}
+
 /// Notch detection against truth.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct NotchMetrics {
@@ -54,6 +71,16 @@ pub struct NotchMetrics {
     pub eligible_passages: u64,
     /// Passages the detector could not see or datproc did not watch.
     pub ineligible_passages: u64,
+    /// The eligibility rules cumulatively: every true passage, then those
+    /// left after each rule in turn (visible → watched → history →
+    /// rotation = eligible); recall's denominator is the last.
+    #[serde(default)]
+    pub eligibility: Eligibility,
+    /// Recall per situation, `"board B notch N SENSOR"` (indices from 0):
+    /// seeds vary the noise, not the geometry, so a miss that repeats on
+    /// one notch is one situation, not many independent failures.
+    #[serde(default)]
+    pub recall_by_notch: BTreeMap<String, Proportion>,
     pub matched: u64,
     pub precision: Proportion,
     pub recall: Proportion,
@@ -80,6 +107,12 @@ pub struct IntervalMetrics {
     /// The nominal lies inside the end points' Clopper–Pearson interval:
     /// the intervals are calibrated (neither too narrow nor too wide).
     pub nominal_inside: Option<bool>,
+    /// `|end-point coverage − nominal|`: the calibration's error as a
+    /// tolerance (issue 24: a gate on it does not flip with the number of
+    /// logs, as `nominal_inside` does, whose interval narrows with them
+    /// and treats correlated end points as independent trials).
+    #[serde(default)]
+    pub end_points_off: Option<f64>,
     /// Both sensors inside at once (claimed `nominal²`, §8.9).
     pub both_end_points: Proportion,
     /// (y, θ') inside the intervals of eqs. 8.25, 8.26, each and jointly.
@@ -91,6 +124,10 @@ pub struct IntervalMetrics {
     /// The joint coverage is not significantly below `nominal²` (the
     /// Clopper–Pearson upper bound reaches it).
     pub joint_at_least_nominal: Option<bool>,
+    /// `max(0, nominal² − joint coverage)`: how far (y, θ') falls short
+    /// of its claim, as a tolerance.
+    #[serde(default)]
+    pub joint_shortfall: Option<f64>,
     pub median_half_width_rear_m: Option<f64>,
     pub median_half_width_front_m: Option<f64>,
     pub error_y_m: Option<ErrorSummary>,
@@ -112,6 +149,9 @@ pub struct SpikeMetrics {
     pub genuine_rejected: Proportion,
     /// Rejections no echo of the truth explains (should be 0).
     pub unmatched_rejections: u64,
+    /// Readings the ranger dropped before the rule (out of range).
+    #[serde(default)]
+    pub readings_dropped: u64,
 }
 
 /// Position fixes against truth, by the widest correction of the frame.
@@ -200,7 +240,41 @@ pub struct Metrics {
     /// core adapted and the truth has wheel travel).
     #[serde(default)]
     pub adaptation: Option<AdaptationMetrics>,
+    /// Truth-free checks (`None` when no quiet interval was seen).
+    #[serde(default)]
+    pub consistency: Option<ConsistencyMetrics>,
 }
+
+/// The truth-free consistency of the sonar with its characterisation and
+/// of the odometry with the bands.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ConsistencyMetrics {
+    /// The relative wheel error the heading corrections imply
+    /// (`crate::collect::DriftCheck`): the travel-weighted mean over the
+    /// logs, its standard error over logs (the logs are the independent
+    /// units), and |mean| over the bands' allowance `α − 1`.
+    pub implied_wheel_error: Option<f64>,
+    pub implied_wheel_error_se: Option<f64>,
+    pub wheel_error_over_band: Option<f64>,
+    pub drift_logs: u64,
+    /// Quiet sensor intervals and their raw readings.
+    pub intervals: u64,
+    pub readings: u64,
+    /// Observed raw σ ÷ the characterisation's, and its 95 % interval
+    /// (χ² with the pooled degrees of freedom).
+    pub raw_scatter_ratio: f64,
+    pub raw_scatter_ratio_ci95: [f64; 2],
+    /// `|ratio − 1|`: how far the observed σ is from the claim, as a
+    /// fraction (what the gate bounds: a tolerance whose verdict does not
+    /// flip with the number of logs).
+    pub raw_scatter_off: f64,
+    /// Standardised residuals beyond 3, against [`GAUSSIAN_TAIL_RATE`].
+    pub raw_tail: Proportion,
+    pub raw_tail_over_gaussian: Option<f64>,
+}
+
+/// P(|z| > 3) for a standard normal z.
+pub const GAUSSIAN_TAIL_RATE: f64 = 0.002_699_796;
 
 /// The on-line calibration's σ against truth, one value per log at its
 /// last frame (`crate::adaptation`).
@@ -285,6 +359,9 @@ struct Pool {
     detections: u64,
     eligible: u64,
     ineligible: u64,
+    eligibility: Eligibility,
+    /// Per (board, notch, sensor): eligible passages found, and all.
+    recall_by_notch: BTreeMap<String, (u64, u64)>,
     matched: u64,
     matched_eligible: u64,
     notch_err: Vec<f64>,
@@ -296,6 +373,8 @@ struct Pool {
     iv_both: u64,
     iv_end_half: [Vec<f64>; 2],
     iv_n: u64,
+    /// Measurements whose end points could be scored (a rig record).
+    iv_end_n: u64,
     iv_y: u64,
     iv_h: u64,
     iv_joint: u64,
@@ -305,6 +384,7 @@ struct Pool {
     // spikes: rejected, accepted, genuine rejected, genuine accepted
     spikes: [u64; 4],
     unmatched_rejections: u64,
+    readings_dropped: u64,
     // fixes
     fix_err: [Vec<f64>; 3],
     fix_along: Vec<f64>,
@@ -320,6 +400,10 @@ struct Pool {
     a_err: [Vec<f64>; 2],
     a_nees: [Vec<f64>; 2],
     a_sigma: [Vec<f64>; 2],
+    // the truth-free scatter check
+    scatter: crate::collect::ScatterCheck,
+    // the drift check: per log (implied wheel error, travel, allowance)
+    drift: Vec<(f64, f64, f64)>,
 }
 
 fn verdict_index(v: DetectionVerdict) -> usize {
@@ -336,7 +420,11 @@ impl Pool {
     fn add_notches(&mut self, obs: &Observations, scoring: &Scoring) {
         let matches = match_notches(obs, scoring);
         let mut matched_d = vec![false; obs.detections.len()];
+        let mut matched_p = vec![false; obs.passages.len()];
         for m in &matches {
+            if let Some(hit) = matched_p.get_mut(m.passage) {
+                *hit = true;
+            }
             matched_d[m.detection] = true;
             self.notch_err.push(m.error_m);
             if obs.passages[m.passage].eligible {
@@ -356,6 +444,35 @@ impl Pool {
             }
         }
         self.matched += matches.len() as u64;
+        for (p, hit) in obs.passages.iter().zip(&matched_p) {
+            if p.eligible {
+                let key = format!(
+                    "board {} notch {} {}",
+                    p.passage.board,
+                    p.passage.notch,
+                    p.passage.sensor.name()
+                );
+                let counts = self.recall_by_notch.entry(key).or_default();
+                counts.0 += u64::from(*hit);
+                counts.1 += 1;
+            }
+        }
+        for p in &obs.passages {
+            use crate::collect::Ineligible;
+            let e = &mut self.eligibility;
+            let left = match p.ineligible {
+                Some(Ineligible::NotVisible) => 0,
+                Some(Ineligible::NotWatched) => 1,
+                Some(Ineligible::NoHistory) => 2,
+                Some(Ineligible::Rotation) => 3,
+                None => 4,
+            };
+            e.passages += 1;
+            e.visible += u64::from(left >= 1);
+            e.watched += u64::from(left >= 2);
+            e.with_history += u64::from(left >= 3);
+            e.steady += u64::from(left >= 4);
+        }
         let eligible = obs.passages.iter().filter(|p| p.eligible).count() as u64;
         self.eligible += eligible;
         self.ineligible += obs.passages.len() as u64 - eligible;
@@ -387,6 +504,15 @@ impl Pool {
             self.innov[1].push(i.dy_m);
             self.innov[2].push(i.dheading_rad);
         }
+        if let Some(e) = obs.drift.implied_wheel_error() {
+            self.drift.push((e, obs.drift.travel_m, obs.drift.band_allowance));
+        }
+        let s = &obs.scatter;
+        self.scatter.intervals += s.intervals;
+        self.scatter.chi2 += s.chi2;
+        self.scatter.dof += s.dof;
+        self.scatter.residuals += s.residuals;
+        self.scatter.beyond_tail += s.beyond_tail;
         if !obs.has_truth {
             return;
         }
@@ -410,8 +536,11 @@ impl Pool {
         }
         for iv in &obs.intervals {
             self.iv_n += 1;
-            self.iv_ends += u64::from(iv.rear_inside) + u64::from(iv.front_inside);
-            self.iv_both += u64::from(iv.rear_inside && iv.front_inside);
+            if let (Some(rear), Some(front)) = (iv.rear_inside, iv.front_inside) {
+                self.iv_end_n += 1;
+                self.iv_ends += u64::from(rear) + u64::from(front);
+                self.iv_both += u64::from(rear && front);
+            }
             self.iv_end_half[0].push(iv.rear_half_width_m);
             self.iv_end_half[1].push(iv.front_half_width_m);
             self.iv_y += u64::from(iv.y_inside);
@@ -421,9 +550,11 @@ impl Pool {
             self.iv_err[1].push(iv.error_heading_rad);
             self.iv_half[0].push(iv.half_y_m);
             self.iv_half[1].push(iv.half_heading_rad);
-            self.iv_dist[0].push(iv.rear_distance_error_m);
-            self.iv_dist[1].push(iv.front_distance_error_m);
+            self.iv_dist[0].extend(iv.rear_distance_error_m);
+            self.iv_dist[1].extend(iv.front_distance_error_m);
         }
+        self.unmatched_rejections += obs.unmatched_rejections;
+        self.readings_dropped += obs.readings_dropped;
         for (k, v) in
             [obs.spikes_rejected, obs.spikes_accepted, obs.genuine_rejected, obs.genuine_accepted]
                 .into_iter()
@@ -476,6 +607,43 @@ impl Pool {
         }
     }
 
+    fn consistency(&self) -> Option<ConsistencyMetrics> {
+        let s = &self.scatter;
+        if s.dof == 0 && self.drift.is_empty() {
+            return None;
+        }
+        let dof = s.dof as f64;
+        let ratio = if s.dof > 0 { (s.chi2 / dof).sqrt() } else { f64::NAN };
+        let ci = statrs::distribution::ChiSquared::new(dof).ok().map_or([f64::NAN; 2], |c| {
+            use statrs::distribution::ContinuousCDF;
+            // σ²_obs/σ²_claim · dof ~ χ²_dof: the ratio's interval.
+            [(s.chi2 / c.inverse_cdf(0.975)).sqrt(), (s.chi2 / c.inverse_cdf(0.025)).sqrt()]
+        });
+        let tail = Proportion::new(s.beyond_tail, s.residuals);
+        let travel: f64 = self.drift.iter().map(|d| d.1).sum();
+        let mean =
+            (travel > 0.0).then(|| self.drift.iter().map(|d| d.0 * d.1).sum::<f64>() / travel);
+        let n = self.drift.len() as f64;
+        let se = mean.filter(|_| n >= 2.0).map(|m| {
+            let var = self.drift.iter().map(|d| (d.0 - m).powi(2)).sum::<f64>() / (n - 1.0);
+            (var / n).sqrt()
+        });
+        let allowance = self.drift.first().map(|d| d.2).filter(|a| *a > 0.0);
+        Some(ConsistencyMetrics {
+            implied_wheel_error: mean,
+            implied_wheel_error_se: se,
+            wheel_error_over_band: mean.zip(allowance).map(|(m, a)| m.abs() / a),
+            drift_logs: self.drift.len() as u64,
+            intervals: s.intervals,
+            readings: s.residuals,
+            raw_scatter_ratio: ratio,
+            raw_scatter_off: (ratio - 1.0).abs(),
+            raw_scatter_ratio_ci95: ci,
+            raw_tail_over_gaussian: tail.rate.map(|r| r / GAUSSIAN_TAIL_RATE),
+            raw_tail: tail,
+        })
+    }
+
     fn metrics(&self) -> Metrics {
         let outcomes = OutcomeMetrics {
             logs: self.logs,
@@ -509,6 +677,7 @@ impl Pool {
                 fixes: None,
                 bands: None,
                 adaptation: None,
+                consistency: self.consistency(),
             };
         }
         let precision = Proportion::new(self.matched, self.detections);
@@ -519,7 +688,7 @@ impl Pool {
             _ => None,
         };
         let joint = Proportion::new(self.iv_joint, self.iv_n);
-        let end_points = Proportion::new(self.iv_ends, 2 * self.iv_n);
+        let end_points = Proportion::new(self.iv_ends, 2 * self.iv_end_n);
         let nominal = match self.nominals.as_slice() {
             [one] => Some(*one),
             _ => None,
@@ -536,6 +705,12 @@ impl Pool {
                 detections: self.detections,
                 eligible_passages: self.eligible,
                 ineligible_passages: self.ineligible,
+                eligibility: self.eligibility,
+                recall_by_notch: self
+                    .recall_by_notch
+                    .iter()
+                    .map(|(k, &(hit, n))| (k.clone(), Proportion::new(hit, n)))
+                    .collect(),
                 matched: self.matched,
                 precision,
                 recall,
@@ -549,8 +724,10 @@ impl Pool {
             intervals: Some(IntervalMetrics {
                 nominal,
                 nominal_inside: nominal.and_then(|n| end_points.contains(n)),
+                end_points_off: nominal.zip(end_points.rate).map(|(n, r)| (r - n).abs()),
+                joint_shortfall: nominal.zip(joint.rate).map(|(n, r)| (n * n - r).max(0.0)),
                 end_points,
-                both_end_points: Proportion::new(self.iv_both, self.iv_n),
+                both_end_points: Proportion::new(self.iv_both, self.iv_end_n),
                 y: Proportion::new(self.iv_y, self.iv_n),
                 heading: Proportion::new(self.iv_h, self.iv_n),
                 joint_at_least_nominal: nominal
@@ -571,6 +748,7 @@ impl Pool {
                     spikes_accepted: Proportion::new(sa, sr + sa),
                     genuine_rejected: Proportion::new(gr, gr + ga),
                     unmatched_rejections: self.unmatched_rejections,
+                    readings_dropped: self.readings_dropped,
                 })
             },
             fixes: Some(FixMetrics {
@@ -596,6 +774,7 @@ impl Pool {
                 error_heading_rad: ErrorSummary::of(&self.b_err[2]),
                 nees: None,
             }),
+            consistency: self.consistency(),
             adaptation: (!self.a_err[0].is_empty()).then(|| AdaptationMetrics {
                 logs: self.a_err[0].len() as u64,
                 diameter_ratio_error: ErrorSummary::of(&self.a_err[0]),
@@ -687,6 +866,7 @@ mod tests {
                 visible: true,
             },
             eligible,
+            ineligible: (!eligible).then_some(crate::collect::Ineligible::NotWatched),
             notch_x_m: Some(notch_x_m),
         }
     }
@@ -700,6 +880,56 @@ mod tests {
             measured_x_m: claim_m,
             claimed_true_x_m: Some(claim_m),
         }
+    }
+
+    /// `unmatched_rejections` is summed over logs (it was counted per log
+    /// and the aggregate always read 0).
+    #[test]
+    fn unmatched_rejections_reach_the_aggregate() {
+        let log = |unmatched| Observations {
+            has_truth: true,
+            spikes_rejected: 1,
+            genuine_accepted: 10,
+            unmatched_rejections: unmatched,
+            ..Observations::default()
+        };
+        let m = aggregate(&[log(2), log(3)], &Scoring::default());
+        assert_eq!(m.spikes.unwrap().unmatched_rejections, 5);
+    }
+
+    /// The truth-free checks: the scatter ratio, the tail rate and the
+    /// implied wheel error are pooled over logs (the wheel error weighted
+    /// by travel, its standard error over logs) and judged without truth.
+    #[test]
+    fn consistency_pools_the_truth_free_checks_without_truth() {
+        let log = |chi2: f64, e: f64| Observations {
+            scatter: crate::collect::ScatterCheck {
+                intervals: 100,
+                chi2,
+                dof: 800,
+                residuals: 1000,
+                beyond_tail: 3,
+            },
+            drift: crate::collect::DriftCheck {
+                heading_corrected_rad: -e * 5.0 / 0.72,
+                travel_m: 5.0,
+                corrections: 100,
+                wheelbase_m: 0.72,
+                band_allowance: 0.01,
+            },
+            ..Observations::default()
+        };
+        let m =
+            aggregate(&[log(800.0 * 2.25, 0.014), log(800.0 * 2.25, 0.016)], &Scoring::default());
+        assert_eq!(m.logs_with_truth, 0);
+        let c = m.consistency.unwrap();
+        assert!((c.raw_scatter_ratio - 1.5).abs() < 1e-12);
+        assert!(c.raw_scatter_ratio_ci95[0] < 1.5 && 1.5 < c.raw_scatter_ratio_ci95[1]);
+        assert!((c.raw_scatter_off - 0.5).abs() < 1e-12);
+        assert!((c.implied_wheel_error.unwrap() - 0.015).abs() < 1e-12);
+        assert!((c.implied_wheel_error_se.unwrap() - 0.001).abs() < 1e-12);
+        assert!((c.wheel_error_over_band.unwrap() - 1.5).abs() < 1e-9);
+        assert_eq!(c.raw_tail.hits, 6);
     }
 
     fn obs() -> Observations {

@@ -32,6 +32,10 @@ pub struct VariantReport {
     pub name: String,
     pub set: Vec<String>,
     pub aggregate: Metrics,
+    /// The aggregate of each scenario's logs ([`scenario_of`]): gates
+    /// judge each scenario alone, so that a pooled figure cannot hide a
+    /// failing experiment.
+    pub by_scenario: std::collections::BTreeMap<String, Metrics>,
     pub logs: Vec<LogResult>,
 }
 
@@ -41,6 +45,20 @@ pub struct Comparison {
     pub variant: String,
     pub against: String,
     pub deltas: std::collections::BTreeMap<String, Delta>,
+}
+
+/// The name logs without a rig record are grouped under.
+pub const NO_SCENARIO: &str = "(no /sim/rig)";
+
+/// The scenario a log belongs to, for per-scenario verdicts.
+pub fn scenario_of(obs: &Observations) -> &str {
+    obs.scenario.as_deref().unwrap_or(NO_SCENARIO)
+}
+
+/// The distinct scenarios of `logs`, sorted.
+fn scenarios(logs: &[Observations]) -> Vec<String> {
+    let set: std::collections::BTreeSet<&str> = logs.iter().map(scenario_of).collect();
+    set.into_iter().map(str::to_string).collect()
 }
 
 /// The whole report.
@@ -71,6 +89,14 @@ impl Report {
                 name: v.name.clone(),
                 set: v.set.clone(),
                 aggregate: aggregate(logs, &scoring),
+                by_scenario: scenarios(logs)
+                    .into_iter()
+                    .map(|name| {
+                        let of = logs.iter().filter(|o| scenario_of(o) == name);
+                        let metrics = aggregate(of, &scoring);
+                        (name, metrics)
+                    })
+                    .collect(),
                 logs: logs
                     .iter()
                     .map(|o| {
@@ -116,12 +142,27 @@ impl Report {
         self.variants.iter().map(|v| (v.name.clone(), Headline::of(&v.aggregate))).collect()
     }
 
-    /// A variant's aggregate as JSON (what gates read).
+    /// A variant's aggregate as JSON.
     pub fn aggregate_json(&self, variant: &str) -> Option<serde_json::Value> {
         self.variants
             .iter()
             .find(|v| v.name == variant)
             .and_then(|v| serde_json::to_value(&v.aggregate).ok())
+    }
+
+    /// The scenarios of the logs, sorted ([`scenario_of`]).
+    pub fn scenarios(&self) -> Vec<String> {
+        self.variants.first().map(|v| v.by_scenario.keys().cloned().collect()).unwrap_or_default()
+    }
+
+    /// A variant's aggregate over one scenario's logs as JSON (what gates
+    /// read).
+    pub fn scenario_json(&self, variant: &str, scenario: &str) -> Option<serde_json::Value> {
+        self.variants
+            .iter()
+            .find(|v| v.name == variant)
+            .and_then(|v| v.by_scenario.get(scenario))
+            .and_then(|m| serde_json::to_value(m).ok())
     }
 
     /// The text summary: one column per variant.
@@ -154,6 +195,24 @@ impl Report {
         row("logs (with truth)", &|m| format!("{} ({})", m.outcomes.logs, m.logs_with_truth));
         row("notch precision", &|m| m.notch.as_ref().map_or_else(na, |n| pct(&n.precision)));
         row("notch recall", &|m| m.notch.as_ref().map_or_else(na, |n| pct(&n.recall)));
+        row("  passages → eligible", &|m| {
+            m.notch.as_ref().map_or_else(na, |n| {
+                let e = &n.eligibility;
+                format!(
+                    "{} → visible {} → watched {} → history {} → steady {}",
+                    e.passages, e.visible, e.watched, e.with_history, e.steady
+                )
+            })
+        });
+        row("  worst situation", &|m| {
+            let worst = m.notch.as_ref().and_then(|n| {
+                n.recall_by_notch
+                    .iter()
+                    .filter_map(|(k, p)| p.rate.map(|r| (k, p, r)))
+                    .min_by(|a, b| a.2.total_cmp(&b.2))
+            });
+            worst.map_or_else(na, |(k, p, _)| format!("{k}: {}", pct(p)))
+        });
         row("notch F1", &|m| {
             m.notch.as_ref().and_then(|n| n.f1).map_or_else(na, |f| format!("{f:.3}"))
         });
@@ -208,6 +267,33 @@ impl Report {
                 .as_ref()
                 .and_then(|i| i.median_half_y_m)
                 .map_or_else(na, |h| format!("{:.2} mm", h * 1000.0))
+        });
+        row("raw σ / claimed σ (no truth)", &|m| {
+            m.consistency.as_ref().map_or_else(na, |c| {
+                format!(
+                    "× {:.2} [{:.2}, {:.2}] ({} intervals)",
+                    c.raw_scatter_ratio,
+                    c.raw_scatter_ratio_ci95[0],
+                    c.raw_scatter_ratio_ci95[1],
+                    c.intervals
+                )
+            })
+        });
+        row("  beyond 3σ (Gaussian 0.27%)", &|m| {
+            m.consistency.as_ref().map_or_else(na, |c| pct(&c.raw_tail))
+        });
+        row("wheel error from corrections", &|m| {
+            m.consistency.as_ref().and_then(|c| c.implied_wheel_error.map(|e| (c, e))).map_or_else(
+                na,
+                |(c, e)| {
+                    let se =
+                        c.implied_wheel_error_se.map_or_else(na, |s| format!("{:.2}", 100.0 * s));
+                    let band = c
+                        .wheel_error_over_band
+                        .map_or_else(na, |r| format!("{r:.2}× the bands' α − 1"));
+                    format!("{:+.2} ± {se} % ({} logs; {band})", 100.0 * e, c.drift_logs)
+                },
+            )
         });
         row("spikes let through", &|m| {
             m.spikes.as_ref().map_or_else(na, |s| pct(&s.spikes_accepted))
@@ -313,15 +399,20 @@ impl Report {
         if !self.gates.is_empty() {
             let _ = writeln!(out, "\ngates:");
             for g in &self.gates {
-                let _ = writeln!(
+                let verdict = match (&g.not_judged, g.passed) {
+                    (Some(_), _) => "n/a ",
+                    (None, true) => "pass",
+                    (None, false) => "FAIL",
+                };
+                let _ = write!(
                     out,
-                    "  {} [{}] {} {} (is {})",
-                    if g.passed { "pass" } else { "FAIL" },
-                    g.gate.variant,
-                    g.gate.metric,
-                    g.gate.condition,
-                    g.value
+                    "  {verdict} [{}] {}: {} {} (is {})",
+                    g.gate.variant, g.scenario, g.gate.metric, g.gate.condition, g.value
                 );
+                let _ = match &g.not_judged {
+                    Some(why) => writeln!(out, ": not judged, {why}"),
+                    None => writeln!(out),
+                };
             }
         }
         out

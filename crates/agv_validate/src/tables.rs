@@ -28,6 +28,7 @@ pub fn passage_table(runs: &[(&str, &Observations)], scoring: &Scoring) -> Event
     let (mut board, mut notch, mut stamp, mut along) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let (mut visible, mut eligible, mut matched) = (Vec::new(), Vec::new(), Vec::new());
+    let mut reason = Vec::new();
     let (mut det_stamp, mut error, mut verdict) = (Vec::new(), Vec::new(), Vec::new());
     for (name, obs) in runs {
         let matches = match_notches(obs, scoring);
@@ -43,6 +44,7 @@ pub fn passage_table(runs: &[(&str, &Observations)], scoring: &Scoring) -> Event
             along.push(Some(p.passage.along_m));
             visible.push(p.passage.visible);
             eligible.push(p.eligible);
+            reason.push(p.ineligible.map_or("", |r| r.name()).to_string());
             matched.push(m.is_some());
             det_stamp.push(d.and_then(|d| s(d.stamp_ns)));
             error.push(m.map(|m| m.error_m));
@@ -61,6 +63,7 @@ pub fn passage_table(runs: &[(&str, &Observations)], scoring: &Scoring) -> Event
             Column { name: "along_m", data: ColumnData::F64(along) },
             Column { name: "visible", data: ColumnData::Bool(visible) },
             Column { name: "eligible", data: ColumnData::Bool(eligible) },
+            Column { name: "ineligible_reason", data: ColumnData::Str(reason) },
             Column { name: "matched", data: ColumnData::Bool(matched) },
             Column { name: "detection_s", data: ColumnData::F64(det_stamp) },
             Column { name: "position_error_m", data: ColumnData::F64(error) },

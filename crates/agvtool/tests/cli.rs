@@ -393,8 +393,14 @@ fn seeded_runs(dir: &Path) -> PathBuf {
     runs
 }
 
+/// The shipped gate judges each scenario alone (issue 24). §8.10.1 meets
+/// every gate. §8.10.3 meets every gate but notch recall: the known miss
+/// of issue 24 (the limiter's post-curve turn makes the depth test reject
+/// the first notch of the last board; recall 0.80 on fresh seeds,
+/// docs/validation.md), which the pooled verdict used to hide. When the
+/// detector is fixed this test fails and the exit code becomes 0.
 #[test]
-fn validate_meets_the_shipped_gate_on_seeded_runs_and_reports_byte_identically() {
+fn validate_judges_the_shipped_gate_per_scenario_and_reports_byte_identically() {
     let dir = tempfile::tempdir().unwrap();
     let runs = seeded_runs(dir.path());
     let (a, b) = (dir.path().join("a.json"), dir.path().join("b.json"));
@@ -416,11 +422,18 @@ fn validate_meets_the_shipped_gate_on_seeded_runs_and_reports_byte_identically()
             dir.path().join("report").to_str().unwrap(),
         ]);
         let (out, err) = text(&o);
-        assert_eq!(code(&o), 0, "{out}\n{err}");
+        assert_eq!(code(&o), 5, "{out}\n{err}");
         assert!(
             out.contains("validation of 10 log(s)") && out.contains("residual against baseline")
         );
-        assert!(out.contains("gates:") && !out.contains("FAIL"), "{out}");
+        let fails: Vec<&str> = out.lines().filter(|l| l.contains("FAIL")).collect();
+        assert_eq!(fails.len(), 1, "{out}");
+        assert!(fails[0].contains("[baseline] section-8.10.3-complex: notch.recall.rate"), "{out}");
+        assert!(
+            out.contains("pass [baseline] section-8.10.1-corrected: notch.recall.rate"),
+            "{out}"
+        );
+        assert!(err.contains("1 gate(s) failed"), "{err}");
     }
     assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap(), "reports differ");
     let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&a).unwrap()).unwrap();
@@ -467,6 +480,241 @@ fn validate_meets_the_shipped_gate_on_seeded_runs_and_reports_byte_identically()
             .sum();
         assert!(rows > 10, "{kind}");
     }
+}
+
+/// A shipped scenario with its rig changed: `edits` replace text of it
+/// (`(from, to)`), `extra` is appended; its files are made absolute and
+/// it is written to `dir/name.toml`.
+fn rig_scenario(
+    dir: &Path,
+    base: &str,
+    name: &str,
+    edits: &[(&str, &str)],
+    extra: &str,
+) -> PathBuf {
+    let mut text = std::fs::read_to_string(root().join(base)).unwrap();
+    let boards = root().join("data/boards");
+    text = text.replace("\"../boards/", &format!("\"{}/", boards.display()));
+    for (from, to) in edits {
+        assert!(text.contains(from), "{base} has no {from}");
+        text = text.replace(from, to);
+    }
+    text.push_str(extra);
+    let path = dir.join(format!("{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// issue 24: the shipped gate fails on rigs the core mis-believes — one
+/// sonar, one odometric and one geometric mis-belief — naming the gate,
+/// and passes on the matched rig, ten logs each (seeds 101..110, not
+/// those of docs/validation.md).
+#[test]
+fn validate_fails_mis_believed_rigs_and_passes_the_matched_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = "data/scenarios/section-8.10.1-corrected.toml";
+    let rigs = [
+        ("matched", rig_scenario(dir.path(), base, "matched", &[], ""), None),
+        (
+            "noise-x1.5",
+            rig_scenario(
+                dir.path(),
+                base,
+                "noise",
+                &[],
+                "\n[sonar]\nraw_to_filtered_sigma = 4.5\n",
+            ),
+            Some("intervals."),
+        ),
+        (
+            "wheel-1.5%-slip",
+            rig_scenario(
+                dir.path(),
+                base,
+                "wheel",
+                &[(
+                    "left_diameter_scale = 0.997",
+                    "left_diameter_scale = 0.985\nslip_per_curvature_m = 0.02",
+                )],
+                "",
+            ),
+            Some("consistency.wheel_error_over_band"),
+        ),
+        (
+            "board-1cm",
+            rig_scenario(
+                dir.path(),
+                base,
+                "board",
+                &[],
+                "\n[rig]\nboards = [{ name = \"x-axis\", dy_m = 0.01 }]\n",
+            ),
+            Some("intervals."),
+        ),
+    ];
+    for (label, scenario, fails) in &rigs {
+        let runs = dir.path().join(label);
+        let o = agvtool(&[
+            "simulate",
+            scenario.to_str().unwrap(),
+            "--seeds",
+            "101..110",
+            "-o",
+            runs.to_str().unwrap(),
+        ]);
+        assert_eq!(code(&o), 0, "{label}: {:?}", text(&o));
+        let o =
+            agvtool(&["validate", runs.to_str().unwrap(), "--gate", "data/validation/gate.toml"]);
+        let (out, err) = text(&o);
+        match fails {
+            None => assert_eq!(code(&o), 0, "{label}\n{out}\n{err}"),
+            Some(gate) => {
+                assert_eq!(code(&o), 5, "{label}\n{out}\n{err}");
+                let scenario_name = scenario.file_stem().unwrap().to_str().unwrap();
+                assert!(
+                    err.contains(&format!("[baseline] {scenario_name}: {gate}")),
+                    "{label}: {err}"
+                );
+            }
+        }
+    }
+    // The loop closed (issue 24 §4), for the odometric mis-belief and
+    // without truth: `tune --fixes` on the mis-believed rig's runs gives a
+    // patch; the same rig under it passes the gate again, its intervals
+    // within their tolerance.
+    let tuned = dir.path().join("tuned.toml");
+    let wheel_runs = dir.path().join("wheel-1.5%-slip");
+    let o =
+        agvtool(&["tune", wheel_runs.to_str().unwrap(), "--fixes", "-o", tuned.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let after = dir.path().join("wheel-after");
+    let o = agvtool(&[
+        "simulate",
+        rigs[2].1.to_str().unwrap(),
+        "--seeds",
+        "121..130",
+        "--patch",
+        tuned.to_str().unwrap(),
+        "-o",
+        after.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let o = agvtool(&["validate", after.to_str().unwrap(), "--gate", "data/validation/gate.toml"]);
+    let (out, err) = text(&o);
+    assert_eq!(code(&o), 0, "after tune --fixes\n{out}\n{err}");
+    assert!(out.contains("pass [baseline] wheel: consistency.wheel_error_over_band"), "{out}");
+    assert!(out.contains("pass [baseline] wheel: intervals.end_points_off"), "{out}");
+}
+
+/// `dir`'s logs again without any `/sim` channel, as a rig records them.
+fn without_truth(dir: &Path, out: &Path) -> PathBuf {
+    std::fs::create_dir_all(out).unwrap();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        let contents = LogReader::default().read_path(&path).unwrap();
+        let mut w = LogWriter::create(out.join(path.file_name().unwrap())).unwrap();
+        for r in &contents.records {
+            if !matches!(
+                r.record,
+                LogRecord::Truth(_)
+                    | LogRecord::Echo(_)
+                    | LogRecord::Passage(_)
+                    | LogRecord::Rig(_)
+            ) {
+                w.write_at(r.log_time_ns, &r.record).unwrap();
+            }
+        }
+        w.finish().unwrap();
+    }
+    out.to_path_buf()
+}
+
+/// issue 24 §3: without truth the shipped gate judges what it can — the
+/// raw scatter against the characterisation's σ — and fails on a rig
+/// whose sonar is noisier than the core believes, passes on the matched
+/// rig, and does not fail for want of truth.
+#[test]
+fn validate_without_truth_fails_a_noisy_rig_and_passes_the_matched_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = "data/scenarios/section-8.10.1-corrected.toml";
+    for (label, extra, fails) in
+        [("matched", "", false), ("noisy", "\n[sonar]\nraw_to_filtered_sigma = 4.5\n", true)]
+    {
+        let scenario = rig_scenario(dir.path(), base, label, &[], extra);
+        let runs = dir.path().join(label);
+        let o = agvtool(&[
+            "simulate",
+            scenario.to_str().unwrap(),
+            "--seeds",
+            "111..120",
+            "-o",
+            runs.to_str().unwrap(),
+        ]);
+        assert_eq!(code(&o), 0, "{label}: {:?}", text(&o));
+        let bare = without_truth(&runs, &dir.path().join(format!("{label}-bare")));
+        let o =
+            agvtool(&["validate", bare.to_str().unwrap(), "--gate", "data/validation/gate.toml"]);
+        let (out, err) = text(&o);
+        assert!(out.contains("not judged, needs ground truth"), "{label}: {out}");
+        assert!(out.contains("consistency.raw_scatter_off"), "{label}: {out}");
+        if fails {
+            assert_eq!(code(&o), 5, "{label}\n{out}\n{err}");
+            assert!(err.contains("consistency.raw_scatter_off"), "{label}: {err}");
+            assert!(!err.contains("notch.") && !err.contains("intervals."), "{label}: {err}");
+        } else {
+            assert_eq!(code(&o), 0, "{label}\n{out}\n{err}");
+        }
+    }
+}
+
+/// §8.3's case in the CI set (issue 24 §5): with spurious low readings on,
+/// the spike metric measures the rule against readings that are spikes
+/// (more than 3 cm from the noise-free reading, offset included), the
+/// notches and intervals still meet their gates, and the truth-free
+/// scatter check sees the spurious readings the rule lets through (the
+/// core's σ does not model them).
+#[test]
+fn validate_scores_the_spike_rule_on_spurious_readings() {
+    let dir = tempfile::tempdir().unwrap();
+    let runs = dir.path().join("spurious");
+    let o = agvtool(&[
+        "simulate",
+        "data/scenarios/section-8.3-spurious.toml",
+        "--seeds",
+        "1..10",
+        "-o",
+        runs.to_str().unwrap(),
+    ]);
+    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    let json = dir.path().join("r.json");
+    let o = agvtool(&[
+        "validate",
+        runs.to_str().unwrap(),
+        "--gate",
+        "data/validation/gate.toml",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
+    let (out, err) = text(&o);
+    let report: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let a = &report["variants"][0]["aggregate"];
+    let spikes = &a["spikes"];
+    let (through, n) = (
+        spikes["spikes_accepted"]["rate"].as_f64().unwrap(),
+        spikes["spikes_accepted"]["trials"].as_u64().unwrap(),
+    );
+    assert!(n > 500, "{spikes}");
+    // Measured on these seeds: 0.24 of 1471 spikes let through, 258
+    // readings dropped by the ranger (below 10 cm) counted apart. Before
+    // format version 6 every split echo counted as a spike and the
+    // dropped ones as let through. Why the rule passes a quarter of the
+    // spurious readings is open (docs/validation.md).
+    assert!(through > 0.0 && through < 0.5, "the rule lets {through} of {n} spikes through\n{out}");
+    assert!(spikes["readings_dropped"].as_u64().unwrap() > 0, "{spikes}");
+    assert!(spikes["genuine_rejected"]["rate"].as_f64().unwrap() < 0.001, "{spikes}");
+    let failed: Vec<&str> = out.lines().filter(|l| l.contains("FAIL")).collect();
+    assert!(failed.iter().all(|l| l.contains("consistency.raw_")), "{out}\n{err}");
+    assert!(failed.iter().any(|l| l.contains("consistency.raw_scatter_off")), "{out}");
 }
 
 #[test]
@@ -526,7 +774,10 @@ fn validate_scores_a_log_without_truth_on_truth_free_metrics_only() {
     let rig = dir.path().join("rig.mcap");
     let mut w = LogWriter::create(&rig).unwrap();
     for r in &contents.records {
-        if !matches!(r.record, LogRecord::Truth(_) | LogRecord::Echo(_) | LogRecord::Passage(_)) {
+        if !matches!(
+            r.record,
+            LogRecord::Truth(_) | LogRecord::Echo(_) | LogRecord::Passage(_) | LogRecord::Rig(_)
+        ) {
             w.write_at(r.log_time_ns, &r.record).unwrap();
         }
     }
@@ -924,8 +1175,13 @@ mod tune {
         let rig = dir.path().join("rig.mcap");
         let mut w = LogWriter::create(&rig).unwrap();
         for r in &contents.records {
-            if !matches!(r.record, LogRecord::Truth(_) | LogRecord::Echo(_) | LogRecord::Passage(_))
-            {
+            if !matches!(
+                r.record,
+                LogRecord::Truth(_)
+                    | LogRecord::Echo(_)
+                    | LogRecord::Passage(_)
+                    | LogRecord::Rig(_)
+            ) {
                 w.write_at(r.log_time_ns, &r.record).unwrap();
             }
         }

@@ -16,3 +16,4 @@ mod replay;
 mod sequencing;
 mod support;
 mod tidy;
+mod validation;

@@ -28,6 +28,7 @@ Examples:
   agvtool validate runs/ --events events/   (passages/, fixes/, bands/: log=NAME partitions)
   agvtool validate runs/ --report report/   (report.md with PNG plots)
   agvtool validate runs/ --sweep sonar.notch_threshold_scale=0.5,0.75,1,1.5,2 --report pr/
+  agvtool validate runs/ --without-truth --gate data/validation/gate.toml   (as a rig's logs)
 
 Exit codes: 0 all gates pass, 1 unreadable input, 2 usage, 3 invalid input
 (a variant key that does not exist, a bad gate or baseline file), 5 a gate
@@ -59,7 +60,9 @@ pub struct ValidateArgs {
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
     /// Gates on aggregate metrics (TOML, e.g. `[baseline]
-    /// "notch.recall.rate" = ">= 0.95"`); exit 5 when one fails.
+    /// "notch.recall.rate" = ">= 0.95"`), judged on each scenario's logs
+    /// alone (the scenario a log records in `/sim/rig`); exit 5 when one
+    /// fails, naming the gate and the scenario.
     #[arg(long, value_name = "FILE.toml")]
     pub gate: Option<PathBuf>,
     /// A previous `--json` report: exit 5 when a headline metric of a
@@ -74,6 +77,12 @@ pub struct ValidateArgs {
     /// one table to polars, DuckDB or Spark). DIR is replaced as a whole.
     #[arg(long, value_name = "DIR")]
     pub events: Option<PathBuf>,
+    /// Judge the logs as a rig's own logs: ignore their ground truth
+    /// (`/sim/truth`, `/sim/echoes`, `/sim/notch_passages`, `/sim/rig`),
+    /// so that only the truth-free checks score (what the gate can say of a
+    /// rig that records none).
+    #[arg(long)]
+    pub without_truth: bool,
     /// Write the event tables as CSV instead of Parquet.
     #[arg(long, requires = "events")]
     pub csv: bool,
@@ -217,7 +226,15 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
     let variants = variant::with_baseline(given)?;
     let files = expand(&args.logs)?;
     // Load every log first: a bad one stops the run before any scoring.
-    let inputs = load_all(&files)?;
+    let mut inputs = load_all(&files)?;
+    if args.without_truth {
+        for input in &mut inputs {
+            input.truth.clear();
+            input.echo_truth.clear();
+            input.passages.clear();
+            input.rig = None;
+        }
+    }
     for input in &inputs {
         for v in &variants {
             v.check(&input.config).with_context(|| input.source.clone())?;
@@ -261,7 +278,7 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
 
     let mut report = Report::build(scoring, &variants, &by_variant);
     report.sweeps = sweeps;
-    report.gates = gate::evaluate(&gates, |v| report.aggregate_json(v));
+    report.gates = gate::evaluate(&gates, &report.scenarios(), |v, s| report.scenario_json(v, s));
     if let Some(path) = &previous {
         report.regressions = agv_validate::compare::regressions(
             &path.headlines(),
@@ -286,7 +303,10 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
         .iter()
         .filter(|g| !g.passed)
         .map(|g| {
-            format!("[{}] {} {} (is {})", g.gate.variant, g.gate.metric, g.gate.condition, g.value)
+            format!(
+                "[{}] {}: {} {} (is {})",
+                g.gate.variant, g.scenario, g.gate.metric, g.gate.condition, g.value
+            )
         })
         .chain(report.regressions.iter().map(|r| r.to_string()))
         .collect();
