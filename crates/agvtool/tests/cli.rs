@@ -482,6 +482,13 @@ fn validate_judges_the_shipped_gate_per_scenario_and_reports_byte_identically() 
     }
 }
 
+/// `agvtool simulate SCENARIO --seeds SEEDS -o OUT`, asserted to succeed.
+fn simulate_seeds(scenario: &str, seeds: &str, out: &Path) -> PathBuf {
+    let o = agvtool(&["simulate", scenario, "--seeds", seeds, "-o", out.to_str().unwrap()]);
+    assert_eq!(code(&o), 0, "{scenario} {seeds}: {:?}", text(&o));
+    out.to_path_buf()
+}
+
 /// A shipped scenario with its rig changed: `edits` replace text of it
 /// (`(from, to)`), `extra` is appended; its files are made absolute and
 /// it is written to `dir/name.toml`.
@@ -554,15 +561,7 @@ fn validate_fails_mis_believed_rigs_and_passes_the_matched_one() {
     ];
     for (label, scenario, fails) in &rigs {
         let runs = dir.path().join(label);
-        let o = agvtool(&[
-            "simulate",
-            scenario.to_str().unwrap(),
-            "--seeds",
-            "101..110",
-            "-o",
-            runs.to_str().unwrap(),
-        ]);
-        assert_eq!(code(&o), 0, "{label}: {:?}", text(&o));
+        simulate_seeds(scenario.to_str().unwrap(), "101..110", &runs);
         let o =
             agvtool(&["validate", runs.to_str().unwrap(), "--gate", "data/validation/gate.toml"]);
         let (out, err) = text(&o);
@@ -642,15 +641,7 @@ fn validate_without_truth_fails_a_noisy_rig_and_passes_the_matched_one() {
     {
         let scenario = rig_scenario(dir.path(), base, label, &[], extra);
         let runs = dir.path().join(label);
-        let o = agvtool(&[
-            "simulate",
-            scenario.to_str().unwrap(),
-            "--seeds",
-            "111..120",
-            "-o",
-            runs.to_str().unwrap(),
-        ]);
-        assert_eq!(code(&o), 0, "{label}: {:?}", text(&o));
+        simulate_seeds(scenario.to_str().unwrap(), "111..120", &runs);
         let bare = without_truth(&runs, &dir.path().join(format!("{label}-bare")));
         let o =
             agvtool(&["validate", bare.to_str().unwrap(), "--gate", "data/validation/gate.toml"]);
@@ -677,15 +668,7 @@ fn validate_without_truth_fails_a_noisy_rig_and_passes_the_matched_one() {
 fn validate_scores_the_spike_rule_on_spurious_readings() {
     let dir = tempfile::tempdir().unwrap();
     let runs = dir.path().join("spurious");
-    let o = agvtool(&[
-        "simulate",
-        "data/scenarios/section-8.3-spurious.toml",
-        "--seeds",
-        "1..10",
-        "-o",
-        runs.to_str().unwrap(),
-    ]);
-    assert_eq!(code(&o), 0, "{:?}", text(&o));
+    simulate_seeds("data/scenarios/section-8.3-spurious.toml", "1..10", &runs);
     let json = dir.path().join("r.json");
     let o = agvtool(&[
         "validate",
@@ -1044,15 +1027,7 @@ mod tune {
     fn bands_are_chosen_on_fit_runs_and_quoted_on_held_out_runs() {
         let dir = tempfile::tempdir().unwrap();
         let runs = dir.path().join("runs");
-        let o = agvtool(&[
-            "simulate",
-            "data/scenarios/section-8.10.3-complex.toml",
-            "--seeds",
-            "1..4",
-            "-o",
-            runs.to_str().unwrap(),
-        ]);
-        assert_eq!(code(&o), 0, "{:?}", text(&o));
+        simulate_seeds("data/scenarios/section-8.10.3-complex.toml", "1..4", &runs);
         let tuned = dir.path().join("tuned.toml");
         let json = dir.path().join("tune.json");
         let o = agvtool(&[
