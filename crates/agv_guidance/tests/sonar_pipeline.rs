@@ -2,7 +2,8 @@
 //! figures 8.4–8.9.
 use crate::sonar_support;
 use agv_guidance::sonar::notch::events::{NotchRejection, SonarEvent};
-use agv_guidance::sonar::notch::{NotchObservation, SensorMount, track::SensorTrack};
+use agv_guidance::sonar::notch::track::{IntervalMotion, SensorTrack};
+use agv_guidance::sonar::notch::{NotchObservation, SensorMount};
 use agv_types::calibration::GradientThresholdTable;
 use agv_types::{SensorId, config::SonarConfig};
 use sonar_support::*;
@@ -35,11 +36,16 @@ fn run(t: &mut SensorTrack, pass: &[Vec<(f64, f64)>], theta: f64) -> Run {
     let mut notches = Vec::new();
     let mut events = Vec::new();
     for iv in pass {
-        let r = t.process_interval(iv, theta);
+        let r = t.process_interval(iv, straight(iv, theta));
         notches.extend(r.notch);
         events.extend(r.events);
     }
     Run { notches, events }
+}
+
+/// A straight interval ending at its last reading.
+fn straight(iv: &[(f64, f64)], theta: f64) -> IntervalMotion {
+    IntervalMotion::straight(iv.last().map_or(0.0, |p| p.0), theta)
 }
 
 fn count(ev: &[SonarEvent], f: impl Fn(&SonarEvent) -> bool) -> usize {
@@ -237,21 +243,95 @@ fn oscillation_before_a_notch_is_rejected_then_the_notch_accepted() {
 #[test]
 fn guards_report_and_do_not_panic() {
     let mut t = track(left(0.0));
-    let r = t.process_interval(&[(0.0, 0.5), (0.002, 0.5)], 0.0);
+    let r =
+        t.process_interval(&[(0.0, 0.5), (0.002, 0.5)], straight(&[(0.0, 0.5), (0.002, 0.5)], 0.0));
     assert!(r.line.is_none());
     assert!(r.events.contains(&SonarEvent::TooFewEchoes { n: 2 }));
-    let r = t.process_interval(&[], f64::NAN);
+    let r = t.process_interval(&[], straight(&[], f64::NAN));
     assert!(r.line.is_none());
     let iv: Vec<_> = (0..10).map(|i| (0.004 + 0.002 * i as f64, 0.5)).collect();
-    let r = t.process_interval(&iv, 0.0);
+    let r = t.process_interval(&iv, straight(&iv, 0.0));
     assert!(r.line.is_some(), "{:?}", r.events);
     let far: Vec<_> = (0..10).map(|i| (3.0 + 0.002 * i as f64, 0.5)).collect();
-    let r = t.process_interval(&far, 0.0);
+    let r = t.process_interval(&far, straight(&far, 0.0));
     assert!(matches!(r.events[..], [SonarEvent::TravelOutOfLimits { .. }]), "{:?}", r.events);
     let bad = [(f64::NAN, 0.5), (3.1, f64::INFINITY), (3.102, 0.5)];
-    let r = t.process_interval(&bad, 0.0);
+    let r = t.process_interval(&bad, straight(&bad, 0.0));
     assert!(r.events.contains(&SonarEvent::NonFiniteReadings { count: 2 }));
     let slow: Vec<_> = (0..10).map(|_| (3.102, 0.5)).collect();
-    let r = t.process_interval(&slow, 0.0);
+    let r = t.process_interval(&slow, straight(&slow, 0.0));
     assert!(matches!(r.events[..], [SonarEvent::TravelOutOfLimits { .. }]), "{:?}", r.events);
+}
+
+/// A notch passed while the vehicle steers out of a turn (the §7.6
+/// limiter after a curve, §8.10.3): θ' = 0.2 rad away from a left board,
+/// the curvature −1 m⁻¹ for 15 cm, then decaying to 0 over 30 cm, the
+/// sensor crossing the notch half-way through the decay. A corner sensor
+/// swings by `a Δθ'` and slides along the board by `b Δθ'` while it
+/// crosses the notch. In the sensor's own frame
+/// (`sonar.notch_turn_compensation = true`) the front and the rear
+/// sensor each find the notch once within 5 mm; at §8.7's constant
+/// heading both are lost or misplaced.
+#[test]
+fn a_notch_passed_while_turning_is_found_in_the_sensor_frame() {
+    let board = BoardModel::at(0.5, vec![1.0]);
+    let step_m = 0.002; // 0.2 m/s at 100 Hz
+    let kappa = |travel_m: f64| -(1.0 - (travel_m - 0.15) / 0.3).clamp(0.0, 1.0);
+    // (x, y, θ') after one reading's step from `travel_m` of the run.
+    let advance = |(x, y, th): (f64, f64, f64), travel_m: f64| {
+        (x + step_m, y + th.tan() * step_m, th + kappa(travel_m) * step_m / th.cos())
+    };
+    let mut found = Vec::new();
+    for mount in [left(0.8), rear_left()] {
+        let sensor_x = |(x, _, th): (f64, f64, f64)| {
+            x + mount.forward_m * th.cos() - mount.lateral_m * th.sin()
+        };
+        // Start so that the sensor is opposite the notch centre at 30 cm.
+        let mut pose = (0.0, 0.0, 0.2);
+        for i in 0..150 {
+            pose = advance(pose, step_m * i as f64);
+        }
+        let x_start = 1.0 - sensor_x(pose);
+        for compensate in [true, false] {
+            let cfg = SonarConfig { notch_turn_compensation: compensate, ..SonarConfig::default() };
+            let thresholds = GradientThresholdTable::from_csv_str(TABLE).unwrap();
+            let mut t = SensorTrack::new(&cfg, thresholds, mount);
+            let mut pose = (x_start, 0.0, 0.2);
+            let mut rng = Rng::new(11);
+            let (mut notches, mut events) = (Vec::new(), Vec::new());
+            for k in 0..40 {
+                let travel_m = 0.02 * k as f64;
+                let mut iv = Vec::with_capacity(10);
+                for j in 0..10 {
+                    pose = advance(pose, travel_m + step_m * j as f64);
+                    // The sensor in the path frame (y to the right, the
+                    // board on the left): the range grows with its lateral y.
+                    let (x, y, th) = pose;
+                    let lateral = y + mount.forward_m * th.sin() + mount.lateral_m * th.cos();
+                    let range = board.range_m(sensor_x(pose)) + (lateral - mount.lateral_m);
+                    iv.push((x, range + raw_sigma_m(0.5) * rng.normal()));
+                }
+                let motion = IntervalMotion {
+                    x_tick_m: pose.0,
+                    theta_local_rad: pose.2,
+                    turn_per_m: kappa(travel_m),
+                };
+                let r = t.process_interval(&iv, motion);
+                notches.extend(r.notch);
+                events.extend(r.events);
+            }
+            let xs: Vec<f64> = notches.iter().map(|n| n.notch_x_m).collect();
+            println!("a = {} m, compensated {compensate}: {xs:?}", mount.forward_m);
+            let hit = xs.len() == 1 && (xs[0] - 1.0).abs() < 0.005;
+            if compensate {
+                assert!(hit, "a = {}: {notches:?} {events:?}", mount.forward_m);
+            }
+            found.push(hit);
+        }
+    }
+    assert!(!found[1] && !found[3], "at constant heading: {found:?}");
+}
+
+fn rear_left() -> SensorMount {
+    SensorMount { forward_m: -0.2, ..left(0.0) }
 }

@@ -16,7 +16,7 @@ use crate::queue::BoardView;
 use crate::sonar::confidence::{LineStats, characterised_half_width_m, position_interval};
 use crate::sonar::lag;
 use crate::sonar::notch::SensorMount;
-use crate::sonar::notch::track::{IntervalResult, SensorTrack};
+use crate::sonar::notch::track::{IntervalMotion, IntervalResult, SensorTrack};
 use crate::sonar::offset::{OffsetCompensation, compensate_offsets, position_from_ranges};
 use crate::sonar::ranging::Ranger;
 use crate::sonar::regression::LineFit;
@@ -159,8 +159,12 @@ pub fn datproc(tracks: &mut Tracks, ctx: &Interval<'_>, echoes: &[SonarEcho]) ->
     let mut run = |sensor: SensorId| {
         let samples = ctx.samples(echoes, sensor);
         let pairs: Vec<(f64, f64)> = samples.iter().map(|s| (s.track_x_m, s.range_m)).collect();
-        let result =
-            tracks.get_mut(sensor).map(|t| t.process_interval(&pairs, ctx.heading_local_rad));
+        let motion = IntervalMotion {
+            x_tick_m: ctx.x_now_m - ctx.track_offset_m,
+            theta_local_rad: ctx.heading_local_rad,
+            turn_per_m: ctx.turn_per_m,
+        };
+        let result = tracks.get_mut(sensor).map(|t| t.process_interval(&pairs, motion));
         let report = SensorReport {
             sensor,
             readings: samples.len(),

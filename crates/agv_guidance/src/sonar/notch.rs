@@ -113,12 +113,41 @@
 //! that lag by eq. 8.1's group delay. The printed version is implemented
 //! as printed; `agvtool validate` measures what it costs.
 //!
-//! The notch's own x along the path is the centre's vehicle x
+//! **While turning** (`sonar.notch_turn_compensation`, off by default;
+//! *choice*). §8.7 assumes "the vehicle's heading ... constant as a sensor
+//! passes a notch". After a curve the §7.6 limiter steers out at up to
+//! 1 m⁻¹ while the front sensors already watch the final board, and a
+//! corner sensor `a` ahead of the reference point then swings towards or
+//! away from the board by `a Δθ'`: its range gradient is `±(tan θ' + a κ)`
+//! (≈ 0.9 at κ = 1.1 m⁻¹), changing by `a Δκ` from line to line — a
+//! "front edge" with no notch, whose 12 cm travel check then runs out over
+//! the real notch (§8.10.3's first notch of the last board was lost on
+//! every seed). Its lateral offset `b` also moves it along the board by
+//! `b Δθ'`, so the sensor crosses a 10 cm notch in more or less than 10 cm
+//! of the reference point's travel. The detector therefore works on each
+//! reading in the sensor's own frame ([`track`]): at the sensor's x along
+//! the path, `x + a cos θ'_k − b sin θ'_k`, and with the range freed of the
+//! turn, `r − s ((a sin φ_k + b cos φ_k) − (a sin φ_0 + b cos φ_0))` (`s`
+//! +1 for a board on the left, −1 on the right: `r = C + s (y + a sin θ' +
+//! b cos θ')` for a board parallel to the path), where θ'_k is θ' at the
+//! tick carried back to the reading by the commanded turn rate (the
+//! stepper rates of `guidance::commanded_turn_per_m`) and φ_k the same
+//! rotation accumulated since the track began, free of the corrections'
+//! jumps in θ'. The board's own profile is then what the §8.6 state
+//! machine sees, turning or not; the thresholds, limits and states are
+//! unchanged, and on a straight run the two frames differ by the constant
+//! sensor offset. The regression lines of the position measurement (§8.5,
+//! §8.8) stay in the reference point's x; the detector fits its own line
+//! through the same readings in the sensor frame.
+//!
+//! At constant heading (`notch_turn_compensation = false`, §8.7 as
+//! printed) the notch's own x along the path is the centre's vehicle x
 //! plus the sensor's offset rotated by θ' at the front edge:
 //! `x_notch = x̄_edges + a cos θ' − b sin θ'` with `a` the sensor's
 //! offset ahead of the reference point and `b` its offset to the right.
 //! (Specular reflection (§4.5.2) makes every range the perpendicular from
 //! the sensor to the board, so the reflecting point has the sensor's x.)
+//! In the sensor's frame the centre already is that x.
 
 pub mod events;
 pub mod track;
@@ -148,6 +177,10 @@ pub struct NotchLimits {
     pub median_window: usize,
     /// How the centre is placed (`sonar.notch_detector`, module doc).
     pub detector: NotchDetectorKind,
+    /// The readings are in the sensor's own frame
+    /// (`sonar.notch_turn_compensation`, module doc "While turning"): the
+    /// centre is already the notch's x, no sensor offset is added.
+    pub turn_compensation: bool,
 }
 
 impl NotchLimits {
@@ -162,6 +195,7 @@ impl NotchLimits {
             filter: cfg.filter,
             median_window: cfg.median_window,
             detector: cfg.notch_detector,
+            turn_compensation: cfg.notch_turn_compensation,
         }
     }
 
@@ -176,8 +210,10 @@ impl NotchLimits {
 /// An accepted notch (§8.7).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct NotchObservation {
-    /// Vehicle reference x when the sensor was at the front / rear edge,
-    /// as the line junctions of §8.6 give them (used for the length test).
+    /// The x of the front / rear edge as the line junctions of §8.6 give
+    /// them (used for the length test): the sensor's own x along the board
+    /// (`sonar.notch_turn_compensation`), or the vehicle
+    /// reference x (§8.7's constant heading).
     pub front_edge_x_m: f64,
     pub rear_edge_x_m: f64,
     /// |rear − front|.
@@ -187,7 +223,9 @@ pub struct NotchObservation {
     pub theta_local_rad: f64,
     /// Vehicle reference x when the sensor was opposite the notch centre:
     /// the mean of the two mid-depth crossings less the filter lag
-    /// (default), or of the two edges (`sonar.notch_detector = "thesis"`).
+    /// (default), or of the two edges (`sonar.notch_detector = "thesis"`);
+    /// in the sensor's frame, that centre less the sensor offset at θ' of
+    /// the front edge.
     pub vehicle_x_at_centre_m: f64,
     /// The notch centre's local x as measured (vehicle x + sensor offset).
     pub notch_x_m: f64,
@@ -441,14 +479,22 @@ impl NotchDetector {
         };
         self.state = None;
         self.episode_end_x_m = Some(now_x_m);
+        // In the sensor's frame the centre is the notch's x; the vehicle x
+        // reported beside it takes the offset at θ' of the front edge.
+        let offset_m = self.mount.x_offset_m(s.theta_local_rad);
+        let (vehicle_x_at_centre_m, notch_x_m) = if self.limits.turn_compensation {
+            (centre_m - offset_m, centre_m)
+        } else {
+            (centre_m, centre_m + offset_m)
+        };
         let observation = NotchObservation {
             front_edge_x_m: s.front_x_m,
             rear_edge_x_m: rear_x_m,
             length_m,
             depth_m,
             theta_local_rad: s.theta_local_rad,
-            vehicle_x_at_centre_m: centre_m,
-            notch_x_m: centre_m + self.mount.x_offset_m(s.theta_local_rad),
+            vehicle_x_at_centre_m,
+            notch_x_m,
         };
         events.push(SonarEvent::NotchAccepted { observation });
         Some(observation)
@@ -517,7 +563,12 @@ mod tests {
     /// figure 8.8b (flat, front spike up, down onto the face, a small
     /// negative → positive change on the face, flat, rear spike up).
     fn locate(detector: NotchDetectorKind) -> NotchObservation {
-        let cfg = SonarConfig { notch_detector: detector, ..SonarConfig::default() };
+        // Readings at the reference point's x (the detector alone, no track).
+        let cfg = SonarConfig {
+            notch_detector: detector,
+            notch_turn_compensation: false,
+            ..SonarConfig::default()
+        };
         let mount = SensorMount {
             sensor: SensorId::FrontLeft,
             forward_m: 0.8,

@@ -63,6 +63,20 @@ pub struct SonarConfig {
     /// Where the notch centre is placed (issue 10 variants; `mid_depth`,
     /// the current detector, is the default).
     pub notch_detector: NotchDetectorKind,
+    /// Notch detection in the sensor's own frame (*choice*; off by
+    /// default, see below): each reading is placed at the sensor's x
+    /// along the board and its range freed of the vehicle's turning (the
+    /// corner sensor's `a sin θ' + b cos θ'` and the reference point's
+    /// swerve, with θ' followed through the interval by the commanded turn
+    /// rate), so that a notch passed while the vehicle turns keeps the
+    /// shape and length of §8.6. `false` is §8.7's assumption as printed:
+    /// "the vehicle's heading ... constant as a sensor passes a notch"
+    /// (readings at the reference point's x, the sensor offset added at one
+    /// θ'), which loses the notches of §8.10.3's post-curve turn. Not yet
+    /// the default (docs/validation.md, "Notches while turning"): it
+    /// exposes a flaw of the mid-depth crossings whose fix waits on the
+    /// tyre-change circuit's lost runs.
+    pub notch_turn_compensation: bool,
     /// Readings in the running median of `filter = "median"` (odd, 3–15).
     pub median_window: usize,
     /// Factor on the notch gradient-change threshold (§8.6, the calibrated
@@ -119,6 +133,7 @@ impl Default for SonarConfig {
         Self {
             filter: RangeFilterKind::Recursive,
             notch_detector: NotchDetectorKind::MidDepth,
+            notch_turn_compensation: false,
             median_window: 5,
             notch_threshold_scale: 1.0,
             temperature_c: 20.0,

@@ -6,7 +6,12 @@
 //! Input per interval: the sensor's valid ranges of the interval in time
 //! order, each with the local x of the vehicle's reference point at that
 //! reading (§6.12: the interval's change in x divided evenly among its
-//! readings; the caller interpolates), and θ' at the interval's end.
+//! readings; the caller interpolates), and the interval's motion
+//! ([`IntervalMotion`]: the tick's x and θ', the commanded turn rate).
+//! With `sonar.notch_turn_compensation` the detector sees every reading in
+//! the sensor's own frame (module doc of [`super`], "While turning"); the
+//! returned line, which the position measurement uses, stays in the
+//! reference point's x.
 //!
 //! Invariants: deterministic, no panics on any input; a skipped interval
 //! (too few readings, travel out of limits) breaks the chain of lines so
@@ -40,6 +45,51 @@ pub struct IntervalResult {
     pub events: Vec<SonarEvent>,
 }
 
+/// Where the vehicle was and how it turned over one interval.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IntervalMotion {
+    /// Local x of the reference point at the tick (the samples' frame).
+    pub x_tick_m: f64,
+    /// θ' at the tick.
+    pub theta_local_rad: f64,
+    /// Heading change per metre of travel over the interval (commanded,
+    /// `guidance::commanded_turn_per_m`), in the sense of θ'.
+    pub turn_per_m: f64,
+}
+
+impl IntervalMotion {
+    /// A straight interval ending at `x_tick_m` with heading θ'.
+    pub fn straight(x_tick_m: f64, theta_local_rad: f64) -> Self {
+        Self { x_tick_m, theta_local_rad, turn_per_m: 0.0 }
+    }
+}
+
+/// The rotation the track has followed since it began (module doc of
+/// [`super`]): φ at the last tick, and where that tick was.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Turned {
+    /// θ' when the track began (φ = 0).
+    start_theta_rad: f64,
+    /// φ at the last tick.
+    rotation_rad: f64,
+    /// The reference point's lateral motion beyond the straight line at
+    /// the starting θ': `∫ (tan(θ'₀ + φ) − tan θ'₀) dx`.
+    swerve_m: f64,
+    x_tick_m: f64,
+}
+
+impl Turned {
+    /// `tan(θ'₀ + φ) − tan θ'₀`: the reference point's lateral drift per
+    /// metre beyond the straight line at the starting θ'.
+    fn swerve_per_m(&self, rotation_rad: f64) -> f64 {
+        (self.start_theta_rad + rotation_rad).tan() - self.start_theta_rad.tan()
+    }
+}
+
+/// Readings kept in both frames, `(reference x, sensor x, range freed of
+/// the turn)`: enough for the longest line plus its carried readings.
+const KEEP_SENSOR_FRAME: usize = 64;
+
 /// One sensor's processing state across intervals.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorTrack {
@@ -55,6 +105,11 @@ pub struct SensorTrack {
     carried: Vec<(f64, f64)>,
     /// Last x seen, for the travel check.
     last_x_m: Option<f64>,
+    /// The sensor's own frame (`sonar.notch_turn_compensation`).
+    turn_compensation: bool,
+    mount: SensorMount,
+    turned: Option<Turned>,
+    sensor_frame: Vec<(f64, f64, f64)>,
 }
 
 impl SensorTrack {
@@ -69,6 +124,10 @@ impl SensorTrack {
             max_travel_m: cfg.max_interval_travel_m,
             carried: Vec::new(),
             last_x_m: None,
+            turn_compensation: cfg.notch_turn_compensation,
+            mount,
+            turned: None,
+            sensor_frame: Vec::new(),
         }
     }
 
@@ -78,6 +137,8 @@ impl SensorTrack {
         self.detector.reset();
         self.carried.clear();
         self.last_x_m = None;
+        self.turned = None;
+        self.sensor_frame.clear();
     }
 
     pub fn in_notch(&self) -> bool {
@@ -88,8 +149,9 @@ impl SensorTrack {
     pub fn process_interval(
         &mut self,
         samples: &[(f64, f64)],
-        theta_local_rad: f64,
+        motion: IntervalMotion,
     ) -> IntervalResult {
+        let theta_local_rad = motion.theta_local_rad;
         let mut events = Vec::new();
         let finite: Vec<(f64, f64)> =
             samples.iter().copied().filter(|(x, r)| x.is_finite() && r.is_finite()).collect();
@@ -116,7 +178,13 @@ impl SensorTrack {
             }
         }
         let readings: Vec<(f64, f64)> = filtered.iter().map(|f| (f.x_m, f.filtered_m)).collect();
-        self.detector.record(&readings);
+        if self.turn_compensation {
+            self.advance_turn(motion);
+            let sensor = self.sensor_frame_readings(&readings, motion);
+            self.detector.record(&sensor);
+        } else {
+            self.detector.record(&readings);
+        }
         if self.filter.has_held_reading() {
             events.push(SonarEvent::ReadingHeld);
         }
@@ -151,7 +219,12 @@ impl SensorTrack {
                 self.report_fit(&fit, &mut events);
                 let threshold =
                     self.thresholds.threshold_at(fit.line.end_y_m()) * self.threshold_scale;
-                result.notch = self.detector.step(&fit.line, threshold, theta, &mut events);
+                match self.detector_line(&fit.line) {
+                    Some(line) => {
+                        result.notch = self.detector.step(&line, threshold, theta, &mut events);
+                    }
+                    None => self.detector.break_line_chain(),
+                }
                 result.line = Some(fit.line);
                 result.bad_fit = fit.bad_fit;
                 self.carried = fit.carried;
@@ -168,12 +241,104 @@ impl SensorTrack {
         self.finish(result, events)
     }
 
+    /// θ' at the tick and the commanded turn per metre of path x (travel
+    /// is x / cos θ'); non-finite input turns nothing.
+    fn turn_rate(motion: IntervalMotion) -> (f64, f64) {
+        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+        let theta = finite(motion.theta_local_rad);
+        (theta, finite(motion.turn_per_m) / theta.cos().abs().max(0.5))
+    }
+
+    /// Follow the turn to this interval's tick: φ grows by the commanded
+    /// turn over the travel since the last tick.
+    fn advance_turn(&mut self, motion: IntervalMotion) {
+        let (theta, per_x) = Self::turn_rate(motion);
+        let x_tick_m = if motion.x_tick_m.is_finite() { motion.x_tick_m } else { return };
+        let turned = self.turned.get_or_insert(Turned {
+            start_theta_rad: theta,
+            rotation_rad: 0.0,
+            swerve_m: 0.0,
+            x_tick_m,
+        });
+        let dx_m = x_tick_m - turned.x_tick_m;
+        let rotation_rad = turned.rotation_rad + per_x * dx_m;
+        // Trapezoidal rule over the interval (the turn rate is constant).
+        turned.swerve_m += 0.5
+            * (turned.swerve_per_m(turned.rotation_rad) + turned.swerve_per_m(rotation_rad))
+            * dx_m;
+        turned.rotation_rad = rotation_rad;
+        turned.x_tick_m = x_tick_m;
+    }
+
+    /// The interval's readings in the sensor's own frame (module doc of
+    /// [`super`], "While turning"), kept beside their reference x for
+    /// [`Self::detector_line`].
+    fn sensor_frame_readings(
+        &mut self,
+        readings: &[(f64, f64)],
+        motion: IntervalMotion,
+    ) -> Vec<(f64, f64)> {
+        let (theta, per_x) = Self::turn_rate(motion);
+        let x_tick_m = motion.x_tick_m;
+        let Some(turned) = self.turned else {
+            return readings.to_vec();
+        };
+        let start = turned.start_theta_rad;
+        let side = match self.mount.side() {
+            Some(agv_types::Side::Left) => 1.0,
+            Some(agv_types::Side::Right) => -1.0,
+            None => 0.0,
+        };
+        let m = self.mount;
+        let lateral = |t: f64| m.forward_m * t.sin() + m.lateral_m * t.cos();
+        let at_start = lateral(start);
+        let out: Vec<(f64, f64, f64)> = readings
+            .iter()
+            .map(|&(x, r)| {
+                let back_m = x_tick_m - x;
+                let back_rad = per_x * back_m;
+                let rotation_rad = turned.rotation_rad - back_rad;
+                let sensor_x = x + m.x_offset_m(theta - back_rad);
+                let swerve_m = turned.swerve_m
+                    - 0.5
+                        * (turned.swerve_per_m(rotation_rad)
+                            + turned.swerve_per_m(turned.rotation_rad))
+                        * back_m;
+                let moved_m = swerve_m + lateral(start + rotation_rad) - at_start;
+                (x, sensor_x, r - side * moved_m)
+            })
+            .collect();
+        self.sensor_frame.extend_from_slice(&out);
+        let excess = self.sensor_frame.len().saturating_sub(KEEP_SENSOR_FRAME);
+        self.sensor_frame.drain(..excess);
+        out.iter().map(|&(_, u, c)| (u, c)).collect()
+    }
+
+    /// The line the detector steps on: the regression's own, or, in the
+    /// sensor's frame, the least-squares line (eqs. 8.14, 8.15) through
+    /// the same readings (those within the line's reference-x span).
+    fn detector_line(&self, line: &LineFit) -> Option<LineFit> {
+        if !self.turn_compensation {
+            return Some(*line);
+        }
+        let (lo, hi) = (line.x_first_m.min(line.x_last_m), line.x_first_m.max(line.x_last_m));
+        let points: Vec<(f64, f64)> = self
+            .sensor_frame
+            .iter()
+            .filter(|(x, _, _)| (lo..=hi).contains(x))
+            .map(|&(_, u, c)| (u, c))
+            .collect();
+        crate::sonar::regression::fit_line(&points).ok()
+    }
+
     fn skip_interval(&mut self, non_contiguous: bool) {
         self.carried.clear();
         self.detector.break_line_chain();
         if non_contiguous {
             self.filter.reset();
             self.detector.reset();
+            self.turned = None;
+            self.sensor_frame.clear();
         }
     }
 
