@@ -19,18 +19,12 @@
 //!   the board before the notch; a sensor that starts watching on or at
 //!   the edge of a notch (at the start of a run the rear sensors may
 //!   stand next to the first notch) has no outside level and no front
-//!   edge to see, whatever the detector. Nor is a passage eligible when
-//!   the vehicle turned so much while the beam crossed the notch (± the
-//!   same history) that the turn alone moved the sensor along the board,
-//!   relative to the reference point, by more than
-//!   [`NOTCH_ROTATION_SHIFT_M`]: §8.7 measures the notch in the reference
-//!   point's x and adds the sensor offset at one θ', assuming "the
-//!   vehicle's heading ... constant as a sensor passes a notch"; with the
-//!   corner sensors 0.4 m off the centre line, a turn of 0.025 rad over a
-//!   notch already shifts it by 1 cm — the ±1 cm the thesis claims for the
-//!   x measurement (§8.7). Such passages occur at the start of a run with a
-//!   large initial misalignment (§8.10.3), while the controller steers it
-//!   out at curvatures of 1–3 m⁻¹.
+//!   edge to see, whatever the detector. A passage while the vehicle turns
+//!   is eligible, for every variant alike: the steer-out passages of
+//!   §8.10.3 are the case that experiment is about, a detector can handle
+//!   them (`sonar.notch_turn_compensation`, `agv_guidance::sonar::notch`,
+//!   "While turning"), and at §8.7's constant heading their misses are
+//!   what that assumption costs.
 //! * A **measurement** (§8.8, §8.9) claims the true (y, θ') of the reference
 //!   point lies within ± its half-widths of the measured values
 //!   (eqs. 8.24–8.26, nominal 95 %).
@@ -134,7 +128,7 @@ pub struct Detection {
 
 /// Why a true notch passage is not one a detector should find: the first
 /// eligibility rule it fails, in the order the rules apply (module docs:
-/// visible → watched → history → rotation).
+/// visible → watched → history).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Ineligible {
@@ -145,9 +139,6 @@ pub enum Ineligible {
     NotWatched,
     /// The watch began less than [`NOTCH_HISTORY_M`] before the notch.
     NoHistory,
-    /// The vehicle turned the sensor along the board by more than
-    /// [`NOTCH_ROTATION_SHIFT_M`] over the notch (§8.7's constant heading).
-    Rotation,
 }
 
 impl Ineligible {
@@ -157,7 +148,6 @@ impl Ineligible {
             Ineligible::NotVisible => "not_visible",
             Ineligible::NotWatched => "not_watched",
             Ineligible::NoHistory => "no_history",
-            Ineligible::Rotation => "rotation",
         }
     }
 }
@@ -424,16 +414,6 @@ fn rank(kind: CorrectionKind) -> u8 {
 /// (1); about 3 cm at the 0.5 m ranges of the shipped scenarios).
 pub const NOTCH_HISTORY_M: f64 = 0.05;
 
-/// Largest along-board shift of a sensor relative to the reference point,
-/// caused by the vehicle turning while the beam crosses a notch, for the
-/// passage to be eligible: the thesis' ±1 cm accuracy of the local x
-/// measurement (§8.7), which assumes a constant heading over the notch.
-pub const NOTCH_ROTATION_SHIFT_M: f64 = 0.01;
-
-/// Frames within this time of a passage are searched for its crossing
-/// (at the slowest driven speeds, ≥ 0.05 m/s, 20 cm take 4 s).
-const PASSAGE_WINDOW_NS: u64 = 5_000_000_000;
-
 /// Where a sensor's beam was on a board when *datproc* began watching it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct WatchStart {
@@ -469,9 +449,6 @@ pub struct Collector {
     drift_chain: Option<DriftChain>,
     last_estimate: Option<Pose>,
     last_truth: Option<Pose>,
-    /// Every true pose seen with its stamp, in time order (for the turn
-    /// over a passage).
-    truth_track: Vec<(u64, Pose)>,
     adaptation: crate::adaptation::AdaptationTracker,
     pub observations: Observations,
 }
@@ -509,7 +486,6 @@ impl Collector {
             drift_chain: None,
             last_estimate: None,
             last_truth: None,
-            truth_track: Vec::new(),
             adaptation: crate::adaptation::AdaptationTracker::default(),
             observations,
         }
@@ -643,29 +619,6 @@ impl Collector {
         let Some(start_m) = start.along_m else { return false };
         let half_m = self.board(p.board).map_or(0.0, |b| 0.5 * b.notch_length_m);
         (p.along_m - start_m).abs() >= half_m + NOTCH_HISTORY_M
-    }
-
-    /// How far the vehicle's turning moved the passage's sensor along the
-    /// board relative to the reference point while the beam was within
-    /// the notch ± [`NOTCH_HISTORY_M`] (true poses); `None` without truth
-    /// there.
-    fn rotation_shift_m(&self, p: &NotchPassage) -> Option<f64> {
-        let b = self.board(p.board)?;
-        let reach_m = 0.5 * b.notch_length_m + NOTCH_HISTORY_M;
-        let (s, c) = b.heading_rad.sin_cos();
-        let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-        // The beam's crossing of this notch, not a later pass of the board.
-        let near = |stamp_ns: u64| stamp_ns.abs_diff(p.stamp_ns) <= PASSAGE_WINDOW_NS;
-        for &(_, t) in self.truth_track.iter().filter(|(stamp_ns, _)| near(*stamp_ns)) {
-            let Some(along_m) = self.sensor_along_m(p.sensor, t, p.board) else { continue };
-            if (along_m - p.along_m).abs() > reach_m {
-                continue;
-            }
-            let reference_m = (t.x_m - b.start_x_m) * c + (t.y_m - b.start_y_m) * s;
-            lo = lo.min(along_m - reference_m);
-            hi = hi.max(along_m - reference_m);
-        }
-        (hi >= lo).then_some(hi - lo)
     }
 
     /// True perpendicular distance of a corner sensor to the line of a
@@ -909,7 +862,6 @@ impl Sink for Collector {
             obs.distance_m += (truth.x_m - previous.x_m).hypot(truth.y_m - previous.y_m);
         }
         self.last_truth = Some(truth);
-        self.truth_track.push((stamp_ns, truth));
         let error = (
             state.pose.x_m - truth.x_m,
             state.pose.y_m - truth.y_m,
@@ -983,15 +935,6 @@ impl Sink for Collector {
     }
 
     fn end(&mut self, summary: &Summary) -> Result<(), SinkError> {
-        for i in 0..self.observations.passages.len() {
-            let p = self.observations.passages[i].passage;
-            if self.observations.passages[i].eligible
-                && self.rotation_shift_m(&p).is_none_or(|d| d > NOTCH_ROTATION_SHIFT_M)
-            {
-                self.observations.passages[i].eligible = false;
-                self.observations.passages[i].ineligible = Some(Ineligible::Rotation);
-            }
-        }
         self.observations.final_status = match &summary.final_status {
             Status::Running => "running",
             Status::Stopped => "stopped",

@@ -61,7 +61,6 @@ pub struct Eligibility {
     pub visible: u64,
     pub watched: u64,
     pub with_history: u64,
-    pub steady: u64,
 }
 
 /// Notch detection against truth.
@@ -72,8 +71,8 @@ pub struct NotchMetrics {
     /// Passages the detector could not see or datproc did not watch.
     pub ineligible_passages: u64,
     /// The eligibility rules cumulatively: every true passage, then those
-    /// left after each rule in turn (visible → watched → history →
-    /// rotation = eligible); recall's denominator is the last.
+    /// left after each rule in turn (visible → watched → history =
+    /// eligible); recall's denominator is the last.
     #[serde(default)]
     pub eligibility: Eligibility,
     /// Recall per situation, `"board B notch N SENSOR"` (indices from 0):
@@ -464,14 +463,12 @@ impl Pool {
                 Some(Ineligible::NotVisible) => 0,
                 Some(Ineligible::NotWatched) => 1,
                 Some(Ineligible::NoHistory) => 2,
-                Some(Ineligible::Rotation) => 3,
-                None => 4,
+                None => 3,
             };
             e.passages += 1;
             e.visible += u64::from(left >= 1);
             e.watched += u64::from(left >= 2);
             e.with_history += u64::from(left >= 3);
-            e.steady += u64::from(left >= 4);
         }
         let eligible = obs.passages.iter().filter(|p| p.eligible).count() as u64;
         self.eligible += eligible;

@@ -199,8 +199,8 @@ impl Report {
             m.notch.as_ref().map_or_else(na, |n| {
                 let e = &n.eligibility;
                 format!(
-                    "{} → visible {} → watched {} → history {} → steady {}",
-                    e.passages, e.visible, e.watched, e.with_history, e.steady
+                    "{} → visible {} → watched {} → history {}",
+                    e.passages, e.visible, e.watched, e.with_history
                 )
             })
         });

@@ -394,11 +394,15 @@ fn seeded_runs(dir: &Path) -> PathBuf {
 }
 
 /// The shipped gate judges each scenario alone (issue 24). §8.10.1 meets
-/// every gate. §8.10.3 meets every gate but notch recall: the known miss
-/// of issue 24 (the limiter's post-curve turn makes the depth test reject
-/// the first notch of the last board; recall 0.80 on fresh seeds,
-/// docs/validation.md), which the pooled verdict used to hide. When the
-/// detector is fixed this test fails and the exit code becomes 0.
+/// every gate. §8.10.3 meets every gate but notch recall (0.575 on these
+/// seeds): at §8.7's constant heading, the default detector, the passages
+/// while the vehicle steers out of the start's misalignment and out of the
+/// curve are lost (since every passage while turning counts; recall was
+/// 0.80 while an eligibility rule dropped them). The detector in the
+/// sensor's frame (`sonar.notch_turn_compensation = true`) reaches 0.90 on
+/// the same logs and is not the default yet (docs/validation.md). The
+/// pooled verdict used to hide such a miss; when the default detector
+/// handles it this test fails and the exit code becomes 0.
 #[test]
 fn validate_judges_the_shipped_gate_per_scenario_and_reports_byte_identically() {
     let dir = tempfile::tempdir().unwrap();
