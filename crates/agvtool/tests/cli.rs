@@ -1635,3 +1635,42 @@ fn the_on_line_calibration_sigma_is_consistent_over_fifty_closed_loop_seeds() {
     let tight = |i: usize| bands(i)["tightness_x"].as_f64().unwrap();
     assert!(tight(2) < 0.8 * tight(0), "adaptive {} vs fixed {}", tight(2), tight(0));
 }
+
+/// `correction.notch_guard` (docs/validation.md, "A first measurement on
+/// a notch edge"): seed 13 of the tyre-change circuit is lost along the
+/// north board with the thesis' guard at the estimated x — after the long
+/// stretch the estimate is 4 cm behind, the front sensor truly at a notch
+/// edge, and the split echo's measurement (45 mrad wrong) is taken inside
+/// the wide bands — and finishes, never refusing a measurement as outside
+/// the bands, with the guard widened by the bands.
+#[test]
+fn the_notch_guard_within_the_bands_keeps_the_tyre_change_run_on_track() {
+    let dir = tempfile::tempdir().unwrap();
+    let patch = dir.path().join("guard.toml");
+    std::fs::write(&patch, "[correction]\nnotch_guard = \"bands\"\n").unwrap();
+    let summary = |extra: &[&str]| {
+        let log = dir.path().join("run.mcap");
+        let mut args = vec![
+            "simulate",
+            "data/scenarios/adaptation-step.toml",
+            "--seed",
+            "13",
+            "-o",
+            log.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = agvtool(&args);
+        assert_eq!(code(&o), 0, "{:?}", text(&o));
+        let json = dir.path().join("replay.json");
+        let o = agvtool(&["replay", log.to_str().unwrap(), "--json", json.to_str().unwrap()]);
+        assert_eq!(code(&o), 0, "{:?}", text(&o));
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        v["summary"].clone()
+    };
+    let estimate = summary(&[]);
+    assert_eq!(estimate["final_status"]["kind"], "lost", "{estimate}");
+    let bands = summary(&["--patch", patch.to_str().unwrap()]);
+    assert_eq!(bands["final_status"]["kind"], "finished", "{bands}");
+    assert_eq!(bands["corrections"]["refused_by"]["outside_bands"], 0, "{bands}");
+}

@@ -87,6 +87,10 @@ pub struct Interval<'a> {
     /// x − offset), so that a correction does not tear the lines and notch
     /// edges they hold apart.
     pub track_offset_m: f64,
+    /// Half-width of the error bands along the path
+    /// (`bands::half_width_along_m`): how far the reference point may
+    /// truly be from `x_now_m` (§4.4.2).
+    pub along_half_width_m: f64,
 }
 
 impl Interval<'_> {
@@ -193,14 +197,28 @@ pub fn datproc(tracks: &mut Tracks, ctx: &Interval<'_>, echoes: &[SonarEcho]) ->
     Sensed { report, measurement, notches }
 }
 
-/// Whether either sensor of the pair faces one of the board's listed
-/// notches (± half a notch and 2 cm). The detector's INNOTCH state alone
-/// misses a notch whose detection was rejected (on depth or length) while
-/// the sensor is still on its face; §8.6: the vehicle must know when a
-/// sensor is opposite a notch "to prevent a false angle correction".
+/// Whether either sensor of the pair may face one of the board's listed
+/// notches (± half a notch and 2 cm; with `correction.notch_guard =
+/// "bands"` widened by the bands' half-width along the path). The
+/// detector's INNOTCH state alone misses a notch whose detection was
+/// rejected (on depth or length) while the sensor is still on its face;
+/// §8.6: the vehicle must know when a sensor is opposite a notch "to
+/// prevent a false angle correction". The thesis judges this at the
+/// estimated x. After a long stretch without a notch fix the bands allow
+/// the reference point to be decimetres from it, and a sensor the
+/// estimate places clear of a notch can truly be at its edge, where the
+/// split echo (§8.4) lengthens the range by centimetres smoothly enough
+/// to pass the 1 cm residual test; taken as an angle correction inside
+/// equally wide bands, such a measurement turned the heading by 45 mrad
+/// and lost runs of the tyre-change circuit (docs/validation.md).
+/// `"bands"` waits until the bands rule the notches out.
 fn opposite_listed_notch(ctx: &Interval<'_>) -> bool {
     let g = &ctx.cfg.geometry;
-    let reach_m = 0.5 * NOTCH_LENGTH_M + 0.02;
+    let widening_m = match ctx.cfg.correction.notch_guard {
+        agv_types::config::NotchGuard::Estimate => 0.0,
+        agv_types::config::NotchGuard::Bands => ctx.along_half_width_m,
+    };
+    let reach_m = 0.5 * NOTCH_LENGTH_M + 0.02 + widening_m;
     let x = ctx.x_now_m;
     [x - g.rear_sensor_offset_m, x + g.front_sensor_offset_m]
         .iter()

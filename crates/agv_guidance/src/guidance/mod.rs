@@ -555,6 +555,10 @@ impl Run {
             heading_local_rad: local.heading_rad,
             turn_per_m: commanded_turn_per_m(self.last_wheels, &plan.cfg.geometry),
             track_offset_m: self.corrector.track_offset_m(),
+            along_half_width_m: crate::bands::half_width_along_m(
+                &self.estimate.bands(),
+                beside.frame.heading_rad,
+            ),
         };
         Some(datproc::datproc(&mut self.tracks, &ctx, &frame.echoes))
     }

@@ -38,6 +38,26 @@ pub struct CorrectionConfig {
     /// odometric error build up between corrections). Notch fixes (§8.7)
     /// are not decimated. Default 1: every valid measurement.
     pub use_every: u32,
+    /// Where a sensor counts as possibly opposite a listed notch, so that
+    /// no angle correction uses it (§8.6); see [`NotchGuard`].
+    pub notch_guard: NotchGuard,
+}
+
+/// Where *datproc* judges whether a sensor may face a listed notch
+/// (`correction.notch_guard`, `agv_guidance::guidance::datproc`).
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, schemars::JsonSchema,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum NotchGuard {
+    /// At the estimated x (± half a notch and 2 cm): the thesis' reading.
+    #[default]
+    Estimate,
+    /// Anywhere the error bands allow along the path: the reach widened
+    /// by the bands' half-width, so that after a long stretch without a
+    /// notch fix no measurement is taken where a sensor may truly be at a
+    /// notch edge (*choice*, measured in docs/validation.md).
+    Bands,
 }
 
 /// The σ of eq. 8.21 behind the confidence intervals of §8.9.
@@ -80,6 +100,7 @@ impl Default for CorrectionConfig {
             interval_sigma: IntervalSigma::default(),
             compensate_filter_lag: true,
             use_every: 1,
+            notch_guard: NotchGuard::Estimate,
         }
     }
 }

@@ -21,7 +21,7 @@ mod validate;
 pub use adaptation::AdaptationConfig;
 pub use bands::{BandConfig, BandRule};
 pub use control::{ControlConfig, CurvatureLimiter, GainSchedule};
-pub use correction::{CorrectionConfig, IntervalSigma};
+pub use correction::{CorrectionConfig, IntervalSigma, NotchGuard};
 pub use drive::DriveConfig;
 pub use geometry::Geometry;
 pub use sonar::{NotchDetectorKind, RangeFilterKind, SonarConfig};
