@@ -947,6 +947,41 @@ impl Sink for Collector {
     }
 }
 
+/// Score every variant on the baseline's passages (issue 24: "use the
+/// same denominator for every variant"; a sign test over different sets
+/// compares nothing). `by_variant[v][l]` is variant `v`'s observations of
+/// log `l`, the baseline first. Whether *datproc* watched a passage is the
+/// one eligibility rule a variant can change (it may leave a board, or
+/// be lost); each variant's passages take the baseline's verdicts, so a
+/// passage the baseline could see and the variant did not watch is a
+/// miss of the variant. Passages are matched one to one by their truth
+/// (stamp, sensor, board, notch); a log whose lists differ keeps its own
+/// verdicts. Returns how many verdicts changed.
+pub fn share_eligibility(by_variant: &mut [Vec<Observations>]) -> usize {
+    let Some((baseline, others)) = by_variant.split_first_mut() else { return 0 };
+    let mut changed = 0;
+    for variant in others {
+        for (base, obs) in baseline.iter().zip(variant.iter_mut()) {
+            let key = |p: &PassageRecord| {
+                (p.passage.stamp_ns, p.passage.sensor, p.passage.board, p.passage.notch)
+            };
+            let same = base.passages.len() == obs.passages.len()
+                && base.passages.iter().zip(&obs.passages).all(|(a, b)| key(a) == key(b));
+            if !same {
+                continue;
+            }
+            for (a, b) in base.passages.iter().zip(obs.passages.iter_mut()) {
+                if (b.eligible, b.ineligible) != (a.eligible, a.ineligible) {
+                    changed += 1;
+                    b.eligible = a.eligible;
+                    b.ineligible = a.ineligible;
+                }
+            }
+        }
+    }
+    changed
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -998,5 +1033,42 @@ mod tests {
         };
         assert!((d.implied_wheel_error().unwrap() - 0.01).abs() < 1e-12);
         assert_eq!(DriftCheck::default().implied_wheel_error(), None);
+    }
+
+    /// A variant whose datproc did not watch a passage the baseline
+    /// watched is scored on it all the same (a miss), and a passage the
+    /// baseline could not see leaves the variant's denominator too.
+    #[test]
+    fn every_variant_is_scored_on_the_baselines_passages() {
+        let passage = |stamp_ns: u64, notch: usize| NotchPassage {
+            stamp_ns,
+            sensor: SensorId::FrontLeft,
+            board: 0,
+            notch,
+            along_m: 0.5 + notch as f64,
+            true_range_m: 0.5,
+            incidence_rad: 0.0,
+            visible: true,
+        };
+        let record = |p: NotchPassage, ineligible: Option<Ineligible>| PassageRecord {
+            passage: p,
+            eligible: ineligible.is_none(),
+            ineligible,
+            notch_x_m: None,
+        };
+        let obs = |records: Vec<PassageRecord>| Observations {
+            passages: records,
+            ..Observations::default()
+        };
+        let (a, b) = (passage(1, 0), passage(2, 1));
+        let baseline = obs(vec![record(a, None), record(b, Some(Ineligible::NoHistory))]);
+        let variant = obs(vec![record(a, Some(Ineligible::NotWatched)), record(b, None)]);
+        // A log whose passages differ keeps its own verdicts.
+        let other = obs(vec![record(a, Some(Ineligible::NotWatched))]);
+        let mut by_variant = vec![vec![baseline.clone(), baseline.clone()], vec![variant, other]];
+        assert_eq!(share_eligibility(&mut by_variant), 2);
+        assert_eq!(by_variant[1][0].passages, baseline.passages);
+        assert_eq!(by_variant[1][1].passages[0].ineligible, Some(Ineligible::NotWatched));
+        assert_eq!(share_eligibility(&mut by_variant), 0);
     }
 }

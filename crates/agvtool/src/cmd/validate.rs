@@ -273,8 +273,9 @@ pub fn run(args: ValidateArgs) -> Result<Outcome> {
         })
         .collect::<Result<_>>()?;
     bar.finish_and_clear();
-    let by_variant: Vec<Vec<Observations>> =
+    let mut by_variant: Vec<Vec<Observations>> =
         observed.chunks(inputs.len().max(1)).map(|c| c.to_vec()).collect();
+    agv_validate::collect::share_eligibility(&mut by_variant);
 
     let mut report = Report::build(scoring, &variants, &by_variant);
     report.sweeps = sweeps;
