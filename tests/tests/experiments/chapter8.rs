@@ -85,8 +85,21 @@ fn uncorrected_five_metres_drift_like_tables_8_1_8_2() {
         let (t, e) = final_errors(&source, &run, FIVE_METRES);
         assert!(e.1.abs() < 0.01 && e.2.abs() < 1f64.to_radians(), "{source}: estimate {e:?}");
         let drift = t.0.hypot(t.1);
-        // Centimetres to decimetres (tables 8.1/8.2: 2.2 to 20 cm).
-        assert!((0.01..0.30).contains(&drift), "{source}: drift {drift:.3} m");
+        println!(
+            "{source}: true final error x {:+.4} m, y {:+.4} m, θ {:+.2}°, drift {drift:.4} m",
+            t.0,
+            t.1,
+            t.2.to_degrees()
+        );
+        // Centimetres to decimetres: tables 8.1/8.2's final position
+        // errors are 47 to 201 mm (√(X² + Y²)); accepted from two thirds
+        // of the smallest to one and a half times the largest (the floors
+        // are our guesses). Measured: 47,
+        // 53, 69, 71 mm. Not reproduced: the thesis' paths veer both
+        // ways (Y −20 … +6 cm), ours all to −Y (−4.0 … −6.6 cm), so the
+        // guessed preset's systematic wheel error outweighs its floor,
+        // where §8.10.1 concludes the floor "must form a large proportion".
+        assert!((0.031..0.302).contains(&drift), "{source}: drift {drift:.3} m");
         worst_lateral_m = worst_lateral_m.max(t.1.abs());
     }
     assert!(worst_lateral_m > 0.03, "no run drifted laterally by centimetres");
