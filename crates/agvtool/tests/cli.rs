@@ -1636,29 +1636,33 @@ fn the_on_line_calibration_sigma_is_consistent_over_fifty_closed_loop_seeds() {
     assert!(tight(2) < 0.8 * tight(0), "adaptive {} vs fixed {}", tight(2), tight(0));
 }
 
-/// `correction.notch_guard` (docs/validation.md, "A first measurement on
-/// a notch edge"): seed 13 of the tyre-change circuit is lost along the
-/// north board with the thesis' guard at the estimated x — after the long
-/// stretch the estimate is 4 cm behind, the front sensor truly at a notch
-/// edge, and the split echo's measurement (45 mrad wrong) is taken inside
-/// the wide bands — and finishes, never refusing a measurement as outside
-/// the bands, with the guard widened by the bands.
+/// `correction.notch_guard` and `correction.pair_gradient_check`
+/// (docs/validation.md, "A first measurement on a notch edge"): seed 13 of
+/// the tyre-change circuit is lost along the north board with the thesis'
+/// guard at the estimated x — after the long stretch the estimate is 4 cm
+/// behind, the rear sensor truly on a notch's edge, and that measurement
+/// (45 mrad wrong) is taken inside the wide bands — and finishes with the
+/// guard widened by the bands (never refusing a measurement as outside
+/// them), and with the check that the two lines agree in gradient.
 #[test]
 fn the_notch_guard_within_the_bands_keeps_the_tyre_change_run_on_track() {
     let dir = tempfile::tempdir().unwrap();
-    let patch = dir.path().join("guard.toml");
-    std::fs::write(&patch, "[correction]\nnotch_guard = \"bands\"\n").unwrap();
-    let summary = |extra: &[&str]| {
+    let summary = |patch: Option<&str>| {
         let log = dir.path().join("run.mcap");
+        let patch_path = dir.path().join("patch.toml");
         let mut args = vec![
-            "simulate",
-            "data/scenarios/adaptation-step.toml",
-            "--seed",
-            "13",
-            "-o",
-            log.to_str().unwrap(),
+            "simulate".to_string(),
+            "data/scenarios/adaptation-step.toml".into(),
+            "--seed".into(),
+            "13".into(),
+            "-o".into(),
+            log.display().to_string(),
         ];
-        args.extend_from_slice(extra);
+        if let Some(text) = patch {
+            std::fs::write(&patch_path, text).unwrap();
+            args.extend(["--patch".into(), patch_path.display().to_string()]);
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
         let o = agvtool(&args);
         assert_eq!(code(&o), 0, "{:?}", text(&o));
         let json = dir.path().join("replay.json");
@@ -1668,9 +1672,12 @@ fn the_notch_guard_within_the_bands_keeps_the_tyre_change_run_on_track() {
             serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
         v["summary"].clone()
     };
-    let estimate = summary(&[]);
+    let estimate = summary(None);
     assert_eq!(estimate["final_status"]["kind"], "lost", "{estimate}");
-    let bands = summary(&["--patch", patch.to_str().unwrap()]);
+    let bands = summary(Some("[correction]\nnotch_guard = \"bands\"\n"));
     assert_eq!(bands["final_status"]["kind"], "finished", "{bands}");
     assert_eq!(bands["corrections"]["refused_by"]["outside_bands"], 0, "{bands}");
+    let pair = summary(Some("[correction]\npair_gradient_check = true\n"));
+    assert_eq!(pair["final_status"]["kind"], "finished", "{pair}");
+    assert!(pair["corrections"]["refused_by"]["bad_fit"].as_u64().unwrap() > 0, "{pair}");
 }

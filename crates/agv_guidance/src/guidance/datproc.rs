@@ -180,7 +180,14 @@ pub fn datproc(tracks: &mut Tracks, ctx: &Interval<'_>, echoes: &[SonarEcho]) ->
         SensorInterval { report, result }
     };
     let (rear, front) = (run(rear), run(front));
-    let measurement = measure(ctx, rear.result.as_ref(), front.result.as_ref());
+    // The §8.6 threshold at the farther line's range, for the pair check.
+    let far_m = [&rear, &front]
+        .iter()
+        .filter_map(|s| s.result.as_ref().and_then(|r| r.line))
+        .map(|l| l.end_y_m())
+        .fold(f64::NAN, f64::max);
+    let pair_threshold = tracks.get_mut(rear.report.sensor).map(|t| t.threshold_at(far_m));
+    let measurement = measure(ctx, rear.result.as_ref(), front.result.as_ref(), pair_threshold);
     let notches = [&rear, &front]
         .into_iter()
         .filter_map(|s| {
@@ -206,11 +213,13 @@ pub fn datproc(tracks: &mut Tracks, ctx: &Interval<'_>, echoes: &[SonarEcho]) ->
 /// prevent a false angle correction". The thesis judges this at the
 /// estimated x. After a long stretch without a notch fix the bands allow
 /// the reference point to be decimetres from it, and a sensor the
-/// estimate places clear of a notch can truly be at its edge, where the
-/// split echo (§8.4) lengthens the range by centimetres smoothly enough
-/// to pass the 1 cm residual test; taken as an angle correction inside
-/// equally wide bands, such a measurement turned the heading by 45 mrad
-/// and lost runs of the tyre-change circuit (docs/validation.md).
+/// estimate places clear of a notch can truly be at its edge, reading
+/// onto the protruding face (or the split echo, §8.4) with a range that
+/// changes by centimetres smoothly enough to pass the 1 cm residual test;
+/// taken as an angle correction inside equally wide bands, such a
+/// measurement turned the heading by 45 mrad and lost runs of the
+/// tyre-change circuit (docs/validation.md; `correction.pair_gradient_check`
+/// catches the same case from the lines).
 /// `"bands"` waits until the bands rule the notches out.
 fn opposite_listed_notch(ctx: &Interval<'_>) -> bool {
     let g = &ctx.cfg.geometry;
@@ -234,6 +243,7 @@ fn measure(
     ctx: &Interval<'_>,
     rear: Option<&IntervalResult>,
     front: Option<&IntervalResult>,
+    pair_threshold: Option<f64>,
 ) -> Result<Measurement, CorrectionRefusal> {
     let (Some(rear), Some(front)) = (rear, front) else {
         return Err(CorrectionRefusal::MissingLine);
@@ -271,19 +281,27 @@ fn measure(
         detail: e.to_string(),
     };
     let mut board_pose = position_from_ranges(g, rear_m, front_m).map_err(geometry_refusal)?;
+    // Board-relative θ' is −θ'_local on the right, +θ'_local on the left
+    // (`BoardRelativePose::to_path_frame`); the turn per metre of path x
+    // (travel is x / cos θ').
+    let side_sign = match ctx.board.side {
+        agv_types::Side::Right => -1.0,
+        agv_types::Side::Left => 1.0,
+    };
+    let angle_rate_per_m = side_sign * ctx.turn_per_m / board_pose.angle_rad.cos();
+    let (rear_rate, front_rate) = lag::range_rates(g, board_pose, angle_rate_per_m);
+    // Both sensors on the same flat board: their gradients differ by the
+    // turn's share alone (`correction.pair_gradient_check`).
+    if let (true, Some(threshold)) = (cc.pair_gradient_check, pair_threshold) {
+        let excess = (front_line.b1 - rear_line.b1) - (front_rate - rear_rate);
+        if excess.is_nan() || threshold.is_nan() || excess.abs() > threshold {
+            return Err(CorrectionRefusal::BadFit);
+        }
+    }
     // §8.2, eq. 8.10: the lines trail the truth by the filter's lag; refer
     // both distances to the end of the interval (`sonar::lag`).
     let (rear_m, front_m) = if cc.compensate_filter_lag {
         let x_tick_m = ctx.x_now_m - ctx.track_offset_m;
-        // Board-relative θ' is −θ'_local on the right, +θ'_local on the
-        // left (`BoardRelativePose::to_path_frame`).
-        let side_sign = match ctx.board.side {
-            agv_types::Side::Right => -1.0,
-            agv_types::Side::Left => 1.0,
-        };
-        // Per metre of path x (travel is x / cos θ').
-        let angle_rate_per_m = side_sign * ctx.turn_per_m / board_pose.angle_rad.cos();
-        let (rear_rate, front_rate) = lag::range_rates(g, board_pose, angle_rate_per_m);
         let alpha = ctx.cfg.sonar.filter_alpha;
         let rear_m = rear_m + rear_rate * lag::lead_m(alpha, &rear_line, x_tick_m);
         let front_m = front_m + front_rate * lag::lead_m(alpha, &front_line, x_tick_m);

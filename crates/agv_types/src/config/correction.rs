@@ -41,6 +41,14 @@ pub struct CorrectionConfig {
     /// Where a sensor counts as possibly opposite a listed notch, so that
     /// no angle correction uses it (§8.6); see [`NotchGuard`].
     pub notch_guard: NotchGuard,
+    /// Refuse a measurement whose two lines disagree in gradient by more
+    /// than the §8.6 notch threshold at their range, once the vehicle's
+    /// turn is taken out (`front − rear` should be the turn's
+    /// `(s_f + s_r) cos θ' ω`, `sonar::lag::range_rates`): one sensor is on
+    /// a feature (a notch edge the estimate's x does not place there), not
+    /// on the flat board both are taken to see (*choice*; off by default,
+    /// measured in docs/validation.md). Refused as `bad_fit`.
+    pub pair_gradient_check: bool,
 }
 
 /// Where *datproc* judges whether a sensor may face a listed notch
@@ -101,6 +109,7 @@ impl Default for CorrectionConfig {
             compensate_filter_lag: true,
             use_every: 1,
             notch_guard: NotchGuard::Estimate,
+            pair_gradient_check: false,
         }
     }
 }

@@ -145,6 +145,12 @@ impl SensorTrack {
         self.detector.in_notch()
     }
 
+    /// The §8.6 gradient-change threshold at `range_m` (the calibrated
+    /// table times `sonar.notch_threshold_scale`).
+    pub fn threshold_at(&self, range_m: f64) -> f64 {
+        self.thresholds.threshold_at(range_m) * self.threshold_scale
+    }
+
     /// Process one control interval: `samples = [(x_m, range_m)]`.
     pub fn process_interval(
         &mut self,
