@@ -614,22 +614,24 @@ fn without_truth(dir: &Path, out: &Path) -> PathBuf {
     std::fs::create_dir_all(out).unwrap();
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
-        let contents = LogReader::default().read_path(&path).unwrap();
-        let mut w = LogWriter::create(out.join(path.file_name().unwrap())).unwrap();
-        for r in &contents.records {
-            if !matches!(
-                r.record,
-                LogRecord::Truth(_)
-                    | LogRecord::Echo(_)
-                    | LogRecord::Passage(_)
-                    | LogRecord::Rig(_)
-            ) {
-                w.write_at(r.log_time_ns, &r.record).unwrap();
-            }
-        }
-        w.finish().unwrap();
+        strip_truth(&path, &out.join(path.file_name().unwrap()));
     }
     out.to_path_buf()
+}
+
+/// Copy the log at `from` to `to` without its `/sim` channels.
+fn strip_truth(from: &Path, to: &Path) {
+    let contents = LogReader::default().read_path(from).unwrap();
+    let mut w = LogWriter::create(to).unwrap();
+    for r in &contents.records {
+        if !matches!(
+            r.record,
+            LogRecord::Truth(_) | LogRecord::Echo(_) | LogRecord::Passage(_) | LogRecord::Rig(_)
+        ) {
+            w.write_at(r.log_time_ns, &r.record).unwrap();
+        }
+    }
+    w.finish().unwrap();
 }
 
 /// issue 24 §3: without truth the shipped gate judges what it can — the
@@ -1164,22 +1166,8 @@ mod tune {
             assert!(!out_file.exists());
         };
         // A rig log: no truth (and no fixes-based estimation yet).
-        let contents =
-            LogReader::default().read_path(root().join("data/sample-8.10.3.mcap")).unwrap();
         let rig = dir.path().join("rig.mcap");
-        let mut w = LogWriter::create(&rig).unwrap();
-        for r in &contents.records {
-            if !matches!(
-                r.record,
-                LogRecord::Truth(_)
-                    | LogRecord::Echo(_)
-                    | LogRecord::Passage(_)
-                    | LogRecord::Rig(_)
-            ) {
-                w.write_at(r.log_time_ns, &r.record).unwrap();
-            }
-        }
-        w.finish().unwrap();
+        strip_truth(&root().join("data/sample-8.10.3.mcap"), &rig);
         refused(&[rig.to_str().unwrap()], &["rig.mcap", "no ground truth"]);
         // A single straight run: nothing about the wheelbase.
         let straight = dir.path().join("straight.mcap");

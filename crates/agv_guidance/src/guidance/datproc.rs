@@ -180,13 +180,18 @@ pub fn datproc(tracks: &mut Tracks, ctx: &Interval<'_>, echoes: &[SonarEcho]) ->
         SensorInterval { report, result }
     };
     let (rear, front) = (run(rear), run(front));
-    // The §8.6 threshold at the farther line's range, for the pair check.
-    let far_m = [&rear, &front]
-        .iter()
-        .filter_map(|s| s.result.as_ref().and_then(|r| r.line))
-        .map(|l| l.end_y_m())
-        .fold(f64::NAN, f64::max);
-    let pair_threshold = tracks.get_mut(rear.report.sensor).map(|t| t.threshold_at(far_m));
+    // The §8.6 threshold at the farther line's range, for the pair check
+    // (`correction.pair_gradient_check`; not looked up without it).
+    let pair_threshold = if ctx.cfg.correction.pair_gradient_check {
+        let far_m = [&rear, &front]
+            .iter()
+            .filter_map(|s| s.result.as_ref().and_then(|r| r.line))
+            .map(|l| l.end_y_m())
+            .fold(f64::NAN, f64::max);
+        tracks.get_mut(rear.report.sensor).map(|t| t.threshold_at(far_m))
+    } else {
+        None
+    };
     let measurement = measure(ctx, rear.result.as_ref(), front.result.as_ref(), pair_threshold);
     let notches = [&rear, &front]
         .into_iter()
@@ -292,7 +297,7 @@ fn measure(
     let (rear_rate, front_rate) = lag::range_rates(g, board_pose, angle_rate_per_m);
     // Both sensors on the same flat board: their gradients differ by the
     // turn's share alone (`correction.pair_gradient_check`).
-    if let (true, Some(threshold)) = (cc.pair_gradient_check, pair_threshold) {
+    if let Some(threshold) = pair_threshold {
         let excess = (front_line.b1 - rear_line.b1) - (front_rate - rear_rate);
         if excess.is_nan() || threshold.is_nan() || excess.abs() > threshold {
             return Err(CorrectionRefusal::BadFit);
