@@ -15,6 +15,19 @@ pub enum Side {
     Right,
 }
 
+impl Side {
+    /// How a board on this side's range follows the local `y` (to the
+    /// right, crate docs): +1 on the left, where the range grows with `y`,
+    /// −1 on the right. Also the sign that turns the path-frame θ' into
+    /// the board-relative angle.
+    pub fn range_sign(self) -> f64 {
+        match self {
+            Side::Left => 1.0,
+            Side::Right => -1.0,
+        }
+    }
+}
+
 /// One ultrasonic sensor.
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize, JsonSchema,

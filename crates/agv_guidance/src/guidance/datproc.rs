@@ -289,10 +289,7 @@ fn measure(
     // Board-relative θ' is −θ'_local on the right, +θ'_local on the left
     // (`BoardRelativePose::to_path_frame`); the turn per metre of path x
     // (travel is x / cos θ').
-    let side_sign = match ctx.board.side {
-        agv_types::Side::Right => -1.0,
-        agv_types::Side::Left => 1.0,
-    };
+    let side_sign = ctx.board.side.range_sign();
     let angle_rate_per_m = side_sign * ctx.turn_per_m / board_pose.angle_rad.cos();
     let (rear_rate, front_rate) = lag::range_rates(g, board_pose, angle_rate_per_m);
     // Both sensors on the same flat board: their gradients differ by the

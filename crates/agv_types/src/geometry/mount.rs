@@ -119,12 +119,7 @@ impl SensorMount {
     /// by tan θ' per metre): `−tan θ'` for a board on the right, `+tan θ'`
     /// on the left, 0 for the forward-looking obstacle sensor.
     pub fn board_gradient(&self, theta_local_rad: f64) -> f64 {
-        let t = theta_local_rad.tan();
-        match self.side() {
-            Some(Side::Right) => -t,
-            Some(Side::Left) => t,
-            None => 0.0,
-        }
+        self.side().map_or(0.0, |side| side.range_sign() * theta_local_rad.tan())
     }
 }
 

@@ -290,11 +290,7 @@ impl SensorTrack {
             return readings.to_vec();
         };
         let start = turned.start_theta_rad;
-        let side = match self.mount.side() {
-            Some(agv_types::Side::Left) => 1.0,
-            Some(agv_types::Side::Right) => -1.0,
-            None => 0.0,
-        };
+        let side = self.mount.side().map_or(0.0, agv_types::Side::range_sign);
         let m = self.mount;
         let lateral = |t: f64| m.forward_m * t.sin() + m.lateral_m * t.cos();
         let at_start = lateral(start);
